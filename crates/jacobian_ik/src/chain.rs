@@ -1,0 +1,393 @@
+//! Serial chains of revolute joints: their description, forward kinematics and Jacobian.
+
+use core::f32::consts::PI;
+
+use glam::{Quat, Vec3};
+
+use crate::{Frame, IkError};
+
+/// Inclusive bounds on a joint's angle, in radians, measured from the joint's rest rotation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AngleLimits {
+    /// The smallest angle the joint may take.
+    pub min: f32,
+    /// The largest angle the joint may take.
+    pub max: f32,
+}
+
+impl AngleLimits {
+    /// Limits from `min` to `max` (radians).
+    #[inline]
+    #[must_use]
+    pub const fn new(min: f32, max: f32) -> Self {
+        Self { min, max }
+    }
+
+    /// `angle` moved inside the limits.
+    #[inline]
+    #[must_use]
+    pub fn clamp(&self, angle: f32) -> f32 {
+        angle.clamp(self.min, self.max)
+    }
+
+    /// Whether `angle` lies inside the limits.
+    #[inline]
+    #[must_use]
+    pub fn contains(&self, angle: f32) -> bool {
+        (self.min..=self.max).contains(&angle)
+    }
+
+    fn is_valid(&self) -> bool {
+        self.min.is_finite() && self.max.is_finite() && self.min <= self.max
+    }
+}
+
+/// One revolute joint: a pivot on its parent, a rest rotation, and an angle about one axis.
+///
+/// The joint's frame relative to its parent is a translation by [`offset`](Self::offset) and a
+/// rotation by `rest * Quat::from_axis_angle(axis, angle)`. That is exactly a Bevy `Transform`
+/// without scale, which is how the plugin maps bone entities onto joints: `offset` is the bone's
+/// translation, `rest` its rotation when it became a joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Joint {
+    /// Position of this joint's pivot in its parent's frame: the bone from the parent to here.
+    /// It may be zero (two joints on one pivot, like the arm's base yaw and shoulder pitch).
+    pub offset: Vec3,
+    /// Rotation relative to the parent before the joint turns (the rest pose).
+    pub rest: Quat,
+    /// Unit rotation axis, in the joint's rest frame.
+    pub axis: Vec3,
+    /// Current angle about [`axis`](Self::axis), in radians.
+    pub angle: f32,
+    /// Optional bounds on [`angle`](Self::angle).
+    pub limits: Option<AngleLimits>,
+}
+
+impl Joint {
+    /// A joint at `offset` turning about `axis` (normalized here), at rest, angle 0, no limits.
+    ///
+    /// A zero or non-finite `axis` is kept as given and reported by [`Chain::validate`].
+    #[must_use]
+    pub fn revolute(offset: Vec3, axis: Vec3) -> Self {
+        Self {
+            offset,
+            rest: Quat::IDENTITY,
+            axis: axis.normalize_or_zero(),
+            angle: 0.0,
+            limits: None,
+        }
+    }
+
+    /// This joint with its rest rotation set.
+    #[must_use]
+    pub fn with_rest(mut self, rest: Quat) -> Self {
+        self.rest = rest;
+        self
+    }
+
+    /// This joint with its angle set.
+    #[must_use]
+    pub fn with_angle(mut self, angle: f32) -> Self {
+        self.angle = angle;
+        self
+    }
+
+    /// This joint with angle limits (radians).
+    #[must_use]
+    pub fn with_limits(mut self, min: f32, max: f32) -> Self {
+        self.limits = Some(AngleLimits::new(min, max));
+        self
+    }
+
+    /// The joint's rotation relative to its parent: rest, then the turn about the axis.
+    #[inline]
+    #[must_use]
+    pub fn local_rotation(&self) -> Quat {
+        self.rest * Quat::from_axis_angle(self.axis, self.angle)
+    }
+
+    /// The joint's frame relative to its parent.
+    #[inline]
+    #[must_use]
+    pub fn local_frame(&self) -> Frame {
+        Frame::new(self.offset, self.local_rotation())
+    }
+
+    /// `angle` brought inside the limits, or wrapped into `[-π, π]` when the joint has none (so
+    /// that warm-started angles never grow without bound).
+    #[inline]
+    #[must_use]
+    pub fn admissible_angle(&self, angle: f32) -> f32 {
+        match self.limits {
+            Some(limits) => limits.clamp(angle),
+            None => wrap_angle(angle),
+        }
+    }
+}
+
+/// `angle` wrapped into `[-π, π]`.
+#[inline]
+#[must_use]
+pub fn wrap_angle(angle: f32) -> f32 {
+    if (-PI..=PI).contains(&angle) {
+        angle
+    } else {
+        (angle + PI).rem_euclid(2.0 * PI) - PI
+    }
+}
+
+/// A serial chain of revolute joints from a root frame to an effector.
+///
+/// Joints are stored parent before child; joint `i` hangs on joint `i - 1` and joint 0 on
+/// [`root`](Self::root). The effector is a point fixed on the last joint's frame. The per-joint
+/// arrays that the solver fills ([`joint_frames`](Self::joint_frames),
+/// [`jacobian`](Self::jacobian)) are indexed like [`joints`](Self::joints), so a tree with several
+/// effectors is the same arrays plus a parent index per joint.
+///
+/// # Example
+/// ```
+/// use jacobian_ik::{Chain, Joint, glam::Vec3};
+///
+/// // A planar two-bone arm along +X, bending about +Z.
+/// let chain = Chain::new(
+///     vec![
+///         Joint::revolute(Vec3::ZERO, Vec3::Z),
+///         Joint::revolute(Vec3::X, Vec3::Z),
+///     ],
+///     Vec3::X,
+/// );
+/// assert!((chain.effector_position() - Vec3::new(2.0, 0.0, 0.0)).length() < 1e-6);
+/// assert_eq!(chain.reach(), 2.0);
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct Chain {
+    /// World frame that joint 0 hangs on.
+    pub root: Frame,
+    /// The joints, parent before child.
+    pub joints: Vec<Joint>,
+    /// Effector position in the last joint's frame (the tip of the last bone).
+    pub effector: Vec3,
+}
+
+impl Chain {
+    /// A chain at the world origin.
+    #[must_use]
+    pub fn new(joints: Vec<Joint>, effector: Vec3) -> Self {
+        Self {
+            root: Frame::IDENTITY,
+            joints,
+            effector,
+        }
+    }
+
+    /// This chain with another root frame.
+    #[must_use]
+    pub fn with_root(mut self, root: Frame) -> Self {
+        self.root = root;
+        self
+    }
+
+    /// The assignment's 4-DOF arm: a base yaw `θ0` about +Y at the root, then three pitch joints
+    /// `θ1..θ3` about +Z, with bones of lengths `l0, l1, l2` along local +X.
+    ///
+    /// Its effector is at `f(θ, l) = P + (cos θ0·R, S, −sin θ0·R)` where
+    /// `R = l0 cos θ1 + l1 cos(θ1+θ2) + l2 cos(θ1+θ2+θ3)` and
+    /// `S = l0 sin θ1 + l1 sin(θ1+θ2) + l2 sin(θ1+θ2+θ3)`.
+    ///
+    /// # Example
+    /// ```
+    /// use jacobian_ik::{Chain, glam::Vec3};
+    ///
+    /// let arm = Chain::arm([1.0, 0.8, 0.6]);
+    /// assert_eq!(arm.joints.len(), 4);
+    /// assert!((arm.effector_position() - Vec3::new(2.4, 0.0, 0.0)).length() < 1e-6);
+    /// ```
+    #[must_use]
+    pub fn arm(lengths: [f32; 3]) -> Self {
+        let [l0, l1, l2] = lengths;
+        Self::new(
+            vec![
+                Joint::revolute(Vec3::ZERO, Vec3::Y),
+                Joint::revolute(Vec3::ZERO, Vec3::Z),
+                Joint::revolute(Vec3::new(l0, 0.0, 0.0), Vec3::Z),
+                Joint::revolute(Vec3::new(l1, 0.0, 0.0), Vec3::Z),
+            ],
+            Vec3::new(l2, 0.0, 0.0),
+        )
+    }
+
+    /// Number of joints (degrees of freedom).
+    #[inline]
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Whether the chain has no joints.
+    #[inline]
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.joints.is_empty()
+    }
+
+    /// Copies the joint angles into `out` (which must have [`len`](Self::len) elements).
+    pub fn angles_into(&self, out: &mut [f32]) {
+        for (o, j) in out.iter_mut().zip(&self.joints) {
+            *o = j.angle;
+        }
+    }
+
+    /// Sets the joint angles from `angles` (taken in order; extra values are ignored).
+    pub fn set_angles(&mut self, angles: &[f32]) {
+        for (j, &a) in self.joints.iter_mut().zip(angles) {
+            j.angle = a;
+        }
+    }
+
+    /// Checks that the chain can be solved: at least one joint, unit axes, finite values, valid
+    /// limits, no coordinate beyond [`MAX_COORDINATE`](crate::MAX_COORDINATE).
+    ///
+    /// # Errors
+    /// The first problem found, naming the joint.
+    pub fn validate(&self) -> Result<(), IkError> {
+        if self.joints.is_empty() {
+            return Err(IkError::EmptyChain);
+        }
+        if !self.root.is_finite() || !in_range(self.root.translation) {
+            return Err(IkError::NonFiniteRoot);
+        }
+        for (index, joint) in self.joints.iter().enumerate() {
+            if !joint.offset.is_finite()
+                || !in_range(joint.offset)
+                || !joint.rest.is_finite()
+                || !joint.angle.is_finite()
+            {
+                return Err(IkError::NonFiniteJoint { index });
+            }
+            if !joint.axis.is_finite() || (joint.axis.length_squared() - 1.0).abs() > 1e-3 {
+                return Err(IkError::InvalidAxis { index });
+            }
+            if joint.limits.is_some_and(|l| !l.is_valid()) {
+                return Err(IkError::InvalidLimits { index });
+            }
+        }
+        if !self.effector.is_finite() || !in_range(self.effector) {
+            return Err(IkError::NonFiniteJoint {
+                index: self.joints.len() - 1,
+            });
+        }
+        Ok(())
+    }
+
+    /// Longest distance the effector can be from joint 0's pivot: the sum of the bone lengths
+    /// after it. A target farther than this from [`base`](Self::base) cannot be reached.
+    #[must_use]
+    pub fn reach(&self) -> f32 {
+        self.joints.iter().skip(1).map(|j| j.offset.length()).sum::<f32>() + self.effector.length()
+    }
+
+    /// World position of joint 0's pivot, the point the chain reaches out from.
+    #[must_use]
+    pub fn base(&self) -> Vec3 {
+        match self.joints.first() {
+            Some(j) => self.root.transform_point(j.offset),
+            None => self.root.translation,
+        }
+    }
+
+    /// Forward kinematics: writes each joint's world frame into `frames` (translation = the
+    /// joint's pivot, rotation = including its own angle) and returns the effector's world
+    /// position.
+    ///
+    /// # Panics
+    /// If `frames` is shorter than [`len`](Self::len).
+    pub fn joint_frames(&self, frames: &mut [Frame]) -> Vec3 {
+        assert!(
+            frames.len() >= self.joints.len(),
+            "joint_frames needs one frame per joint ({} < {})",
+            frames.len(),
+            self.joints.len()
+        );
+        let mut parent = self.root;
+        for (joint, frame) in self.joints.iter().zip(frames.iter_mut()) {
+            parent = parent.mul_frame(&joint.local_frame());
+            *frame = parent;
+        }
+        parent.transform_point(self.effector)
+    }
+
+    /// The effector's world position (forward kinematics without keeping the frames).
+    #[must_use]
+    pub fn effector_position(&self) -> Vec3 {
+        let mut parent = self.root;
+        for joint in &self.joints {
+            parent = parent.mul_frame(&joint.local_frame());
+        }
+        parent.transform_point(self.effector)
+    }
+
+    /// The positional Jacobian `∂effector/∂θ`, one column per joint: `aᵢ × (p − pᵢ)` with `aᵢ` the
+    /// joint's world axis, `pᵢ` its pivot and `p` the effector, all from
+    /// [`joint_frames`](Self::joint_frames).
+    ///
+    /// # Panics
+    /// If `frames` or `columns` is shorter than [`len`](Self::len).
+    pub fn jacobian(&self, frames: &[Frame], effector: Vec3, columns: &mut [Vec3]) {
+        let n = self.joints.len();
+        assert!(
+            frames.len() >= n && columns.len() >= n,
+            "jacobian needs one frame and one column per joint"
+        );
+        for ((joint, frame), column) in self.joints.iter().zip(frames).zip(columns.iter_mut()) {
+            // Turning about its own axis leaves the axis where it is, so the world axis is the
+            // joint's full world rotation applied to the local axis.
+            let axis = frame.rotation * joint.axis;
+            *column = axis.cross(effector - frame.translation);
+        }
+    }
+}
+
+#[inline]
+fn in_range(v: Vec3) -> bool {
+    v.abs().max_element() <= crate::MAX_COORDINATE
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_angle_keeps_the_turn_and_bounds_the_value() {
+        for &a in &[0.0f32, 1.0, -3.0, 3.5, -7.0, 100.0, -1000.25] {
+            let w = wrap_angle(a);
+            assert!((-PI..=PI).contains(&w), "wrap_angle({a}) = {w} is outside [-π, π]");
+            let (s0, c0) = a.sin_cos();
+            let (s1, c1) = w.sin_cos();
+            assert!(
+                (s0 - s1).abs() < 1e-3 && (c0 - c1).abs() < 1e-3,
+                "wrap_angle({a}) = {w} is another turn"
+            );
+        }
+    }
+
+    #[test]
+    fn validate_names_the_broken_joint() {
+        let mut arm = Chain::arm([1.0, 1.0, 1.0]);
+        assert_eq!(arm.validate(), Ok(()));
+        arm.joints[2].angle = f32::NAN;
+        assert_eq!(arm.validate(), Err(IkError::NonFiniteJoint { index: 2 }));
+        arm.joints[2].angle = 0.0;
+        arm.joints[1].axis = Vec3::ZERO;
+        assert_eq!(arm.validate(), Err(IkError::InvalidAxis { index: 1 }));
+        arm.joints[1].axis = Vec3::Z;
+        arm.joints[3].limits = Some(AngleLimits::new(1.0, -1.0));
+        assert_eq!(arm.validate(), Err(IkError::InvalidLimits { index: 3 }));
+        assert_eq!(Chain::new(vec![], Vec3::X).validate(), Err(IkError::EmptyChain));
+    }
+
+    #[test]
+    fn reach_of_the_arm_is_the_sum_of_its_bones() {
+        let arm = Chain::arm([1.0, 0.8, 0.6]);
+        assert!((arm.reach() - 2.4).abs() < 1e-6, "reach {}", arm.reach());
+    }
+}

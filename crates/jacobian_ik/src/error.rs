@@ -1,0 +1,48 @@
+//! What can go wrong before a solve starts.
+
+/// Why a chain or a target cannot be solved. When a solver returns one of these, the chain's
+/// angles are exactly what they were before the call.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum IkError {
+    /// The chain has no joints, so nothing can move.
+    ///
+    /// To fix this error, give the chain at least one [`Joint`](crate::Joint).
+    #[error("the chain has no joints; add at least one joint before solving")]
+    EmptyChain,
+    /// The target has a NaN or infinite coordinate, or one beyond
+    /// [`MAX_COORDINATE`](crate::MAX_COORDINATE).
+    ///
+    /// To fix this error, check where the target position comes from (a division by zero, an
+    /// uninitialised transform, an entity far outside the world).
+    #[error("the target position is NaN, infinite or beyond ±1e15; the pose was left unchanged")]
+    NonFiniteTarget,
+    /// The root frame has a NaN or infinite value, or a coordinate beyond
+    /// [`MAX_COORDINATE`](crate::MAX_COORDINATE).
+    #[error("the chain's root frame is NaN, infinite or beyond ±1e15; the pose was left unchanged")]
+    NonFiniteRoot,
+    /// A joint's offset, rest rotation or angle (or the effector offset, reported on the last
+    /// joint) is NaN, infinite or beyond [`MAX_COORDINATE`](crate::MAX_COORDINATE).
+    #[error("joint {index} has a NaN or infinite offset, rotation or angle; the pose was left unchanged")]
+    NonFiniteJoint {
+        /// Index of the joint in the chain.
+        index: usize,
+    },
+    /// A joint's axis is not a unit vector (zero, NaN, or not normalized).
+    ///
+    /// To fix this error, build joints with [`Joint::revolute`](crate::Joint::revolute), which
+    /// normalizes the axis, and give it a non-zero axis.
+    #[error("joint {index} has a zero, non-finite or non-unit rotation axis")]
+    InvalidAxis {
+        /// Index of the joint in the chain.
+        index: usize,
+    },
+    /// A joint's limits are not finite or have `min > max`.
+    #[error("joint {index} has angle limits with min > max or a non-finite bound")]
+    InvalidLimits {
+        /// Index of the joint in the chain.
+        index: usize,
+    },
+    /// The solver's settings are unusable: a negative or NaN damping, tolerance or step clamp.
+    #[error("the solver settings have a negative or NaN damping, tolerance or step clamp")]
+    InvalidSettings,
+}

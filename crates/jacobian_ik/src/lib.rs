@@ -1,0 +1,24 @@
+#![doc = include_str!("../README.md")]
+
+mod chain;
+mod error;
+mod frame;
+mod solver;
+mod step;
+
+pub use chain::{AngleLimits, Chain, Joint, wrap_angle};
+pub use error::IkError;
+pub use frame::Frame;
+pub use solver::{MAX_COORDINATE, Method, SolveReport, Solver, SolverSettings, StopReason};
+pub use step::{DAMPING_FLOOR, damped_least_squares_step, jacobian_transpose_step};
+
+/// The glam this crate is built on (the one Bevy 0.19 uses), so users need not pin it themselves.
+pub use glam;
+
+/// Everything a typical user needs: `use jacobian_ik::prelude::*;`.
+pub mod prelude {
+    pub use crate::{
+        AngleLimits, Chain, Frame, IkError, Joint, Method, SolveReport, Solver, SolverSettings,
+        StopReason,
+    };
+}

@@ -1,0 +1,11 @@
+//! Integration tests of `jacobian_ik` against independent oracles: the assignment's explicit
+//! formulas, finite differences in `f64`, and statistics over many random cases. One test binary,
+//! one module per concern.
+
+mod arm_formula;
+mod bad_input;
+mod convergence;
+mod finite_differences;
+mod no_allocation;
+mod properties;
+mod rng;
