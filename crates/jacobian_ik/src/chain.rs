@@ -283,7 +283,12 @@ impl Chain {
     /// after it. A target farther than this from [`base`](Self::base) cannot be reached.
     #[must_use]
     pub fn reach(&self) -> f32 {
-        self.joints.iter().skip(1).map(|j| j.offset.length()).sum::<f32>() + self.effector.length()
+        self.joints
+            .iter()
+            .skip(1)
+            .map(|j| j.offset.length())
+            .sum::<f32>()
+            + self.effector.length()
     }
 
     /// World position of joint 0's pivot, the point the chain reaches out from.
@@ -360,7 +365,10 @@ mod tests {
     fn wrap_angle_keeps_the_turn_and_bounds_the_value() {
         for &a in &[0.0f32, 1.0, -3.0, 3.5, -7.0, 100.0, -1000.25] {
             let w = wrap_angle(a);
-            assert!((-PI..=PI).contains(&w), "wrap_angle({a}) = {w} is outside [-π, π]");
+            assert!(
+                (-PI..=PI).contains(&w),
+                "wrap_angle({a}) = {w} is outside [-π, π]"
+            );
             let (s0, c0) = a.sin_cos();
             let (s1, c1) = w.sin_cos();
             assert!(
@@ -382,7 +390,10 @@ mod tests {
         arm.joints[1].axis = Vec3::Z;
         arm.joints[3].limits = Some(AngleLimits::new(1.0, -1.0));
         assert_eq!(arm.validate(), Err(IkError::InvalidLimits { index: 3 }));
-        assert_eq!(Chain::new(vec![], Vec3::X).validate(), Err(IkError::EmptyChain));
+        assert_eq!(
+            Chain::new(vec![], Vec3::X).validate(),
+            Err(IkError::EmptyChain)
+        );
     }
 
     #[test]

@@ -22,7 +22,9 @@ pub enum IkError {
     NonFiniteRoot,
     /// A joint's offset, rest rotation or angle (or the effector offset, reported on the last
     /// joint) is NaN, infinite or beyond [`MAX_COORDINATE`](crate::MAX_COORDINATE).
-    #[error("joint {index} has a NaN or infinite offset, rotation or angle; the pose was left unchanged")]
+    #[error(
+        "joint {index} has a NaN or infinite offset, rotation or angle; the pose was left unchanged"
+    )]
     NonFiniteJoint {
         /// Index of the joint in the chain.
         index: usize,

@@ -256,7 +256,9 @@ impl Solver {
             base + (target - base) * (reach / distance)
         };
         let initial_error = chain.effector_position().distance(target);
-        let max_error = settings.max_error_step.min(2.0 * reach.max(f32::MIN_POSITIVE));
+        let max_error = settings
+            .max_error_step
+            .min(2.0 * reach.max(f32::MIN_POSITIVE));
         let min_lambda = settings.damping.min(MIN_DAMPING * reach);
         // Changes of the error smaller than this are rounding, not a worse pose.
         let noise = 1e-7 * reach;
@@ -369,7 +371,10 @@ impl Solver {
             }
         }
         if progress.scaled {
-            delta.iter_mut().zip(scales.iter()).for_each(|(d, s)| *d *= s);
+            delta
+                .iter_mut()
+                .zip(scales.iter())
+                .for_each(|(d, s)| *d *= s);
         }
         let largest = delta.iter().fold(0.0f32, |m, d| m.max(d.abs()));
         let mut scale = progress.step_scale;
@@ -415,7 +420,11 @@ fn is_stuck(columns: &[Vec3], e: Vec3) -> bool {
 fn normalize_columns(columns: &mut [Vec3], scales: &mut [f32]) {
     for (c, s) in columns.iter_mut().zip(scales.iter_mut()) {
         let length = c.length();
-        *s = if length > f32::MIN_POSITIVE { 1.0 / length } else { 0.0 };
+        *s = if length > f32::MIN_POSITIVE {
+            1.0 / length
+        } else {
+            0.0
+        };
         *c *= *s;
     }
 }

@@ -108,7 +108,7 @@ fn solve_symmetric(a: &Mat3, b: Vec3) -> Option<Vec3> {
     let r1 = a.z_axis.cross(a.x_axis);
     let r2 = a.x_axis.cross(a.y_axis);
     let det = a.x_axis.dot(r0);
-    if !(det > f32::MIN_POSITIVE) || !det.is_finite() {
+    if det <= f32::MIN_POSITIVE || !det.is_finite() {
         return None;
     }
     let y = Vec3::new(r0.dot(b), r1.dot(b), r2.dot(b)) / det;
@@ -129,6 +129,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)] // Gaussian elimination reads best with indices.
     fn dls_matches_the_primal_form() {
         // (JᵀJ + λ²I)⁻¹ Jᵀe solved directly (4×4, Gaussian elimination in f64) must equal the
         // Jᵀ (JJᵀ + λ²I)⁻¹ e form the function uses.
@@ -139,7 +140,8 @@ mod tests {
         let mut m = [[0.0f64; 5]; 4];
         for i in 0..n {
             for j in 0..n {
-                m[i][j] = f64::from(cols[i].dot(cols[j])) + if i == j { lambda * lambda } else { 0.0 };
+                m[i][j] =
+                    f64::from(cols[i].dot(cols[j])) + if i == j { lambda * lambda } else { 0.0 };
             }
             m[i][n] = f64::from(cols[i].dot(e));
         }
@@ -177,7 +179,10 @@ mod tests {
         let jte: Vec<f32> = cols.iter().map(|c| c.dot(e)).collect();
         let jjte: Vec3 = cols.iter().zip(&jte).map(|(c, g)| *c * *g).sum();
         let expected = e.dot(jjte) / jjte.dot(jjte);
-        assert!((alpha - expected).abs() < 1e-6, "alpha {alpha} vs {expected}");
+        assert!(
+            (alpha - expected).abs() < 1e-6,
+            "alpha {alpha} vs {expected}"
+        );
         for i in 0..4 {
             assert!((delta[i] - expected * jte[i]).abs() < 1e-6, "Δθ{i}");
         }

@@ -25,7 +25,11 @@ fn run(method: Method, cases: usize, seed: u64) -> Stats {
         ..SolverSettings::default()
     }
     .with_tolerance(tolerance)
-    .with_max_iterations(if method == Method::JacobianTranspose { 2000 } else { 100 });
+    .with_max_iterations(if method == Method::JacobianTranspose {
+        2000
+    } else {
+        100
+    });
     let mut solver = Solver::new(settings);
     let mut stats = Stats {
         converged: 0,
@@ -50,8 +54,6 @@ fn run(method: Method, cases: usize, seed: u64) -> Stats {
             stats.iterations.push(report.iterations);
             if report.iterations <= 50 {
                 stats.within_50 += 1;
-            } else if std::env::var_os("IK_SLOW").is_some() {
-                println!("slow {} {} {} {} {} {} {}", start[0], start[1], start[2], start[3], target.x, target.y, target.z);
             }
         } else if stats.failures.len() < 10 {
             stats.failures.push(format!(
@@ -86,7 +88,12 @@ fn dls_reaches_every_reachable_target() {
     let stats = run(Method::DampedLeastSquares, CASES, 1);
     let line = summary("DLS", &stats, CASES);
     println!("{line}");
-    assert_eq!(stats.converged, CASES, "{line}\n{}", stats.failures.join("\n"));
+    assert_eq!(
+        stats.converged,
+        CASES,
+        "{line}\n{}",
+        stats.failures.join("\n")
+    );
     assert!(
         stats.within_50 as f64 >= 0.999 * CASES as f64,
         "fewer than 99.9 % within 50 iterations: {line}"
@@ -116,7 +123,11 @@ fn unreachable_target_ends_stretched_toward_it() {
         let target = direction * rng.range(2.5, 50.0);
         arm.set_angles(&rng.angles::<4>());
         let report = solver.solve(&mut arm, target).expect("finite input");
-        assert_eq!(report.stop, StopReason::Unreachable, "{report:?} for {target}");
+        assert_eq!(
+            report.stop,
+            StopReason::Unreachable,
+            "{report:?} for {target}"
+        );
         let effector = arm.effector_position();
         assert!(effector.is_finite());
         // Stretched: the effector is a full reach from the base, on the line to the target.
@@ -137,7 +148,13 @@ fn singular_starts_are_escaped() {
     // Stretched straight along +X (every Jacobian column ⟂ the arm) with targets on that axis,
     // inside the reach and behind the base: Jᵀe = 0, the classic saddle.
     for method in [Method::DampedLeastSquares, Method::JacobianTranspose] {
-        for target in [Vec3::X * 1.0, Vec3::X * 2.0, Vec3::X * -1.5, Vec3::Y * 2.0, Vec3::ZERO] {
+        for target in [
+            Vec3::X * 1.0,
+            Vec3::X * 2.0,
+            Vec3::X * -1.5,
+            Vec3::Y * 2.0,
+            Vec3::ZERO,
+        ] {
             let mut arm = Chain::arm(LENGTHS);
             let settings = SolverSettings {
                 method,
@@ -145,8 +162,13 @@ fn singular_starts_are_escaped() {
             }
             .with_tolerance(2.4e-4)
             .with_max_iterations(1000);
-            let report = Solver::new(settings).solve(&mut arm, target).expect("finite input");
-            assert!(report.converged(), "{method:?} from the stretched pose to {target}: {report:?}");
+            let report = Solver::new(settings)
+                .solve(&mut arm, target)
+                .expect("finite input");
+            assert!(
+                report.converged(),
+                "{method:?} from the stretched pose to {target}: {report:?}"
+            );
             assert!(arm.joints.iter().all(|j| j.angle.is_finite()));
         }
     }

@@ -1,1 +1,76 @@
-//! todo
+//! After the first solve, solving allocates nothing: counted by a global allocator.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use jacobian_ik::glam::Vec3;
+use jacobian_ik::{Chain, Method, Solver, SolverSettings};
+
+use crate::finite_differences::random_chain;
+use crate::rng::Rng;
+
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; it only counts.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+#[test]
+fn steady_state_solves_do_not_allocate() {
+    let mut rng = Rng::new(30);
+    let mut chains: Vec<Chain> = (0..20)
+        .map(|i| random_chain(&mut rng, 1 + i % 16))
+        .collect();
+    chains.push(Chain::arm([1.0, 0.8, 0.6]));
+    let targets: Vec<Vec3> = (0..200)
+        .map(|_| rng.direction() * rng.range(0.0, 10.0))
+        .collect();
+    for method in [Method::DampedLeastSquares, Method::JacobianTranspose] {
+        let mut solver = Solver::new(SolverSettings {
+            method,
+            ..SolverSettings::default()
+        });
+        // The first solve of the longest chain sizes the workspace.
+        solver
+            .solve(&mut chains[15], Vec3::X)
+            .expect("finite input");
+        let before = allocations();
+        for (i, target) in targets.iter().enumerate() {
+            let chain = &mut chains[i % 21];
+            solver.solve(chain, *target).expect("finite input");
+        }
+        let during = allocations() - before;
+        assert_eq!(
+            during, 0,
+            "{method:?}: {during} allocations in 200 warm solves"
+        );
+    }
+}
