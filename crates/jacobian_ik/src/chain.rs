@@ -159,7 +159,7 @@ pub fn wrap_angle(angle: f32) -> f32 {
 /// assert!((chain.effector_position() - Vec3::new(2.0, 0.0, 0.0)).length() < 1e-6);
 /// assert_eq!(chain.reach(), 2.0);
 /// ```
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Chain {
     /// World frame that joint 0 hangs on.
     pub root: Frame,

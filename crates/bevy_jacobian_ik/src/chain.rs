@@ -1,0 +1,215 @@
+//! Building a solver chain from the entity hierarchy, with transforms read fresh from
+//! [`Transform`]s (a [`GlobalTransform`] is a frame stale inside the fixed schedule).
+
+use bevy::math::Affine3A;
+use bevy::prelude::*;
+use jacobian_ik::{Chain, IkError, Solver};
+
+use crate::Joint;
+
+/// Deeper than this, a hierarchy walk assumes a `ChildOf` cycle.
+const MAX_DEPTH: usize = 4096;
+
+/// The read-only view of the hierarchy the chain builder walks.
+pub(crate) type Hierarchy<'w, 's> = Query<
+    'w,
+    's,
+    (
+        &'static Transform,
+        Option<&'static ChildOf>,
+        Option<&'static Joint>,
+    ),
+>;
+
+/// The solver's view of one chain, rebuilt from the hierarchy every step; on every
+/// [`IkEffector`](crate::IkEffector).
+///
+/// It is public so that games and tools can read what the solver saw: the joint entities, the
+/// [`Chain`] in the space of the chain's parent, and the frame that maps that space to the world.
+#[derive(Component, Reflect, Default, Debug, Clone)]
+#[reflect(Component, Default, Debug)]
+pub struct IkChain {
+    #[reflect(ignore)]
+    pub(crate) joints: Vec<Entity>,
+    #[reflect(ignore)]
+    pub(crate) chain: Chain,
+    #[reflect(ignore)]
+    pub(crate) solver: Solver,
+    #[reflect(ignore)]
+    pub(crate) parent_to_world: Affine3A,
+    /// The target in the chain parent's space, when there is one this step.
+    #[reflect(ignore)]
+    pub(crate) target_local: Option<Vec3>,
+    /// The target in world space, when there is one this step.
+    #[reflect(ignore)]
+    pub(crate) target_world: Option<Vec3>,
+    /// Whether the last solve moved the angles (they must be written back).
+    #[reflect(ignore)]
+    pub(crate) solved: bool,
+    /// The problem that was last warned about, so each one is logged once.
+    #[reflect(ignore)]
+    pub(crate) warned: Option<ChainProblem>,
+}
+
+impl IkChain {
+    /// The joint entities, from the top of the chain to the effector.
+    #[must_use]
+    pub fn joints(&self) -> &[Entity] {
+        &self.joints
+    }
+
+    /// The chain as the solver sees it, in the space of the entity above the top joint (its
+    /// [`Chain::root`] is the identity there).
+    #[must_use]
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// Maps the chain parent's space to world space.
+    #[must_use]
+    pub fn parent_to_world(&self) -> Affine3A {
+        self.parent_to_world
+    }
+
+    /// The world position this chain was last asked to reach.
+    #[must_use]
+    pub fn target(&self) -> Option<Vec3> {
+        self.target_world
+    }
+
+    /// The problem that keeps this chain from solving, if any (it was logged once when it
+    /// appeared). `None` once the chain solves again.
+    #[must_use]
+    pub fn problem(&self) -> Option<ChainProblem> {
+        self.warned
+    }
+
+    /// The effector's world position after the last step.
+    #[must_use]
+    pub fn effector_world(&self) -> Vec3 {
+        self.parent_to_world
+            .transform_point3(self.chain.effector_position())
+    }
+}
+
+/// Why a chain could not be solved this step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum ChainProblem {
+    /// No ancestor of the effector has a [`Joint`].
+    #[error(
+        "effector {0} has no Joint among its ancestors; to fix this, spawn it as a descendant of the chain's last joint"
+    )]
+    NoJoints(Entity),
+    /// The `ChildOf` chain above this entity loops or is absurdly deep.
+    #[error("the hierarchy above {0} has a ChildOf cycle (or is over 4096 levels deep)")]
+    Cycle(Entity),
+    /// The chain's parent has a zero (non-invertible) scale, so world targets cannot be mapped
+    /// into its space.
+    #[error("the parent of the chain ending at {0} has a zero or non-finite scale")]
+    SingularParent(Entity),
+    /// The solver rejected the input (a NaN target, a NaN joint, bad settings).
+    #[error("the chain ending at {effector} cannot be solved: {error}")]
+    Solver {
+        /// The effector.
+        effector: Entity,
+        /// What the solver said.
+        error: IkError,
+    },
+    /// Several [`IkTarget`](crate::IkTarget)s name this effector; the lowest entity is used.
+    #[error("several IkTargets name effector {effector}; using the one on {used}")]
+    SharedTarget {
+        /// The effector.
+        effector: Entity,
+        /// The target entity that is used.
+        used: Entity,
+    },
+}
+
+/// The world transform of `entity`, composed from the `Transform`s of it and its ancestors.
+pub(crate) fn world_affine(
+    hierarchy: &Hierarchy,
+    entity: Entity,
+) -> Result<Affine3A, ChainProblem> {
+    let mut affine = Affine3A::IDENTITY;
+    let mut node = Some(entity);
+    for _ in 0..MAX_DEPTH {
+        let Some(current) = node else {
+            return Ok(affine);
+        };
+        match hierarchy.get(current) {
+            Ok((transform, parent, _)) => {
+                affine = transform.compute_affine() * affine;
+                node = parent.map(ChildOf::parent);
+            }
+            // An ancestor without a transform (or a dangling parent) ends the walk.
+            Err(_) => return Ok(affine),
+        }
+    }
+    Err(ChainProblem::Cycle(entity))
+}
+
+impl IkChain {
+    /// Rebuilds the chain ending at `effector` from the hierarchy, reusing this chain's buffers.
+    pub(crate) fn rebuild(
+        &mut self,
+        hierarchy: &Hierarchy,
+        effector: Entity,
+        max_joints: Option<u32>,
+    ) -> Result<(), ChainProblem> {
+        self.joints.clear();
+        self.chain.joints.clear();
+        self.chain.root = jacobian_ik::Frame::IDENTITY;
+
+        // From the effector up to the last joint: those transforms place the effector on it.
+        let Ok((transform, mut parent, _)) = hierarchy.get(effector) else {
+            return Err(ChainProblem::NoJoints(effector));
+        };
+        let mut tip = transform.compute_affine();
+        let mut depth = 0;
+        let mut node = loop {
+            depth += 1;
+            if depth > MAX_DEPTH {
+                return Err(ChainProblem::Cycle(effector));
+            }
+            let Some(current) = parent.map(ChildOf::parent) else {
+                return Err(ChainProblem::NoJoints(effector));
+            };
+            let Ok((transform, next, joint)) = hierarchy.get(current) else {
+                return Err(ChainProblem::NoJoints(effector));
+            };
+            if joint.is_some() {
+                break Some(current);
+            }
+            tip = transform.compute_affine() * tip;
+            parent = next;
+        };
+        self.chain.effector = Vec3::from(tip.translation);
+
+        // The joints, collected tip first.
+        let limit = max_joints.map_or(usize::MAX, |m| m as usize);
+        while let Some(current) = node {
+            if self.joints.len() >= limit {
+                break;
+            }
+            let Ok((transform, next, Some(joint))) = hierarchy.get(current) else {
+                break;
+            };
+            if self.joints.len() > MAX_DEPTH {
+                return Err(ChainProblem::Cycle(effector));
+            }
+            self.joints.push(current);
+            self.chain
+                .joints
+                .push(joint.to_solver(transform.translation));
+            node = next.map(ChildOf::parent);
+        }
+        self.joints.reverse();
+        self.chain.joints.reverse();
+
+        self.parent_to_world = match node {
+            Some(parent) => world_affine(hierarchy, parent)?,
+            None => Affine3A::IDENTITY,
+        };
+        Ok(())
+    }
+}

@@ -1,0 +1,322 @@
+//! The components a game puts on its entities, and the report the solver leaves on them.
+
+use bevy::ecs::lifecycle::HookContext;
+use bevy::ecs::world::DeferredWorld;
+use bevy::prelude::*;
+use jacobian_ik::{Method, SolverSettings, StopReason};
+
+use crate::IkChain;
+
+/// A revolute joint on a bone entity: the bone turns about [`axis`](Self::axis) by
+/// [`angle`](Self::angle), on top of the rotation it had when the joint was added (its rest pose).
+///
+/// Bones are ordinary entities in a [`ChildOf`] hierarchy. The plugin owns the rotation of a
+/// joint's [`Transform`]: every step it writes `rest * Quat::from_axis_angle(axis, angle)` there,
+/// so to pose a joint by hand (forward kinematics) set [`angle`](Self::angle), not the
+/// `Transform`. The translation stays the game's: it is the bone from the parent joint to this
+/// one, and changing it at run time changes the bone's length for the solver too.
+///
+/// Joints should have unit scale (glTF rigs do); a scale on the chain's ancestors is fine.
+///
+/// # Example
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_jacobian_ik::prelude::*;
+///
+/// let mut world = World::new();
+/// // An elbow one unit along its parent's +X, bending about +Z, at most ±2 rad.
+/// let elbow = world
+///     .spawn((Joint::new(Vec3::Z).with_limits(-2.0, 2.0), Transform::from_xyz(1.0, 0.0, 0.0)))
+///     .id();
+/// assert_eq!(world.get::<Joint>(elbow).unwrap().rest, Quat::IDENTITY);
+/// ```
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
+#[require(Transform, JointPose)]
+#[component(on_add = capture_rest_pose)]
+pub struct Joint {
+    /// Unit rotation axis in the bone's rest frame.
+    pub axis: Vec3,
+    /// Current angle about [`axis`](Self::axis) in radians, measured from the rest pose. The
+    /// solver writes it; set it yourself to pose the joint without IK.
+    pub angle: f32,
+    /// Optional bounds on [`angle`](Self::angle).
+    pub limits: Option<JointLimits>,
+    /// The bone's rotation relative to its parent at angle 0. Captured from the entity's
+    /// `Transform` when the joint is added.
+    pub rest: Quat,
+}
+
+impl Default for Joint {
+    fn default() -> Self {
+        Self::new(Vec3::Z)
+    }
+}
+
+impl Joint {
+    /// A joint turning about `axis` (normalized here; a zero axis becomes +Z).
+    #[must_use]
+    pub fn new(axis: Vec3) -> Self {
+        Self {
+            axis: axis.try_normalize().unwrap_or(Vec3::Z),
+            angle: 0.0,
+            limits: None,
+            rest: Quat::IDENTITY,
+        }
+    }
+
+    /// This joint with an initial angle (radians).
+    #[must_use]
+    pub fn with_angle(mut self, angle: f32) -> Self {
+        self.angle = angle;
+        self
+    }
+
+    /// This joint limited to `min..=max` radians.
+    #[must_use]
+    pub fn with_limits(mut self, min: f32, max: f32) -> Self {
+        self.limits = Some(JointLimits { min, max });
+        self
+    }
+
+    /// The bone's rotation relative to its parent at the current angle.
+    #[inline]
+    #[must_use]
+    pub fn rotation(&self) -> Quat {
+        self.rest * Quat::from_axis_angle(self.axis, self.angle)
+    }
+
+    /// The same joint in the solver's terms, for a bone at `offset` from its parent.
+    #[must_use]
+    pub fn to_solver(&self, offset: Vec3) -> jacobian_ik::Joint {
+        jacobian_ik::Joint {
+            offset,
+            rest: self.rest,
+            axis: self.axis,
+            angle: self.angle,
+            limits: self
+                .limits
+                .map(|l| jacobian_ik::AngleLimits::new(l.min, l.max)),
+        }
+    }
+}
+
+fn capture_rest_pose(mut world: DeferredWorld, context: HookContext) {
+    let rotation = world
+        .get::<Transform>(context.entity)
+        .map_or(Quat::IDENTITY, |t| t.rotation);
+    if let Some(mut joint) = world.get_mut::<Joint>(context.entity) {
+        joint.rest = rotation;
+    }
+    if let Some(mut pose) = world.get_mut::<JointPose>(context.entity) {
+        *pose = JointPose {
+            previous: rotation,
+            current: rotation,
+        };
+    }
+}
+
+/// Inclusive bounds on a [`Joint`]'s angle, radians from the rest pose.
+#[derive(Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Debug, PartialEq)]
+pub struct JointLimits {
+    /// The smallest angle.
+    pub min: f32,
+    /// The largest angle.
+    pub max: f32,
+}
+
+/// The joint's rotation after the last two solver steps, which rendering interpolates between.
+///
+/// Added with every [`Joint`]; the plugin keeps it up to date.
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
+pub struct JointPose {
+    /// Rotation after the step before the last.
+    pub previous: Quat,
+    /// Rotation after the last step: what the fixed schedule sees in the `Transform`.
+    pub current: Quat,
+}
+
+impl Default for JointPose {
+    fn default() -> Self {
+        Self {
+            previous: Quat::IDENTITY,
+            current: Quat::IDENTITY,
+        }
+    }
+}
+
+/// Marks the tip of a chain: the point that reaches for an [`IkTarget`].
+///
+/// Put it on an entity below the last joint (usually a child of the last bone, translated to the
+/// bone's tip). The chain is the joints among its ancestors: the first ancestor with a [`Joint`]
+/// and every consecutive ancestor with one above it, up to
+/// [`max_joints`](Self::max_joints). Entities without a `Joint` between the effector and the
+/// first joint are part of the last bone; one between two joints ends the chain.
+///
+/// The chain is rebuilt from the hierarchy every step, so bones can be re-parented, lengthened or
+/// removed at run time.
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq, Default)]
+#[reflect(Component, Default, Debug, PartialEq)]
+#[require(Transform, IkSettings, IkReport, IkChain)]
+pub struct IkEffector {
+    /// Use at most this many joints above the effector (`None`: all of them). Useful when the
+    /// arm hangs on a spine whose bones are joints too.
+    pub max_joints: Option<u32>,
+}
+
+/// Which update rule a chain solves with.
+#[derive(Reflect, Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[reflect(Debug, PartialEq, Default)]
+pub enum IkMethod {
+    /// `Δθ = α Jᵀe` with `α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩`: cheap, converges linearly.
+    JacobianTranspose,
+    /// `Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e`: few iterations, smooth near singular poses.
+    #[default]
+    DampedLeastSquares,
+}
+
+/// How a chain is solved: put it on the [`IkEffector`] entity (it comes with a default).
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
+pub struct IkSettings {
+    /// The update rule.
+    pub method: IkMethod,
+    /// `λ` for damped least squares, in world length units.
+    pub damping: f32,
+    /// Iterations per solver step (per fixed update). Each step warm-starts from the last pose,
+    /// so a moving target is tracked over several steps.
+    pub iterations: u32,
+    /// Stop iterating once the effector is this close to the target (length units).
+    pub tolerance: f32,
+    /// No joint turns more than this many radians in one iteration.
+    pub max_angle_step: f32,
+    /// Clamp the error vector to this length per iteration (`f32::INFINITY`: off).
+    pub max_error_step: f32,
+    /// Whether the chain solves at all. Off, its joints keep their angles (and still follow
+    /// [`Joint::angle`] when it is set by hand).
+    pub enabled: bool,
+}
+
+impl Default for IkSettings {
+    fn default() -> Self {
+        Self {
+            method: IkMethod::DampedLeastSquares,
+            damping: 0.1,
+            iterations: 10,
+            tolerance: 1e-3,
+            max_angle_step: 0.5,
+            max_error_step: f32::INFINITY,
+            enabled: true,
+        }
+    }
+}
+
+impl IkSettings {
+    /// The same settings for the solver core.
+    #[must_use]
+    pub fn to_solver(&self) -> SolverSettings {
+        SolverSettings {
+            method: match self.method {
+                IkMethod::JacobianTranspose => Method::JacobianTranspose,
+                IkMethod::DampedLeastSquares => Method::DampedLeastSquares,
+            },
+            damping: self.damping,
+            max_iterations: self.iterations,
+            tolerance: self.tolerance,
+            max_error_step: self.max_error_step,
+            max_angle_step: self.max_angle_step,
+        }
+    }
+}
+
+/// Makes this entity's world position the goal of an [`IkEffector`]: put it on any gameplay
+/// entity (a ball, the player, a door knob); wherever it moves, the chain follows.
+///
+/// If several targets name the same effector, the one on the lowest [`Entity`] is used and a
+/// warning is logged once. When the target entity is despawned the chain keeps its last pose.
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Component, Debug, PartialEq)]
+#[require(Transform)]
+pub struct IkTarget {
+    /// The effector that reaches for this entity.
+    pub effector: Entity,
+}
+
+impl IkTarget {
+    /// A target for `effector`.
+    #[must_use]
+    pub fn new(effector: Entity) -> Self {
+        Self { effector }
+    }
+}
+
+/// What the last solver step did for a chain; on every [`IkEffector`].
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
+pub struct IkReport {
+    /// The outcome.
+    pub status: IkStatus,
+    /// Iterations the last step took.
+    pub iterations: u32,
+    /// Distance from the effector to the target after the last step (world units), or NaN when
+    /// there was nothing to measure.
+    pub error: f32,
+    /// Number of joints in the chain.
+    pub joints: u32,
+    /// Solver steps run since the chain appeared.
+    pub steps: u64,
+}
+
+impl Default for IkReport {
+    fn default() -> Self {
+        Self {
+            status: IkStatus::NoTarget,
+            iterations: 0,
+            error: f32::NAN,
+            joints: 0,
+            steps: 0,
+        }
+    }
+}
+
+impl IkReport {
+    /// Whether the effector is within tolerance of its target.
+    #[must_use]
+    pub fn converged(&self) -> bool {
+        self.status == IkStatus::Converged
+    }
+}
+
+/// The outcome of a chain's last solver step.
+#[derive(Reflect, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[reflect(Debug, PartialEq)]
+pub enum IkStatus {
+    /// Within tolerance of the target.
+    Converged,
+    /// Still approaching; the next step continues from here.
+    Solving,
+    /// The target is out of reach; the chain is stretched toward it.
+    Unreachable,
+    /// Stuck short of the target (joint limits, axes that cannot reach it).
+    Stalled,
+    /// No [`IkTarget`] names this effector (or it was despawned): the pose is kept.
+    NoTarget,
+    /// [`IkSettings::enabled`] is off.
+    Disabled,
+    /// The chain could not be solved (no joints, a non-finite target, a broken hierarchy, bad
+    /// settings): the pose is kept and a warning was logged once.
+    Invalid,
+}
+
+impl From<StopReason> for IkStatus {
+    fn from(stop: StopReason) -> Self {
+        match stop {
+            StopReason::Converged => IkStatus::Converged,
+            StopReason::IterationBudget => IkStatus::Solving,
+            StopReason::Stalled => IkStatus::Stalled,
+            StopReason::Unreachable => IkStatus::Unreachable,
+        }
+    }
+}

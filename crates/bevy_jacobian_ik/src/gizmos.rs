@@ -1,0 +1,117 @@
+//! Debug drawing: joints, bones, effectors, targets and the error line.
+
+use bevy::prelude::*;
+
+use crate::{IkChain, IkEffector, Joint};
+
+/// Draws every chain with [`Gizmos`]: add it next to [`IkPlugin`](crate::IkPlugin) (it needs
+/// Bevy's gizmo rendering, which `DefaultPlugins` brings). Configure it with [`IkGizmos`].
+pub struct IkGizmosPlugin;
+
+impl Plugin for IkGizmosPlugin {
+    fn build(&self, app: &mut App) {
+        app.register_type::<IkGizmos>()
+            .init_resource::<IkGizmos>()
+            .add_systems(
+                PostUpdate,
+                draw_chains
+                    .after(bevy::transform::TransformSystems::Propagate)
+                    .run_if(|gizmos: Res<IkGizmos>| gizmos.enabled),
+            );
+    }
+}
+
+/// What [`IkGizmosPlugin`] draws.
+#[derive(Resource, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Resource, Default, Debug, PartialEq)]
+pub struct IkGizmos {
+    /// Draw anything at all.
+    pub enabled: bool,
+    /// A small sphere at each joint pivot, and its axis.
+    pub joints: bool,
+    /// A line along each bone, from pivot to pivot and on to the effector.
+    pub bones: bool,
+    /// A sphere at each effector.
+    pub effector: bool,
+    /// A sphere at each target.
+    pub target: bool,
+    /// A line from each effector to its target.
+    pub error: bool,
+    /// Radius of the joint spheres, world units.
+    pub radius: f32,
+}
+
+impl Default for IkGizmos {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            joints: true,
+            bones: true,
+            effector: true,
+            target: true,
+            error: true,
+            radius: 0.05,
+        }
+    }
+}
+
+fn draw_chains(
+    config: Res<IkGizmos>,
+    chains: Query<(&IkChain, &GlobalTransform), With<IkEffector>>,
+    joints: Query<(&GlobalTransform, &Joint)>,
+    mut gizmos: Gizmos,
+) {
+    let joint_color = Color::srgb(0.95, 0.75, 0.2);
+    let bone_color = Color::srgb(0.3, 0.8, 1.0);
+    let effector_color = Color::srgb(0.2, 1.0, 0.4);
+    let target_color = Color::srgb(1.0, 0.3, 0.3);
+    for (chain, effector) in &chains {
+        let effector = effector.translation();
+        let mut previous: Option<Vec3> = None;
+        for &entity in chain.joints() {
+            let Ok((global, joint)) = joints.get(entity) else {
+                continue;
+            };
+            let pivot = global.translation();
+            if config.joints {
+                gizmos.sphere(
+                    Isometry3d::from_translation(pivot),
+                    config.radius,
+                    joint_color,
+                );
+                let axis = global.rotation() * joint.axis;
+                gizmos.line(pivot, pivot + axis * config.radius * 3.0, joint_color);
+            }
+            if config.bones
+                && let Some(previous) = previous
+            {
+                gizmos.line(previous, pivot, bone_color);
+            }
+            previous = Some(pivot);
+        }
+        if config.bones
+            && let Some(previous) = previous
+        {
+            gizmos.line(previous, effector, bone_color);
+        }
+        if config.effector {
+            gizmos.sphere(
+                Isometry3d::from_translation(effector),
+                config.radius,
+                effector_color,
+            );
+        }
+        if let Some(target) = chain.target() {
+            if config.target {
+                gizmos.sphere(
+                    Isometry3d::from_translation(target),
+                    config.radius * 1.5,
+                    target_color,
+                );
+            }
+            if config.error {
+                gizmos.line(effector, target, target_color);
+            }
+        }
+    }
+}

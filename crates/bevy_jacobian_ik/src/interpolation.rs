@@ -1,0 +1,53 @@
+//! Smooth rendering between fixed steps: joint rotations are interpolated between the results of
+//! the last two solver steps.
+
+use bevy::prelude::*;
+
+use crate::JointPose;
+
+/// Whether rendered joint rotations are interpolated between the last two solver steps.
+///
+/// The solver runs at the fixed rate (64 Hz by default) while frames come at the display's rate;
+/// without interpolation a 60 Hz display shows the arm stepping. With it, every frame shows
+/// `slerp(previous, current, Time<Fixed>::overstep_fraction())`, and the fixed schedule still
+/// sees the solved rotation in the `Transform`. On by default; it only makes sense when
+/// [`IkPlugin`](crate::IkPlugin) runs in a fixed schedule.
+#[derive(Resource, Reflect, Debug, Clone, Copy, PartialEq, Eq)]
+#[reflect(Resource, Default, Debug, PartialEq)]
+pub struct IkInterpolation {
+    /// Interpolate rendered rotations.
+    pub enabled: bool,
+}
+
+impl Default for IkInterpolation {
+    fn default() -> Self {
+        Self { enabled: true }
+    }
+}
+
+pub(crate) fn interpolation_enabled(interpolation: Res<IkInterpolation>) -> bool {
+    interpolation.enabled
+}
+
+/// Before the fixed steps: put the solved rotation back, so fixed-schedule code sees it.
+pub(crate) fn restore_solved_rotations(mut joints: Query<(&JointPose, &mut Transform)>) {
+    joints.par_iter_mut().for_each(|(pose, mut transform)| {
+        if transform.rotation != pose.current {
+            transform.rotation = pose.current;
+        }
+    });
+}
+
+/// After the fixed steps: show the rotation part-way between the last two solver steps.
+pub(crate) fn interpolate_rotations(
+    time: Res<Time<Fixed>>,
+    mut joints: Query<(&JointPose, &mut Transform)>,
+) {
+    let t = time.overstep_fraction();
+    joints.par_iter_mut().for_each(|(pose, mut transform)| {
+        let rotation = pose.previous.slerp(pose.current, t);
+        if transform.rotation != rotation {
+            transform.rotation = rotation;
+        }
+    });
+}

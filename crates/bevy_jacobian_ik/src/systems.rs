@@ -1,0 +1,183 @@
+//! The solver systems: gather the chains and targets, solve, write the joints back.
+
+use bevy::ecs::entity::EntityHashMap;
+use bevy::prelude::*;
+
+use crate::chain::{ChainProblem, Hierarchy, world_affine};
+use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointPose};
+
+/// Which target each effector reaches for this step, and how many name it.
+#[derive(Default)]
+pub(crate) struct TargetClaims {
+    claims: EntityHashMap<(Entity, u32)>,
+    /// Targets already warned about for naming an entity that is not an effector.
+    warned_dangling: EntityHashMap<Entity>,
+}
+
+/// Gathers each chain from the hierarchy and its target's position, all from fresh `Transform`s.
+pub(crate) fn prepare_chains(
+    mut effectors: Query<(
+        Entity,
+        &IkEffector,
+        &IkSettings,
+        &mut IkChain,
+        &mut IkReport,
+    )>,
+    targets: Query<(Entity, &IkTarget)>,
+    hierarchy: Hierarchy,
+    mut claims: Local<TargetClaims>,
+) {
+    let TargetClaims {
+        claims,
+        warned_dangling,
+    } = &mut *claims;
+    claims.clear();
+    for (target, IkTarget { effector }) in &targets {
+        if !effectors.contains(*effector) {
+            if warned_dangling.insert(target, *effector) != Some(*effector) {
+                warn!(
+                    "IkTarget on {target} names {effector}, which is not an IkEffector (or was despawned); \
+                     to fix this, point it at an entity with IkEffector"
+                );
+            }
+            continue;
+        }
+        warned_dangling.remove(&target);
+        claims
+            .entry(*effector)
+            .and_modify(|(used, count)| {
+                *used = (*used).min(target);
+                *count += 1;
+            })
+            .or_insert((target, 1));
+    }
+
+    let claims = &*claims;
+    effectors
+        .par_iter_mut()
+        .for_each(|(effector, settings, config, mut chain, mut report)| {
+            let chain = &mut *chain;
+            chain.target_local = None;
+            chain.target_world = None;
+            chain.solved = false;
+            report.steps += 1;
+            let result = chain
+                .rebuild(&hierarchy, effector, settings.max_joints)
+                .and_then(|()| {
+                    report.joints = chain.joints.len() as u32;
+                    let Some(&(target, count)) = claims.get(&effector) else {
+                        return Ok(());
+                    };
+                    let world = world_affine(&hierarchy, target)?;
+                    let target_world = Vec3::from(world.translation);
+                    let inverse = chain.parent_to_world.inverse();
+                    if !inverse.is_finite() {
+                        return Err(ChainProblem::SingularParent(effector));
+                    }
+                    chain.target_world = Some(target_world);
+                    chain.target_local = Some(inverse.transform_point3(target_world));
+                    if count > 1 {
+                        return Err(ChainProblem::SharedTarget {
+                            effector,
+                            used: target,
+                        });
+                    }
+                    Ok(())
+                });
+            match result {
+                // Sharing a target is worth one warning but does not stop the solve.
+                Err(problem @ ChainProblem::SharedTarget { .. }) => warn_once(chain, problem),
+                Err(problem) => {
+                    warn_once(chain, problem);
+                    chain.target_local = None;
+                    report.status = IkStatus::Invalid;
+                    return;
+                }
+                Ok(()) => chain.warned = None,
+            }
+            if !config.enabled {
+                report.status = IkStatus::Disabled;
+                chain.target_local = None;
+            } else if chain.target_local.is_none() {
+                report.status = IkStatus::NoTarget;
+            }
+        });
+}
+
+fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
+    if chain.warned != Some(problem) {
+        warn!("{problem}; the chain keeps its last good pose");
+        chain.warned = Some(problem);
+    }
+}
+
+/// Solves every chain that has a target, in parallel; the chains are independent.
+pub(crate) fn solve_chains(
+    mut effectors: Query<(Entity, &IkSettings, &mut IkChain, &mut IkReport)>,
+) {
+    effectors
+        .par_iter_mut()
+        .for_each(|(effector, settings, mut chain, mut report)| {
+            let chain = &mut *chain;
+            let Some(target) = chain.target_local else {
+                return;
+            };
+            chain.solver.settings = settings.to_solver();
+            match chain.solver.solve(&mut chain.chain, target) {
+                Ok(solve) => {
+                    chain.solved = true;
+                    report.status = solve.stop.into();
+                    report.iterations = solve.iterations;
+                    // In world units: the chain's parent may be scaled.
+                    report.error = chain
+                        .target_world
+                        .map_or(f32::NAN, |t| chain.effector_world().distance(t));
+                    if chain
+                        .warned
+                        .is_some_and(|w| !matches!(w, ChainProblem::SharedTarget { .. }))
+                    {
+                        chain.warned = None;
+                    }
+                }
+                Err(error) => {
+                    report.status = IkStatus::Invalid;
+                    report.iterations = 0;
+                    warn_once(chain, ChainProblem::Solver { effector, error });
+                }
+            }
+        });
+}
+
+/// Copies solved angles into the chains' [`Joint`]s.
+pub(crate) fn write_joint_angles(effectors: Query<&IkChain>, mut joints: Query<&mut Joint>) {
+    for chain in &effectors {
+        if !chain.solved {
+            continue;
+        }
+        for (&entity, solved) in chain.joints.iter().zip(&chain.chain.joints) {
+            if let Ok(mut joint) = joints.get_mut(entity) {
+                joint.angle = solved.angle;
+            }
+        }
+    }
+}
+
+/// Turns every joint's angle into its `Transform` rotation, and shifts the interpolation pair.
+pub(crate) fn apply_joint_rotations(mut joints: Query<(&Joint, &mut Transform, &mut JointPose)>) {
+    joints
+        .par_iter_mut()
+        .for_each(|(joint, mut transform, mut pose)| {
+            let rotation = joint.rotation();
+            pose.previous = pose.current;
+            let length_squared = rotation.length_squared();
+            if !length_squared.is_finite() || length_squared < 1e-12 {
+                // A NaN angle or a zero axis set by hand: keep the last good rotation.
+                return;
+            }
+            let rotation = rotation / length_squared.sqrt();
+            pose.current = rotation;
+            if transform.rotation != rotation {
+                transform.rotation = rotation;
+            }
+        });
+}

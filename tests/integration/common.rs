@@ -1,0 +1,115 @@
+//! Shared set-up: the app, the assignment's arm as entities, stepping helpers.
+
+use std::time::Duration;
+
+use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
+use bevy_jacobian_ik::prelude::*;
+
+/// Bone lengths of the test arm.
+pub const LENGTHS: [f32; 3] = [1.0, 0.8, 0.6];
+
+/// A headless app with the plugin; each `update` advances time by `frame`.
+pub fn create_app(frame: Duration) -> App {
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin, IkPlugin::default()))
+        .insert_resource(TimeUpdateStrategy::ManualDuration(frame));
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// The entities of one arm.
+#[derive(Clone, Copy, Debug)]
+pub struct Arm {
+    pub root: Entity,
+    pub joints: [Entity; 4],
+    pub effector: Entity,
+}
+
+/// The assignment's 4-DOF arm under a root entity at `origin`: base yaw about +Y, three pitch
+/// joints about +Z, bones along +X.
+pub fn spawn_arm(world: &mut World, origin: Vec3, settings: IkSettings) -> Arm {
+    let root = world.spawn(Transform::from_translation(origin)).id();
+    let base = world.spawn((Joint::new(Vec3::Y), ChildOf(root))).id();
+    let shoulder = world.spawn((Joint::new(Vec3::Z), ChildOf(base))).id();
+    let elbow = world
+        .spawn((
+            Joint::new(Vec3::Z),
+            Transform::from_xyz(LENGTHS[0], 0.0, 0.0),
+            ChildOf(shoulder),
+        ))
+        .id();
+    let wrist = world
+        .spawn((
+            Joint::new(Vec3::Z),
+            Transform::from_xyz(LENGTHS[1], 0.0, 0.0),
+            ChildOf(elbow),
+        ))
+        .id();
+    let effector = world
+        .spawn((
+            IkEffector::default(),
+            settings,
+            Transform::from_xyz(LENGTHS[2], 0.0, 0.0),
+            ChildOf(wrist),
+        ))
+        .id();
+    Arm {
+        root,
+        joints: [base, shoulder, elbow, wrist],
+        effector,
+    }
+}
+
+/// Runs the fixed schedule `n` times directly (no frames, no propagation).
+pub fn fixed_steps(app: &mut App, n: usize) {
+    for _ in 0..n {
+        app.world_mut().run_schedule(FixedUpdate);
+    }
+}
+
+/// The effector's world position from `Transform`s (independent of the plugin's own
+/// bookkeeping and of propagation).
+pub fn effector_position(world: &mut World, entity: Entity) -> Vec3 {
+    let mut affine = bevy::math::Affine3A::IDENTITY;
+    let mut node = Some(entity);
+    while let Some(current) = node {
+        let transform = world
+            .get::<Transform>(current)
+            .expect("every arm entity has one");
+        affine = transform.compute_affine() * affine;
+        node = world.get::<ChildOf>(current).map(ChildOf::parent);
+    }
+    Vec3::from(affine.translation)
+}
+
+pub fn report(world: &World, effector: Entity) -> IkReport {
+    *world
+        .get::<IkReport>(effector)
+        .expect("effectors carry a report")
+}
+
+pub fn angles(world: &World, arm: &Arm) -> [f32; 4] {
+    arm.joints
+        .map(|j| world.get::<Joint>(j).expect("joint").angle)
+}
+
+pub fn rotations(world: &World, arm: &Arm) -> [Quat; 4] {
+    arm.joints
+        .map(|j| world.get::<Transform>(j).expect("joint").rotation)
+}
+
+/// Whether two unit quaternions are the same rotation to within `tolerance` per component
+/// (`q` and `−q` are the same rotation). Unlike `angle_between`, it has no `acos` to amplify
+/// rounding near zero.
+pub fn same_rotation(a: Quat, b: Quat, tolerance: f32) -> bool {
+    (a - b).length() < tolerance || (a + b).length() < tolerance
+}
+
+/// The angle between two rotations, computed with `atan2` (stable for small angles, unlike
+/// `Quat::angle_between`'s `acos`).
+pub fn rotation_angle(a: Quat, b: Quat) -> f32 {
+    let d = a.inverse() * b;
+    2.0 * d.xyz().length().atan2(d.w.abs())
+}

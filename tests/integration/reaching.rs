@@ -1,0 +1,199 @@
+//! The arm built as entities reaches for targets, matches the solver core, and follows a
+//! gameplay entity.
+
+use std::time::Duration;
+
+use bevy::prelude::*;
+use bevy_jacobian_ik::jacobian_ik::{Chain, Solver};
+use bevy_jacobian_ik::prelude::*;
+
+use crate::common::*;
+
+const ORIGIN: Vec3 = Vec3::new(0.5, 0.0, -0.3);
+const TARGET: Vec3 = Vec3::new(1.4, 1.2, 0.5);
+
+fn reach_static_target(settings: IkSettings, max_steps: usize) -> usize {
+    let mut app = create_app(Duration::from_millis(16));
+    let arm = spawn_arm(app.world_mut(), ORIGIN, settings);
+    app.world_mut().spawn((
+        Transform::from_translation(TARGET),
+        IkTarget::new(arm.effector),
+    ));
+
+    // The same solves done directly by the core, on the same chain: the reference.
+    let mut chain = Chain::arm(LENGTHS);
+    let mut solver = Solver::new(settings.to_solver());
+    for step in 1..=max_steps {
+        fixed_steps(&mut app, 1);
+        solver
+            .solve(&mut chain, TARGET - ORIGIN)
+            .expect("finite input");
+        let world = app.world_mut();
+        let expected: Vec<f32> = chain.joints.iter().map(|j| j.angle).collect();
+        assert_eq!(
+            angles(world, &arm).to_vec(),
+            expected,
+            "step {step}: the plugin's joint angles differ from jacobian_ik's"
+        );
+        for (entity, joint) in arm.joints.iter().zip(&chain.joints) {
+            let rotation = world.get::<Transform>(*entity).unwrap().rotation;
+            assert!(
+                same_rotation(rotation, joint.local_rotation(), 1e-6),
+                "step {step}: joint Transform rotation is not rest × rotation(axis, angle)"
+            );
+        }
+        let report = report(world, arm.effector);
+        if report.converged() {
+            let reached = effector_position(world, arm.effector);
+            assert!(
+                reached.distance(TARGET) <= settings.tolerance * 1.001,
+                "converged, but the Transforms put the effector {} from the target",
+                reached.distance(TARGET)
+            );
+            return step;
+        }
+        assert_eq!(report.status, IkStatus::Solving, "step {step}: {report:?}");
+    }
+    panic!(
+        "{:?} did not reach the target in {max_steps} fixed steps",
+        settings.method
+    );
+}
+
+#[test]
+fn dls_reaches_a_static_target_within_three_fixed_steps() {
+    let steps = reach_static_target(IkSettings::default(), 3);
+    println!("DLS (10 iterations per step): converged after {steps} fixed step(s)");
+}
+
+#[test]
+fn jacobian_transpose_reaches_a_static_target_within_fifty_fixed_steps() {
+    let settings = IkSettings {
+        method: IkMethod::JacobianTranspose,
+        ..default()
+    };
+    let steps = reach_static_target(settings, 50);
+    println!("JT (10 iterations per step): converged after {steps} fixed steps");
+}
+
+/// Moves its entity around a horizontal circle about the arm, one radian per second.
+#[derive(Component)]
+struct Circling {
+    centre: Vec3,
+    radius: f32,
+}
+
+fn circle(time: Res<Time>, mut movers: Query<(&Circling, &mut Transform)>) {
+    let t = time.elapsed_secs();
+    for (circling, mut transform) in &mut movers {
+        transform.translation =
+            circling.centre + circling.radius * Vec3::new(t.cos(), 0.3 * (2.0 * t).sin(), t.sin());
+    }
+}
+
+#[test]
+fn a_moving_gameplay_entity_is_followed() {
+    let mut app = create_app(Duration::from_secs_f64(1.0 / 64.0));
+    // Measure the solved pose, not the rendered one (which trails by up to one fixed step).
+    app.insert_resource(IkInterpolation { enabled: false })
+        .add_systems(FixedUpdate, circle.in_set(IkSystems::First));
+    let arm = spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
+    let ball = app
+        .world_mut()
+        .spawn((
+            Circling {
+                centre: Vec3::new(0.0, 1.0, 0.0),
+                radius: 1.2,
+            },
+            Transform::default(),
+            IkTarget::new(arm.effector),
+        ))
+        .id();
+    // One second to catch up, then four seconds of tracking.
+    for _ in 0..64 {
+        app.update();
+    }
+    let mut worst = 0.0f32;
+    for _ in 0..256 {
+        app.update();
+        let world = app.world_mut();
+        let target = world.get::<Transform>(ball).unwrap().translation;
+        let error = effector_position(world, arm.effector).distance(target);
+        assert!(error.is_finite());
+        worst = worst.max(error);
+    }
+    println!("tracking a target at 1.2 rad/s along its path: worst error {worst:.2e}");
+    assert!(
+        worst < 2e-3,
+        "the effector fell {worst} behind the moving target"
+    );
+}
+
+#[test]
+fn many_chains_solve_independently() {
+    let mut app = create_app(Duration::from_millis(16));
+    let arms: Vec<(Arm, Vec3)> = (0..64)
+        .map(|i| {
+            let origin = Vec3::new((i % 8) as f32 * 5.0, 0.0, (i / 8) as f32 * 5.0);
+            let arm = spawn_arm(app.world_mut(), origin, IkSettings::default());
+            let angle = i as f32 * 0.4;
+            let target = origin + Vec3::new(angle.cos(), 0.5 + (i % 5) as f32 * 0.3, angle.sin());
+            app.world_mut().spawn((
+                Transform::from_translation(target),
+                IkTarget::new(arm.effector),
+            ));
+            (arm, target)
+        })
+        .collect();
+    fixed_steps(&mut app, 10);
+    for (i, (arm, target)) in arms.iter().enumerate() {
+        let world = app.world_mut();
+        assert!(report(world, arm.effector).converged(), "arm {i}");
+        let error = effector_position(world, arm.effector).distance(*target);
+        assert!(
+            error <= 1e-3 * 1.001,
+            "arm {i} is {error} from its own target"
+        );
+    }
+}
+
+#[test]
+fn a_bone_length_change_is_followed() {
+    let mut app = create_app(Duration::from_millis(16));
+    let arm = spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
+    let target = Vec3::new(0.9, 1.1, 0.6);
+    app.world_mut().spawn((
+        Transform::from_translation(target),
+        IkTarget::new(arm.effector),
+    ));
+    fixed_steps(&mut app, 5);
+    assert!(report(app.world(), arm.effector).converged());
+
+    // Shorten the forearm (the wrist joint's translation) and lengthen the hand.
+    let world = app.world_mut();
+    world
+        .get_mut::<Transform>(arm.joints[3])
+        .unwrap()
+        .translation
+        .x = 0.5;
+    world
+        .get_mut::<Transform>(arm.effector)
+        .unwrap()
+        .translation
+        .x = 0.9;
+    assert!(effector_position(world, arm.effector).distance(target) > 1e-2);
+    fixed_steps(&mut app, 5);
+    let world = app.world_mut();
+    assert!(report(world, arm.effector).converged());
+    let error = effector_position(world, arm.effector).distance(target);
+    assert!(
+        error <= 1e-3 * 1.001,
+        "after the change the effector is {error} away"
+    );
+    let forearm = world.get::<Transform>(arm.joints[3]).unwrap().translation;
+    assert_eq!(
+        forearm,
+        Vec3::new(0.5, 0.0, 0.0),
+        "the solver must not touch translations"
+    );
+}
