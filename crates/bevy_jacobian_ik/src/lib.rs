@@ -6,6 +6,10 @@ mod components;
 #[cfg(feature = "gizmos")]
 mod gizmos;
 mod interpolation;
+#[cfg(feature = "gltf")]
+mod rig;
+#[cfg(feature = "gltf")]
+mod skinning;
 mod systems;
 
 use bevy::app::RunFixedMainLoopSystems;
@@ -23,6 +27,10 @@ pub use gizmos::{IkGizmos, IkGizmosPlugin};
 pub use interpolation::IkInterpolation;
 /// The solver core this plugin runs, for direct use (and its `glam`).
 pub use jacobian_ik;
+#[cfg(feature = "gltf")]
+pub use rig::{IkRig, IkRigStatus, RigError, RigJoint};
+#[cfg(feature = "gltf")]
+pub use skinning::{SkinningSummary, skinned_mesh_from_weights};
 
 /// Everything a game needs: `use bevy_jacobian_ik::prelude::*;`.
 pub mod prelude {
@@ -32,6 +40,8 @@ pub mod prelude {
     };
     #[cfg(feature = "gizmos")]
     pub use crate::{IkGizmos, IkGizmosPlugin};
+    #[cfg(feature = "gltf")]
+    pub use crate::{IkRig, IkRigStatus, RigError, RigJoint};
 }
 
 /// Adds inverse kinematics: every step of its schedule (by default each [`FixedUpdate`]), each
@@ -125,16 +135,21 @@ impl Plugin for IkPlugin {
                         .chain()
                         .in_set(IkSystems::Writeback),
                 ),
-            )
-            .add_systems(
-                RunFixedMainLoop,
-                (
-                    interpolation::restore_solved_rotations
-                        .in_set(RunFixedMainLoopSystems::BeforeFixedMainLoop),
-                    interpolation::interpolate_rotations
-                        .in_set(RunFixedMainLoopSystems::AfterFixedMainLoop),
-                )
-                    .run_if(interpolation::interpolation_enabled),
             );
+        #[cfg(feature = "gltf")]
+        app.register_type::<IkRig>()
+            .register_type::<IkRigStatus>()
+            .add_observer(rig::mark_spawned)
+            .add_systems(PreUpdate, rig::bind_rigs);
+        app.add_systems(
+            RunFixedMainLoop,
+            (
+                interpolation::restore_solved_rotations
+                    .in_set(RunFixedMainLoopSystems::BeforeFixedMainLoop),
+                interpolation::interpolate_rotations
+                    .in_set(RunFixedMainLoopSystems::AfterFixedMainLoop),
+            )
+                .run_if(interpolation::interpolation_enabled),
+        );
     }
 }

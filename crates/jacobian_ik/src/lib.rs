@@ -4,12 +4,15 @@
 mod chain;
 mod error;
 mod frame;
+mod manipulability;
+pub mod skinning;
 mod solver;
 mod step;
 
 pub use chain::{AngleLimits, Chain, Joint, wrap_angle};
 pub use error::IkError;
 pub use frame::Frame;
+pub use manipulability::Manipulability;
 pub use solver::{MAX_COORDINATE, Method, SolveReport, Solver, SolverSettings, StopReason};
 pub use step::{DAMPING_FLOOR, damped_least_squares_step, jacobian_transpose_step};
 

@@ -1,0 +1,354 @@
+//! The skinned model of the assignment's 4-DOF arm, written as glTF 2.0 binary (`.glb`).
+//!
+//! The skeleton: `base` (yaw about +Y) at the top of a pedestal, `shoulder` (pitch about +Z) on
+//! the same pivot, `elbow` and `wrist` (pitch about +Z) along +X at the bone lengths
+//! [`LENGTHS`], and a `tip` node at the end of the last bone (the IK effector; not a skin joint).
+//! Every vertex carries predefined weights (`JOINTS_0` / `WEIGHTS_0`) that hand over smoothly
+//! from one bone to the next across each joint.
+//!
+//! `cargo run -p arm_model --bin generate_arm` rewrites `assets/arm.glb`; a test checks that the
+//! committed file is exactly what [`arm_glb`] produces.
+
+mod geometry;
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+
+use gltf_json as json;
+use jacobian_ik::glam::{Mat4, Vec3};
+use json::validation::Checked::Valid;
+use json::validation::USize64;
+
+pub use geometry::{ArmMesh, BLEND};
+
+/// Bone lengths `l0, l1, l2`: shoulder→elbow, elbow→wrist, wrist→tip.
+pub const LENGTHS: [f32; 3] = [1.0, 0.8, 0.6];
+/// Height of the base and shoulder pivots above the model's origin (the top of the pedestal).
+pub const BASE_HEIGHT: f32 = 0.35;
+/// The skin's joints, in skin order; the names of their glTF nodes.
+pub const JOINT_NAMES: [&str; 4] = ["base", "shoulder", "elbow", "wrist"];
+/// Each joint's rotation axis, in its node's frame.
+pub const JOINT_AXES: [Vec3; 4] = [Vec3::Y, Vec3::Z, Vec3::Z, Vec3::Z];
+/// The node at the tip of the last bone.
+pub const TIP_NAME: &str = "tip";
+/// The node that holds the skinned mesh.
+pub const MESH_NAME: &str = "arm_mesh";
+
+/// Each joint node's translation relative to its parent node, in skin order.
+#[must_use]
+pub fn joint_translations() -> [Vec3; 4] {
+    let [l0, l1, _] = LENGTHS;
+    [
+        Vec3::new(0.0, BASE_HEIGHT, 0.0),
+        Vec3::ZERO,
+        Vec3::new(l0, 0.0, 0.0),
+        Vec3::new(l1, 0.0, 0.0),
+    ]
+}
+
+/// Each joint's world matrix at the bind (rest) pose, in skin order: the `Aⱼ` of
+/// `Pᵢ' = Σⱼ wᵢⱼ Aⱼ' Aⱼ⁻¹ Pᵢ`.
+#[must_use]
+pub fn bind_matrices() -> [Mat4; 4] {
+    let mut world = Mat4::IDENTITY;
+    joint_translations().map(|t| {
+        world *= Mat4::from_translation(t);
+        world
+    })
+}
+
+/// The arm as a `.glb` file. Deterministic: the same bytes on every run and machine.
+#[must_use]
+pub fn arm_glb() -> Vec<u8> {
+    let mesh = ArmMesh::build();
+    let mut root = json::Root {
+        asset: json::Asset {
+            generator: Some("bevy_jacobian_ik arm_model".into()),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut bin = Vec::new();
+    let buffer = json::Index::new(0);
+
+    let positions = push_view(
+        &mut root,
+        &mut bin,
+        buffer,
+        floats(&mesh.positions),
+        Some(json::buffer::Target::ArrayBuffer),
+    );
+    let normals = push_view(
+        &mut root,
+        &mut bin,
+        buffer,
+        floats(&mesh.normals),
+        Some(json::buffer::Target::ArrayBuffer),
+    );
+    let colors = push_view(
+        &mut root,
+        &mut bin,
+        buffer,
+        floats(&mesh.colors),
+        Some(json::buffer::Target::ArrayBuffer),
+    );
+    let joints: Vec<u8> = mesh
+        .influences
+        .iter()
+        .flat_map(|i| i.joints)
+        .flat_map(u16::to_le_bytes)
+        .collect();
+    let joints = push_view(
+        &mut root,
+        &mut bin,
+        buffer,
+        joints,
+        Some(json::buffer::Target::ArrayBuffer),
+    );
+    let weights: Vec<[f32; 4]> = mesh.influences.iter().map(|i| i.weights).collect();
+    let weights = push_view(
+        &mut root,
+        &mut bin,
+        buffer,
+        floats(&weights),
+        Some(json::buffer::Target::ArrayBuffer),
+    );
+    let indices: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+    let indices = push_view(
+        &mut root,
+        &mut bin,
+        buffer,
+        indices,
+        Some(json::buffer::Target::ElementArrayBuffer),
+    );
+    let inverse_binds: Vec<[f32; 16]> = bind_matrices()
+        .iter()
+        .map(|m| m.inverse().to_cols_array())
+        .collect();
+    let inverse_binds = push_view(&mut root, &mut bin, buffer, floats(&inverse_binds), None);
+
+    let count = mesh.positions.len();
+    let (min, max) = bounds(&mesh.positions);
+    let f32_type = json::accessor::ComponentType::F32;
+    let position_accessor = push_accessor(
+        &mut root,
+        positions,
+        count,
+        f32_type,
+        json::accessor::Type::Vec3,
+        Some((min, max)),
+    );
+    let normal_accessor = push_accessor(
+        &mut root,
+        normals,
+        count,
+        f32_type,
+        json::accessor::Type::Vec3,
+        None,
+    );
+    let color_accessor = push_accessor(
+        &mut root,
+        colors,
+        count,
+        f32_type,
+        json::accessor::Type::Vec4,
+        None,
+    );
+    let joint_accessor = push_accessor(
+        &mut root,
+        joints,
+        count,
+        json::accessor::ComponentType::U16,
+        json::accessor::Type::Vec4,
+        None,
+    );
+    let weight_accessor = push_accessor(
+        &mut root,
+        weights,
+        count,
+        f32_type,
+        json::accessor::Type::Vec4,
+        None,
+    );
+    let index_accessor = push_accessor(
+        &mut root,
+        indices,
+        mesh.indices.len(),
+        json::accessor::ComponentType::U32,
+        json::accessor::Type::Scalar,
+        None,
+    );
+    let inverse_bind_accessor = push_accessor(
+        &mut root,
+        inverse_binds,
+        4,
+        f32_type,
+        json::accessor::Type::Mat4,
+        None,
+    );
+
+    root.buffers.push(json::Buffer {
+        byte_length: USize64::from(bin.len()),
+        name: None,
+        uri: None,
+        extensions: None,
+        extras: Default::default(),
+    });
+
+    let material = root.push(json::Material {
+        name: Some("arm".into()),
+        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+            metallic_factor: json::material::StrengthFactor(0.2),
+            roughness_factor: json::material::StrengthFactor(0.55),
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    let attributes = BTreeMap::from([
+        (Valid(json::mesh::Semantic::Positions), position_accessor),
+        (Valid(json::mesh::Semantic::Normals), normal_accessor),
+        (Valid(json::mesh::Semantic::Colors(0)), color_accessor),
+        (Valid(json::mesh::Semantic::Joints(0)), joint_accessor),
+        (Valid(json::mesh::Semantic::Weights(0)), weight_accessor),
+    ]);
+    let gltf_mesh = root.push(json::Mesh {
+        name: Some("arm".into()),
+        primitives: vec![json::mesh::Primitive {
+            attributes,
+            extensions: None,
+            extras: Default::default(),
+            indices: Some(index_accessor),
+            material: Some(material),
+            mode: Valid(json::mesh::Mode::Triangles),
+            targets: None,
+        }],
+        weights: None,
+        extensions: None,
+        extras: Default::default(),
+    });
+
+    // Nodes: the skeleton chain, then the mesh, then the model's root holding both.
+    let node = |name: &str, translation: Vec3| json::Node {
+        name: Some(name.into()),
+        translation: (translation != Vec3::ZERO).then(|| translation.to_array()),
+        ..Default::default()
+    };
+    let mut chain: Vec<json::Index<json::Node>> = Vec::new();
+    for (name, translation) in JOINT_NAMES.iter().zip(joint_translations()) {
+        chain.push(root.push(node(name, translation)));
+    }
+    let tip = root.push(node(TIP_NAME, Vec3::new(LENGTHS[2], 0.0, 0.0)));
+    chain.push(tip);
+    for pair in chain.windows(2) {
+        root.nodes[pair[0].value()].children = Some(vec![pair[1]]);
+    }
+    let skin = root.push(json::Skin {
+        extensions: None,
+        extras: Default::default(),
+        inverse_bind_matrices: Some(inverse_bind_accessor),
+        joints: chain[..4].to_vec(),
+        name: Some("arm_skin".into()),
+        skeleton: Some(chain[0]),
+    });
+    let mesh_node = root.push(json::Node {
+        name: Some(MESH_NAME.into()),
+        mesh: Some(gltf_mesh),
+        skin: Some(skin),
+        ..Default::default()
+    });
+    let model = root.push(json::Node {
+        name: Some("arm".into()),
+        children: Some(vec![mesh_node, chain[0]]),
+        ..Default::default()
+    });
+    let scene = root.push(json::Scene {
+        extensions: None,
+        extras: Default::default(),
+        name: Some("arm".into()),
+        nodes: vec![model],
+    });
+    root.scene = Some(scene);
+
+    let json = json::serialize::to_vec(&root).expect("the glTF document serializes");
+    let glb = gltf::binary::Glb {
+        header: gltf::binary::Header {
+            magic: *b"glTF",
+            version: 2,
+            // `to_vec` computes the real length.
+            length: 0,
+        },
+        json: Cow::Owned(json),
+        bin: Some(Cow::Owned(bin)),
+    };
+    glb.to_vec().expect("the GLB container serializes")
+}
+
+fn floats<const N: usize>(values: &[[f32; N]]) -> Vec<u8> {
+    values
+        .iter()
+        .flatten()
+        .flat_map(|f| f.to_le_bytes())
+        .collect()
+}
+
+fn bounds(positions: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
+    positions.iter().fold(
+        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
+        |(mut min, mut max), p| {
+            for k in 0..3 {
+                min[k] = min[k].min(p[k]);
+                max[k] = max[k].max(p[k]);
+            }
+            (min, max)
+        },
+    )
+}
+
+/// Appends `bytes` to the binary chunk (4-byte aligned) and a buffer view over them.
+fn push_view(
+    root: &mut json::Root,
+    bin: &mut Vec<u8>,
+    buffer: json::Index<json::Buffer>,
+    bytes: Vec<u8>,
+    target: Option<json::buffer::Target>,
+) -> json::Index<json::buffer::View> {
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let offset = bin.len();
+    bin.extend_from_slice(&bytes);
+    root.push(json::buffer::View {
+        buffer,
+        byte_length: USize64::from(bytes.len()),
+        byte_offset: Some(USize64::from(offset)),
+        byte_stride: None,
+        name: None,
+        target: target.map(Valid),
+        extensions: None,
+        extras: Default::default(),
+    })
+}
+
+fn push_accessor(
+    root: &mut json::Root,
+    view: json::Index<json::buffer::View>,
+    count: usize,
+    component: json::accessor::ComponentType,
+    type_: json::accessor::Type,
+    bounds: Option<([f32; 3], [f32; 3])>,
+) -> json::Index<json::Accessor> {
+    root.push(json::Accessor {
+        buffer_view: Some(view),
+        byte_offset: Some(USize64(0)),
+        count: USize64::from(count),
+        component_type: Valid(json::accessor::GenericComponentType(component)),
+        extensions: None,
+        extras: Default::default(),
+        type_: Valid(type_),
+        min: bounds.map(|(min, _)| json::Value::from(min.to_vec())),
+        max: bounds.map(|(_, max)| json::Value::from(max.to_vec())),
+        name: None,
+        normalized: false,
+        sparse: None,
+    })
+}

@@ -1,0 +1,278 @@
+//! Rigs from model files: bind an IK chain to named bones of a spawned glTF scene.
+
+use bevy::asset::LoadState;
+use bevy::ecs::entity::EntityHashMap;
+use bevy::mesh::skinning::SkinnedMesh;
+use bevy::prelude::*;
+use bevy::world_serialization::{WorldAssetRoot, WorldInstanceReady};
+
+use crate::{IkEffector, IkSettings, Joint, JointLimits};
+
+/// One bone of an [`IkRig`]: the name of its node in the model, and how it turns.
+#[derive(Reflect, Debug, Clone, PartialEq)]
+#[reflect(Debug, PartialEq)]
+pub struct RigJoint {
+    /// The bone's [`Name`] (the glTF node name).
+    pub name: String,
+    /// Rotation axis in the bone's rest frame.
+    pub axis: Vec3,
+    /// Optional angle limits, radians from the rest pose.
+    pub limits: Option<JointLimits>,
+}
+
+impl RigJoint {
+    /// A bone named `name` turning about `axis`.
+    #[must_use]
+    pub fn new(name: impl Into<String>, axis: Vec3) -> Self {
+        Self {
+            name: name.into(),
+            axis,
+            limits: None,
+        }
+    }
+
+    /// This bone limited to `min..=max` radians.
+    #[must_use]
+    pub fn with_limits(mut self, min: f32, max: f32) -> Self {
+        self.limits = Some(JointLimits { min, max });
+        self
+    }
+}
+
+/// Turns named bones below this entity into an IK chain once they exist: each one in
+/// [`joints`](Self::joints) gets a [`Joint`], the node named [`effector`](Self::effector) gets an
+/// [`IkEffector`] with [`settings`](Self::settings). Put it next to the [`WorldAssetRoot`] that
+/// spawns the model; the skinned mesh then follows the IK through Bevy's own GPU skinning.
+///
+/// What happened is in [`IkRigStatus`]; problems (a missing or broken file, a model without a
+/// skin, names that are not there) are logged once and the app keeps running.
+///
+/// # Example
+/// ```no_run
+/// use bevy::prelude::*;
+/// use bevy::world_serialization::WorldAssetRoot;
+/// use bevy_jacobian_ik::prelude::*;
+///
+/// fn spawn(mut commands: Commands, assets: Res<AssetServer>) {
+///     commands.spawn((
+///         WorldAssetRoot(assets.load(GltfAssetLabel::Scene(0).from_asset("arm.glb"))),
+///         IkRig::new(
+///             [
+///                 RigJoint::new("base", Vec3::Y),
+///                 RigJoint::new("shoulder", Vec3::Z),
+///                 RigJoint::new("elbow", Vec3::Z),
+///                 RigJoint::new("wrist", Vec3::Z),
+///             ],
+///             "tip",
+///         ),
+///     ));
+/// }
+/// ```
+#[derive(Component, Reflect, Debug, Clone, PartialEq)]
+#[reflect(Component, Debug, PartialEq)]
+#[require(IkRigStatus)]
+pub struct IkRig {
+    /// The chain's bones, from the top of the chain to the last one.
+    pub joints: Vec<RigJoint>,
+    /// The node at the tip of the last bone.
+    pub effector: String,
+    /// Solver settings for the chain.
+    pub settings: IkSettings,
+}
+
+impl IkRig {
+    /// A rig with default settings.
+    #[must_use]
+    pub fn new(joints: impl IntoIterator<Item = RigJoint>, effector: impl Into<String>) -> Self {
+        Self {
+            joints: joints.into_iter().collect(),
+            effector: effector.into(),
+            settings: IkSettings::default(),
+        }
+    }
+}
+
+/// Where an [`IkRig`] stands.
+#[derive(Component, Reflect, Debug, Clone, PartialEq, Default)]
+#[reflect(Component, Debug, PartialEq)]
+pub enum IkRigStatus {
+    /// The model is still loading or spawning.
+    #[default]
+    Waiting,
+    /// The bones are joints now.
+    Bound {
+        /// The joint entities, in the rig's order.
+        joints: Vec<Entity>,
+        /// The effector entity: point an [`IkTarget`](crate::IkTarget) at it.
+        effector: Entity,
+    },
+    /// The rig cannot be bound; the message says why (it was also logged).
+    Failed(RigError),
+}
+
+impl IkRigStatus {
+    /// The effector entity once the rig is bound.
+    #[must_use]
+    pub fn effector(&self) -> Option<Entity> {
+        match self {
+            IkRigStatus::Bound { effector, .. } => Some(*effector),
+            _ => None,
+        }
+    }
+}
+
+/// Why an [`IkRig`] could not be bound.
+#[derive(Reflect, Debug, Clone, PartialEq, thiserror::Error)]
+#[reflect(Debug, PartialEq)]
+pub enum RigError {
+    /// The model file could not be loaded: missing, not glTF, or broken.
+    #[error("the model could not be loaded: {0}")]
+    LoadFailed(String),
+    /// The model has no bone (node) of this name.
+    #[error(
+        "the model has no node named {0:?}; to fix this, use the names of its bones (as they appear in Blender's outliner)"
+    )]
+    MissingBone(String),
+    /// The named bones do not form one chain, parent before child.
+    #[error(
+        "{child:?} is not below {parent:?}; list the rig's bones from the top of the chain down"
+    )]
+    NotAChain {
+        /// The bone that should be the ancestor.
+        parent: String,
+        /// The bone that should be below it.
+        child: String,
+    },
+    /// No skinned mesh in the model uses these bones, so IK would move nothing visible.
+    #[error("the model has no skin over the rig's bones (a glTF without a skin, or other bones)")]
+    NoSkin,
+}
+
+/// Marks rigs whose model has finished spawning (so missing names are final).
+#[derive(Component)]
+pub(crate) struct RigSpawned;
+
+pub(crate) fn mark_spawned(ready: On<WorldInstanceReady>, mut commands: Commands) {
+    if let Ok(mut entity) = commands.get_entity(ready.entity) {
+        entity.try_insert(RigSpawned);
+    }
+}
+
+/// Binds every waiting rig whose bones exist; fails the ones that cannot be.
+pub(crate) fn bind_rigs(
+    mut commands: Commands,
+    mut rigs: Query<(
+        Entity,
+        &IkRig,
+        &mut IkRigStatus,
+        Option<&WorldAssetRoot>,
+        Has<RigSpawned>,
+    )>,
+    descendants: Query<&Children>,
+    names: Query<&Name>,
+    parents: Query<&ChildOf>,
+    skins: Query<&SkinnedMesh>,
+    assets: Res<AssetServer>,
+    mut found: Local<EntityHashMap<()>>,
+) {
+    for (rig_entity, rig, mut status, root, spawned) in &mut rigs {
+        if !matches!(*status, IkRigStatus::Waiting) {
+            continue;
+        }
+        if let Some(root) = root
+            && let LoadState::Failed(error) = assets.load_state(root.id())
+        {
+            fail(
+                &mut status,
+                rig_entity,
+                RigError::LoadFailed(error.to_string()),
+            );
+            continue;
+        }
+        let lookup = |name: &str| {
+            descendants
+                .iter_descendants(rig_entity)
+                .find(|&e| names.get(e).is_ok_and(|n| n.as_str() == name))
+        };
+        let mut joints = Vec::with_capacity(rig.joints.len());
+        let mut missing = None;
+        for joint in &rig.joints {
+            match lookup(&joint.name) {
+                Some(entity) => joints.push(entity),
+                None => {
+                    missing = Some(joint.name.clone());
+                    break;
+                }
+            }
+        }
+        let effector = if missing.is_none() {
+            let effector = lookup(&rig.effector);
+            if effector.is_none() {
+                missing = Some(rig.effector.clone());
+            }
+            effector
+        } else {
+            None
+        };
+        let (Some(effector), None) = (effector, missing.clone()) else {
+            // Names can only be declared missing once the model is fully spawned.
+            if spawned && let Some(name) = missing {
+                fail(&mut status, rig_entity, RigError::MissingBone(name));
+            }
+            continue;
+        };
+        // Parent before child, all the way to the effector.
+        let chain: Vec<(&str, Entity)> = rig
+            .joints
+            .iter()
+            .map(|j| j.name.as_str())
+            .zip(joints.iter().copied())
+            .chain([(rig.effector.as_str(), effector)])
+            .collect();
+        if let Some(pair) = chain
+            .windows(2)
+            .find(|pair| !parents.iter_ancestors(pair[1].1).any(|a| a == pair[0].1))
+        {
+            fail(
+                &mut status,
+                rig_entity,
+                RigError::NotAChain {
+                    parent: pair[0].0.to_owned(),
+                    child: pair[1].0.to_owned(),
+                },
+            );
+            continue;
+        }
+        if root.is_some() {
+            found.clear();
+            for &joint in &joints {
+                found.insert(joint, ());
+            }
+            let skinned = descendants
+                .iter_descendants(rig_entity)
+                .filter_map(|e| skins.get(e).ok())
+                .any(|skin| skin.joints.iter().any(|j| found.contains_key(j)));
+            if !skinned {
+                fail(&mut status, rig_entity, RigError::NoSkin);
+                continue;
+            }
+        }
+        for (joint, &entity) in rig.joints.iter().zip(&joints) {
+            let mut component = Joint::new(joint.axis);
+            component.limits = joint.limits;
+            commands.entity(entity).insert(component);
+        }
+        commands.entity(effector).insert((
+            IkEffector {
+                max_joints: Some(joints.len() as u32),
+            },
+            rig.settings,
+        ));
+        *status = IkRigStatus::Bound { joints, effector };
+    }
+}
+
+fn fail(status: &mut IkRigStatus, rig: Entity, error: RigError) {
+    warn!("IkRig on {rig}: {error}; the app goes on without this rig");
+    *status = IkRigStatus::Failed(error);
+}

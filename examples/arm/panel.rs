@@ -1,0 +1,183 @@
+//! The control panel: solver, bones, target, readouts, error plot and view toggles.
+
+use bevy::prelude::*;
+use bevy_egui::{EguiContexts, egui};
+use bevy_jacobian_ik::prelude::*;
+use egui_plot::{Legend, Line, Plot, PlotPoints};
+
+use crate::scene::TargetMarker;
+use crate::views::{Demo, HISTORY_SECONDS};
+
+fn method_name(method: IkMethod) -> &'static str {
+    match method {
+        IkMethod::JacobianTranspose => "Jacobian transpose",
+        IkMethod::DampedLeastSquares => "damped least squares",
+    }
+}
+
+pub fn panel(
+    mut contexts: EguiContexts,
+    mut demo: ResMut<Demo>,
+    reports: Query<&IkReport>,
+    mut targets: Query<&mut Transform, With<TargetMarker>>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let demo = &mut *demo;
+    egui::Window::new("bevy_jacobian_ik")
+        .default_pos([12.0, 12.0])
+        .default_width(300.0)
+        .resizable(false)
+        .show(ctx, |ui| {
+            egui::ScrollArea::vertical()
+                .min_scrolled_height(640.0)
+                .max_height(660.0)
+                .show(ui, |ui| sections(ui, demo, &reports, &mut targets));
+        });
+    Ok(())
+}
+
+fn sections(
+    ui: &mut egui::Ui,
+    demo: &mut Demo,
+    reports: &Query<&IkReport>,
+    targets: &mut Query<&mut Transform, With<TargetMarker>>,
+) {
+    ui.heading("Solver");
+    ui.horizontal(|ui| {
+                for method in [IkMethod::DampedLeastSquares, IkMethod::JacobianTranspose] {
+                    ui.radio_value(&mut demo.method, method, method_name(method))
+                        .on_hover_text(match method {
+                            IkMethod::DampedLeastSquares => {
+                                "Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e: converges in a few iterations and stays smooth near singular poses"
+                            }
+                            IkMethod::JacobianTranspose => {
+                                "Δθ = αJᵀe with α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩: cheap per iteration, converges slowly"
+                            }
+                        });
+                }
+            });
+    ui.add_enabled(
+        demo.method == IkMethod::DampedLeastSquares || demo.compare,
+        egui::Slider::new(&mut demo.damping, 0.0..=1.0).text("damping λ"),
+    )
+    .on_hover_text(
+        "λ of damped least squares: larger is smoother near singular poses but slower to converge",
+    );
+    ui.add(egui::Slider::new(&mut demo.iterations, 1..=100).text("iterations / step"))
+                .on_hover_text("Solver iterations per fixed update (64 per second); each step continues from the last pose");
+    ui.add(
+        egui::Slider::new(&mut demo.tolerance, 1e-5..=1e-1)
+            .logarithmic(true)
+            .text("tolerance"),
+    )
+    .on_hover_text("Stop iterating once the effector is this close to the target (metres)");
+    ui.checkbox(&mut demo.ik, "IK on")
+        .on_hover_text("Off: the θ sliders below drive the joints directly (forward kinematics)");
+    if ui
+        .button("Reset pose")
+        .on_hover_text("All joint angles to zero, bone lengths and target back to the start")
+        .clicked()
+    {
+        demo.reset = true;
+    }
+
+    ui.separator();
+    ui.heading("Bones");
+    let names = ["θ0 base yaw", "θ1 shoulder", "θ2 elbow", "θ3 wrist"];
+    for (angle, name) in demo.angles.iter_mut().zip(names) {
+        ui.add_enabled(
+            !demo.ik,
+            egui::Slider::new(angle, -std::f32::consts::PI..=std::f32::consts::PI).text(name),
+        )
+        .on_hover_text("Joint angle in radians; with IK on it shows the solver's live value");
+    }
+    for (length, name) in demo
+        .lengths
+        .iter_mut()
+        .zip(["l0 upper arm", "l1 forearm", "l2 hand"])
+    {
+        ui.add(egui::Slider::new(length, 0.4..=1.5).text(name))
+                    .on_hover_text("Bone length in metres: the skeleton and the skinned mesh follow, and so does the solver");
+    }
+
+    ui.separator();
+    ui.heading("Target");
+    ui.checkbox(&mut demo.follow, "follow the drone")
+        .on_hover_text("Attach the IkTarget to the drone, a gameplay entity flying a loop");
+    if let Ok(mut target) = targets.single_mut() {
+        ui.add_enabled_ui(!demo.follow, |ui| {
+                    let mut position = target.translation.to_array();
+                    for (value, axis) in position.iter_mut().zip(["x", "y", "z"]) {
+                        ui.add(egui::Slider::new(value, -3.0..=3.0).text(axis))
+                            .on_hover_text("Target position in metres; you can also drag the red sphere with the left mouse button");
+                    }
+                    let position = Vec3::from_array(position);
+                    if position != target.translation {
+                        target.translation = position;
+                    }
+                });
+    }
+
+    ui.separator();
+    ui.heading("Readouts");
+    for (arm, label) in [
+        (&demo.main, method_name(demo.method)),
+        (&demo.other, method_name(demo.other_method())),
+    ] {
+        let Some(report) = arm.as_ref().and_then(|a| reports.get(a.effector).ok()) else {
+            continue;
+        };
+        if std::ptr::eq(arm, &demo.other) && !demo.compare {
+            continue;
+        }
+        ui.label(format!(
+                    "{label}: error {:.2e} m, {} iterations, {:?}",
+                    report.error, report.iterations, report.status
+                ))
+                .on_hover_text("Distance from the effector to the target after the last fixed step, iterations it took, and the solver's verdict");
+    }
+    let now = demo.history.back().map_or(0.0, |s| s[0]);
+    let series = |index: usize| -> PlotPoints {
+        demo.history
+            .iter()
+            .filter(|s| s[index].is_finite())
+            .map(|s| [s[0] - now, s[index].max(1e-7).log10()])
+            .collect()
+    };
+    Plot::new("error")
+                .height(120.0)
+                .legend(Legend::default())
+                .include_x(-HISTORY_SECONDS)
+                .include_x(0.0)
+                .include_y(-6.0)
+                .include_y(0.0)
+                .y_axis_label("log₁₀ error")
+                .allow_drag(false)
+                .allow_zoom(false)
+                .allow_scroll(false)
+                .show(ui, |plot| {
+                    plot.line(Line::new(method_name(demo.method), series(1)));
+                    if demo.compare {
+                        plot.line(Line::new(method_name(demo.other_method()), series(2)));
+                    }
+                })
+                .response
+                .on_hover_text("Effector error over the last seconds (log scale): move the target and watch JT and DLS converge");
+
+    ui.separator();
+    ui.heading("View");
+    ui.checkbox(&mut demo.compare, "compare methods")
+        .on_hover_text("A translucent second arm solved by the other method for the same target");
+    ui.checkbox(&mut demo.gizmos, "skeleton gizmos")
+        .on_hover_text("Joints, bones, effector, target and the error line");
+    ui.checkbox(&mut demo.interpolation, "interpolation")
+        .on_hover_text(
+            "Render joint rotations between the last two fixed steps; off shows the 64 Hz steps",
+        );
+    ui.checkbox(&mut demo.weights, "weight view")
+                .on_hover_text("Colour the mesh by the model's predefined bone weights: grey base, red shoulder, green elbow, blue wrist");
+    ui.checkbox(&mut demo.manipulability, "manipulability ellipsoid")
+        .on_hover_text(
+            "The ellipsoid of JJᵀ at the effector: it flattens as the arm nears a singular pose",
+        );
+}

@@ -1,0 +1,397 @@
+//! The demo's state and what it shows: settings pushed into the arms, bone lengths, the weight
+//! view, the compare arm, the error history and the manipulability ellipsoid.
+
+use std::collections::VecDeque;
+
+use bevy::mesh::VertexAttributeValues;
+use bevy::mesh::skinning::SkinnedMesh;
+use bevy::prelude::*;
+use bevy_jacobian_ik::jacobian_ik::{Frame, Manipulability};
+use bevy_jacobian_ik::prelude::*;
+
+use crate::cli::Options;
+use crate::scene::{CompareArm, MainArm, TargetMarker};
+
+/// The model's bone lengths, which the mesh was bound at.
+pub const MODEL_LENGTHS: [f32; 3] = [1.0, 0.8, 0.6];
+/// Seconds of error history in the plot.
+pub const HISTORY_SECONDS: f64 = 6.0;
+
+/// One bound arm.
+pub struct ArmHandles {
+    pub joints: Vec<Entity>,
+    pub effector: Entity,
+    /// Per joint, the entity the skin follows: a child of the joint that can be stretched along
+    /// the bone when its length changes, so the mesh lengthens with the skeleton.
+    pub skin_proxies: Vec<Entity>,
+    pub mesh: Option<Handle<Mesh>>,
+}
+
+#[derive(Resource)]
+pub struct Demo {
+    pub method: IkMethod,
+    pub damping: f32,
+    pub iterations: u32,
+    pub tolerance: f32,
+    pub ik: bool,
+    pub follow: bool,
+    pub gizmos: bool,
+    pub interpolation: bool,
+    pub weights: bool,
+    pub manipulability: bool,
+    pub compare: bool,
+    pub lengths: [f32; 3],
+    pub angles: [f32; 4],
+    pub start_target: Vec3,
+    pub reset: bool,
+    pub main: Option<ArmHandles>,
+    pub other: Option<ArmHandles>,
+    pub target: Option<Entity>,
+    pub compare_target: Option<Entity>,
+    pub drone: Option<Entity>,
+    /// `[time, main error, compare error]`, oldest first.
+    pub history: VecDeque<[f64; 3]>,
+    /// The model's own vertex colours, kept while the weight view replaces them.
+    pub colors: Option<Vec<[f32; 4]>>,
+}
+
+impl Demo {
+    pub fn from_options(options: &Options) -> Self {
+        Self {
+            method: options.method,
+            damping: options.damping,
+            iterations: 10,
+            tolerance: 1e-3,
+            ik: options.ik,
+            follow: options.follow,
+            gizmos: false,
+            interpolation: true,
+            weights: options.weights,
+            manipulability: false,
+            compare: options.compare,
+            lengths: MODEL_LENGTHS,
+            angles: options.pose.unwrap_or([0.0, 0.6, -0.9, -0.5]),
+            start_target: options.target,
+            reset: false,
+            main: None,
+            other: None,
+            target: None,
+            compare_target: None,
+            drone: None,
+            history: VecDeque::new(),
+            colors: None,
+        }
+    }
+
+    pub fn other_method(&self) -> IkMethod {
+        match self.method {
+            IkMethod::JacobianTranspose => IkMethod::DampedLeastSquares,
+            IkMethod::DampedLeastSquares => IkMethod::JacobianTranspose,
+        }
+    }
+}
+
+/// When a rig binds: remember its entities, give its skin stretchable proxies, make the twin
+/// translucent, and connect the targets.
+#[allow(clippy::too_many_arguments)]
+pub fn on_rig_bound(
+    mut commands: Commands,
+    mut demo: ResMut<Demo>,
+    rigs: Query<(Entity, &IkRigStatus, Has<MainArm>, Has<CompareArm>), Changed<IkRigStatus>>,
+    children: Query<&Children>,
+    mut skins: Query<(
+        &mut SkinnedMesh,
+        &Mesh3d,
+        &mut MeshMaterial3d<StandardMaterial>,
+    )>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut joints: Query<&mut Joint>,
+) {
+    for (root, status, is_main, is_compare) in &rigs {
+        let IkRigStatus::Bound {
+            joints: bound,
+            effector,
+        } = status
+        else {
+            if let IkRigStatus::Failed(error) = status {
+                error!("the arm model could not be used: {error}");
+            }
+            continue;
+        };
+        let proxies: Vec<Entity> = bound
+            .iter()
+            .map(|&joint| commands.spawn((Transform::default(), ChildOf(joint))).id())
+            .collect();
+        let mut mesh = None;
+        for entity in children.iter_descendants(root) {
+            let Ok((mut skin, mesh3d, mut material)) = skins.get_mut(entity) else {
+                continue;
+            };
+            for joint in &mut skin.joints {
+                if let Some(k) = bound.iter().position(|b| b == joint) {
+                    *joint = proxies[k];
+                }
+            }
+            mesh = Some(mesh3d.0.clone());
+            if is_compare && let Some(original) = materials.get(&material.0).cloned() {
+                material.0 = materials.add(StandardMaterial {
+                    base_color: Color::srgba(0.3, 0.85, 1.0, 0.45),
+                    alpha_mode: AlphaMode::Blend,
+                    ..original
+                });
+            }
+        }
+        for (&joint, &angle) in bound.iter().zip(&demo.angles) {
+            if let Ok(mut joint) = joints.get_mut(joint) {
+                joint.angle = angle;
+            }
+        }
+        let handles = ArmHandles {
+            joints: bound.clone(),
+            effector: *effector,
+            skin_proxies: proxies,
+            mesh,
+        };
+        if is_main {
+            if let Some(target) = demo.target {
+                commands.entity(target).insert(IkTarget::new(*effector));
+            }
+            demo.main = Some(handles);
+        } else if is_compare {
+            if let Some(target) = demo.compare_target {
+                commands.entity(target).insert(IkTarget::new(*effector));
+            }
+            demo.other = Some(handles);
+        }
+    }
+}
+
+/// Pushes the panel's settings into the arms every frame.
+#[allow(clippy::too_many_arguments)]
+pub fn apply_demo_settings(
+    mut demo: ResMut<Demo>,
+    mut settings: Query<&mut IkSettings>,
+    mut joints: Query<&mut Joint>,
+    mut transforms: Query<&mut Transform, Without<TargetMarker>>,
+    mut targets: Query<&mut Transform, With<TargetMarker>>,
+    mut compare: Query<&mut Visibility, With<CompareArm>>,
+    mut interpolation: ResMut<IkInterpolation>,
+    mut gizmos: ResMut<IkGizmos>,
+    mut meshes: ResMut<Assets<Mesh>>,
+) {
+    interpolation.enabled = demo.interpolation;
+    gizmos.enabled = demo.gizmos;
+    for mut visibility in &mut compare {
+        *visibility = if demo.compare {
+            Visibility::Inherited
+        } else {
+            Visibility::Hidden
+        };
+    }
+    if demo.reset {
+        demo.reset = false;
+        demo.angles = [0.0; 4];
+        demo.lengths = MODEL_LENGTHS;
+        demo.history.clear();
+        if let Ok(mut target) = targets.single_mut() {
+            target.translation = demo.start_target;
+        }
+        for arm in [&demo.main, &demo.other].into_iter().flatten() {
+            for &joint in &arm.joints {
+                if let Ok(mut joint) = joints.get_mut(joint) {
+                    joint.angle = 0.0;
+                }
+            }
+        }
+    }
+    let demo = demo.into_inner();
+    let methods = [demo.method, demo.other_method()];
+    let demo_settings = SolverPanel {
+        damping: demo.damping,
+        iterations: demo.iterations,
+        tolerance: demo.tolerance,
+        ik: demo.ik,
+    };
+    let Demo {
+        main,
+        other,
+        angles,
+        lengths,
+        ..
+    } = &mut *demo;
+    for (k, (arm, method)) in [&*main, &*other].into_iter().zip(methods).enumerate() {
+        let Some(arm) = arm else { continue };
+        if let Ok(mut s) = settings.get_mut(arm.effector) {
+            let wanted = IkSettings {
+                method,
+                damping: demo_settings.damping,
+                iterations: demo_settings.iterations,
+                tolerance: demo_settings.tolerance,
+                enabled: demo_settings.ik,
+                ..*s
+            };
+            if *s != wanted {
+                *s = wanted;
+            }
+        }
+        // Bone lengths: the joints' translations, and the skin proxies stretched to match.
+        let bone_ends = [arm.joints[2], arm.joints[3], arm.effector];
+        for (bone, &end) in bone_ends.iter().enumerate() {
+            if let Ok(mut t) = transforms.get_mut(end)
+                && t.translation.x != lengths[bone]
+            {
+                t.translation.x = lengths[bone];
+            }
+            if let Ok(mut t) = transforms.get_mut(arm.skin_proxies[bone + 1]) {
+                let stretch = lengths[bone] / MODEL_LENGTHS[bone];
+                if t.scale.x != stretch {
+                    t.scale.x = stretch;
+                }
+            }
+        }
+        if demo_settings.ik {
+            // The sliders show the live angles of the main arm.
+            if k == 0 {
+                for (angle, &joint) in angles.iter_mut().zip(&arm.joints) {
+                    if let Ok(joint) = joints.get(joint) {
+                        *angle = joint.angle;
+                    }
+                }
+            }
+        } else {
+            for (&angle, &joint) in angles.iter().zip(&arm.joints) {
+                if let Ok(mut joint) = joints.get_mut(joint)
+                    && joint.angle != angle
+                {
+                    joint.angle = angle;
+                }
+            }
+        }
+    }
+    apply_weight_view(demo, &mut meshes);
+}
+
+/// The solver part of the panel, copied out so the arms can be borrowed at the same time.
+struct SolverPanel {
+    damping: f32,
+    iterations: u32,
+    tolerance: f32,
+    ik: bool,
+}
+
+/// Colours each vertex by its bone weights (base grey, shoulder red, elbow green, wrist blue),
+/// or puts the model's colours back.
+fn apply_weight_view(demo: &mut Demo, meshes: &mut Assets<Mesh>) {
+    let Some(handle) = demo.main.as_ref().and_then(|arm| arm.mesh.clone()) else {
+        return;
+    };
+    if demo.weights == demo.colors.is_some() {
+        return;
+    }
+    let Some(mut mesh) = meshes.get_mut(&handle) else {
+        return;
+    };
+    if demo.weights {
+        let (
+            Some(VertexAttributeValues::Uint16x4(joints)),
+            Some(VertexAttributeValues::Float32x4(weights)),
+        ) = (
+            mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX),
+            mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT),
+        )
+        else {
+            return;
+        };
+        const BONE_COLORS: [[f32; 3]; 4] = [
+            [0.5, 0.5, 0.55],
+            [0.9, 0.15, 0.1],
+            [0.1, 0.8, 0.2],
+            [0.15, 0.3, 0.95],
+        ];
+        let colors: Vec<[f32; 4]> = joints
+            .iter()
+            .zip(weights)
+            .map(|(j, w)| {
+                let mut c = [0.0, 0.0, 0.0, 1.0];
+                for k in 0..4 {
+                    let bone = BONE_COLORS[usize::from(j[k]).min(3)];
+                    for (channel, value) in c.iter_mut().zip(bone) {
+                        *channel += w[k] * value;
+                    }
+                }
+                c
+            })
+            .collect();
+        if let Some(VertexAttributeValues::Float32x4(original)) =
+            mesh.attribute(Mesh::ATTRIBUTE_COLOR)
+        {
+            demo.colors = Some(original.clone());
+        } else {
+            demo.colors = Some(vec![[1.0; 4]; colors.len()]);
+        }
+        mesh.insert_attribute(Mesh::ATTRIBUTE_COLOR, colors);
+    } else if let Some(original) = demo.colors.take() {
+        mesh.insert_attribute(Mesh::ATTRIBUTE_COLOR, original);
+    }
+}
+
+pub fn record_error(time: Res<Time>, mut demo: ResMut<Demo>, reports: Query<&IkReport>) {
+    let error = |arm: &Option<ArmHandles>| {
+        arm.as_ref()
+            .and_then(|a| reports.get(a.effector).ok())
+            .map_or(f64::NAN, |r| f64::from(r.error))
+    };
+    let now = time.elapsed_secs_f64();
+    let sample = [now, error(&demo.main), error(&demo.other)];
+    demo.history.push_back(sample);
+    while demo
+        .history
+        .front()
+        .is_some_and(|s| s[0] < now - HISTORY_SECONDS)
+    {
+        demo.history.pop_front();
+    }
+}
+
+/// The ellipsoid of `JJᵀ` at the effector: three principal ellipses, radii the singular values.
+pub fn draw_manipulability(demo: Res<Demo>, chains: Query<&IkChain>, mut gizmos: Gizmos) {
+    if !demo.manipulability {
+        return;
+    }
+    let Some(chain) = demo.main.as_ref().and_then(|a| chains.get(a.effector).ok()) else {
+        return;
+    };
+    let solver_chain = chain.chain();
+    let n = solver_chain.len();
+    if n == 0 {
+        return;
+    }
+    let mut frames = vec![Frame::IDENTITY; n];
+    let mut columns = vec![Vec3::ZERO; n];
+    let effector = solver_chain.joint_frames(&mut frames);
+    solver_chain.jacobian(&frames, effector, &mut columns);
+    let m = Manipulability::from_columns(&columns);
+    let to_world = chain.parent_to_world();
+    let centre = to_world.transform_point3(effector);
+    let axes = m
+        .axes
+        .map(|a| to_world.transform_vector3(a).normalize_or_zero());
+    let scale = 0.35;
+    let radii = m.radii.map(|r| (r * scale).max(0.002));
+    let color = Color::srgb(1.0, 0.85, 0.2);
+    for (a, b, ra, rb) in [
+        (axes[0], axes[1], radii[0], radii[1]),
+        (axes[1], axes[2], radii[1], radii[2]),
+        (axes[0], axes[2], radii[0], radii[2]),
+    ] {
+        let normal = a.cross(b).normalize_or_zero();
+        if normal == Vec3::ZERO {
+            continue;
+        }
+        let rotation = Quat::from_mat3(&Mat3::from_cols(a, b, normal));
+        gizmos.ellipse(Isometry3d::new(centre, rotation), Vec2::new(ra, rb), color);
+    }
+    for (axis, radius) in axes.iter().zip(radii) {
+        gizmos.line(centre - *axis * radius, centre + *axis * radius, color);
+    }
+}
