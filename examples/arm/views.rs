@@ -91,13 +91,15 @@ impl Demo {
     }
 }
 
+type BoundRig = (Entity, &'static IkRigStatus, Has<MainArm>, Has<CompareArm>);
+
 /// When a rig binds: remember its entities, give its skin stretchable proxies, make the twin
 /// translucent, and connect the targets.
 #[allow(clippy::too_many_arguments)]
 pub fn on_rig_bound(
     mut commands: Commands,
     mut demo: ResMut<Demo>,
-    rigs: Query<(Entity, &IkRigStatus, Has<MainArm>, Has<CompareArm>), Changed<IkRigStatus>>,
+    rigs: Query<BoundRig, Changed<IkRigStatus>>,
     children: Query<&Children>,
     mut skins: Query<(
         &mut SkinnedMesh,

@@ -113,3 +113,13 @@ pub fn rotation_angle(a: Quat, b: Quat) -> f32 {
     let d = a.inverse() * b;
     2.0 * d.xyz().length().atan2(d.w.abs())
 }
+
+/// Deterministic pseudo-random joint angles in `[-π, π)` (a 64-bit LCG; plenty for test poses).
+pub fn random_angles(state: &mut u64) -> [f32; 4] {
+    core::array::from_fn(|_| {
+        *state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((*state >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * std::f32::consts::TAU
+    })
+}

@@ -4,4 +4,6 @@
 mod bad_input;
 mod common;
 mod fixed_schedule;
+mod model;
 mod reaching;
+mod skinning;

@@ -14,7 +14,8 @@ mod geometry;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 
-use gltf_json as json;
+/// The glTF JSON types the document is made of.
+pub use gltf_json as json;
 use jacobian_ik::glam::{Mat4, Vec3};
 use json::validation::Checked::Valid;
 use json::validation::USize64;
@@ -60,6 +61,14 @@ pub fn bind_matrices() -> [Mat4; 4] {
 /// The arm as a `.glb` file. Deterministic: the same bytes on every run and machine.
 #[must_use]
 pub fn arm_glb() -> Vec<u8> {
+    let (root, bin) = arm_document();
+    to_glb(&root, bin)
+}
+
+/// The glTF document and its binary chunk, before they are packed: tests edit it to make broken
+/// variants (no skin, other names).
+#[must_use]
+pub fn arm_document() -> (json::Root, Vec<u8>) {
     let mesh = ArmMesh::build();
     let mut root = json::Root {
         asset: json::Asset {
@@ -268,8 +277,13 @@ pub fn arm_glb() -> Vec<u8> {
         nodes: vec![model],
     });
     root.scene = Some(scene);
+    (root, bin)
+}
 
-    let json = json::serialize::to_vec(&root).expect("the glTF document serializes");
+/// Packs a document and its binary chunk into a `.glb` file.
+#[must_use]
+pub fn to_glb(root: &json::Root, bin: Vec<u8>) -> Vec<u8> {
+    let json = json::serialize::to_vec(root).expect("the glTF document serializes");
     let glb = gltf::binary::Glb {
         header: gltf::binary::Header {
             magic: *b"glTF",
@@ -312,7 +326,7 @@ fn push_view(
     bytes: Vec<u8>,
     target: Option<json::buffer::Target>,
 ) -> json::Index<json::buffer::View> {
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let offset = bin.len();

@@ -1,7 +1,7 @@
 //! Rigs from model files: bind an IK chain to named bones of a spawned glTF scene.
 
 use bevy::asset::LoadState;
-use bevy::ecs::entity::EntityHashMap;
+use bevy::ecs::system::SystemParam;
 use bevy::mesh::skinning::SkinnedMesh;
 use bevy::prelude::*;
 use bevy::world_serialization::{WorldAssetRoot, WorldInstanceReady};
@@ -158,28 +158,43 @@ pub(crate) fn mark_spawned(ready: On<WorldInstanceReady>, mut commands: Commands
     }
 }
 
-/// Binds every waiting rig whose bones exist; fails the ones that cannot be.
-pub(crate) fn bind_rigs(
-    mut commands: Commands,
-    mut rigs: Query<(
+/// The parts of the spawned model that binding reads.
+#[derive(SystemParam)]
+pub(crate) struct ModelView<'w, 's> {
+    descendants: Query<'w, 's, &'static Children>,
+    names: Query<'w, 's, &'static Name>,
+    parents: Query<'w, 's, &'static ChildOf>,
+    skins: Query<'w, 's, &'static SkinnedMesh>,
+    /// Absent in apps without `AssetPlugin`; rigs then bind hierarchies spawned by hand.
+    assets: Option<Res<'w, AssetServer>>,
+}
+
+type Rigs<'w, 's> = Query<
+    'w,
+    's,
+    (
         Entity,
-        &IkRig,
-        &mut IkRigStatus,
-        Option<&WorldAssetRoot>,
+        &'static IkRig,
+        &'static mut IkRigStatus,
+        Option<&'static WorldAssetRoot>,
         Has<RigSpawned>,
-    )>,
-    descendants: Query<&Children>,
-    names: Query<&Name>,
-    parents: Query<&ChildOf>,
-    skins: Query<&SkinnedMesh>,
-    assets: Res<AssetServer>,
-    mut found: Local<EntityHashMap<()>>,
-) {
+    ),
+>;
+
+/// Binds every waiting rig whose bones exist; fails the ones that cannot be.
+pub(crate) fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
+    let ModelView {
+        descendants,
+        names,
+        parents,
+        skins,
+        assets,
+    } = model;
     for (rig_entity, rig, mut status, root, spawned) in &mut rigs {
         if !matches!(*status, IkRigStatus::Waiting) {
             continue;
         }
-        if let Some(root) = root
+        if let (Some(root), Some(assets)) = (root, &assets)
             && let LoadState::Failed(error) = assets.load_state(root.id())
         {
             fail(
@@ -244,14 +259,10 @@ pub(crate) fn bind_rigs(
             continue;
         }
         if root.is_some() {
-            found.clear();
-            for &joint in &joints {
-                found.insert(joint, ());
-            }
             let skinned = descendants
                 .iter_descendants(rig_entity)
                 .filter_map(|e| skins.get(e).ok())
-                .any(|skin| skin.joints.iter().any(|j| found.contains_key(j)));
+                .any(|skin| skin.joints.iter().any(|j| joints.contains(j)));
             if !skinned {
                 fail(&mut status, rig_entity, RigError::NoSkin);
                 continue;

@@ -57,6 +57,7 @@ impl Manipulability {
 
 /// Eigenvalues and eigenvectors (as columns) of a symmetric 3×3 matrix, by cyclic Jacobi
 /// rotations: robust for the small, possibly rank-deficient matrices `JJᵀ` is.
+#[allow(clippy::needless_range_loop)] // the rotations read best with matrix indices
 fn symmetric_eigen(m: Mat3) -> ([f32; 3], Mat3) {
     let mut a = m.to_cols_array_2d();
     let mut v = Mat3::IDENTITY.to_cols_array_2d();
@@ -109,15 +110,15 @@ mod tests {
 
     fn check(m: Mat3) {
         let (values, vectors) = symmetric_eigen(m);
-        for i in 0..3 {
+        for (i, &value) in values.iter().enumerate() {
             let v = vectors.col(i);
             assert!(
                 (v.length() - 1.0).abs() < 1e-4,
                 "eigenvector {i} not unit: {v}"
             );
-            let residual = m * v - v * values[i];
+            let residual = m * v - v * value;
             assert!(
-                residual.length() < 1e-4 * (1.0 + values[i].abs()),
+                residual.length() < 1e-4 * (1.0 + value.abs()),
                 "A v ≠ λ v for {i}: {residual}"
             );
         }
