@@ -69,9 +69,9 @@ pub fn fixed_steps(app: &mut App, n: usize) {
     }
 }
 
-/// The effector's world position from `Transform`s (independent of the plugin's own
-/// bookkeeping and of propagation).
-pub fn effector_position(world: &mut World, entity: Entity) -> Vec3 {
+/// An entity's world matrix composed from the `Transform`s of it and its ancestors
+/// (independent of the plugin's own bookkeeping and of propagation).
+pub fn world_matrix(world: &World, entity: Entity) -> Mat4 {
     let mut affine = bevy::math::Affine3A::IDENTITY;
     let mut node = Some(entity);
     while let Some(current) = node {
@@ -81,7 +81,12 @@ pub fn effector_position(world: &mut World, entity: Entity) -> Vec3 {
         affine = transform.compute_affine() * affine;
         node = world.get::<ChildOf>(current).map(ChildOf::parent);
     }
-    Vec3::from(affine.translation)
+    Mat4::from(affine)
+}
+
+/// The effector's world position from `Transform`s.
+pub fn effector_position(world: &World, entity: Entity) -> Vec3 {
+    world_matrix(world, entity).w_axis.truncate()
 }
 
 pub fn report(world: &World, effector: Entity) -> IkReport {

@@ -6,4 +6,5 @@ mod common;
 mod fixed_schedule;
 mod model;
 mod reaching;
+mod render;
 mod skinning;

@@ -1,0 +1,251 @@
+//! The skinned arm rendered for real (Mesa's software Vulkan in CI) at two IK targets: each
+//! silhouette matches the CPU-skinned vertices projected through the same camera, and the two
+//! frames differ where the arm moved.
+//!
+//! This test needs a Vulkan adapter; `tests/run.sh` and `.ci/run` install Mesa's. Without one it
+//! fails, loudly: it never passes by skipping.
+
+use std::path::Path;
+
+use bevy::camera::RenderTarget;
+use bevy::image::Image;
+use bevy::mesh::skinning::SkinnedMesh;
+use bevy::mesh::{Mesh, VertexAttributeValues};
+use bevy::prelude::*;
+use bevy::render::RenderPlugin;
+use bevy::render::render_resource::TextureFormat;
+use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
+use bevy_jacobian_ik::jacobian_ik::skinning::{skin_vertices, skinning_matrices};
+use bevy_jacobian_ik::prelude::*;
+
+use crate::model::{arm_rig, assets_dir, model_app, read_file_mesh, spawn_model};
+
+const WIDTH: u32 = 480;
+const HEIGHT: u32 = 360;
+
+#[derive(Resource, Default)]
+struct Captured(Option<Image>);
+
+fn capture(app: &mut App, target: &Handle<Image>) -> Image {
+    app.world_mut().resource_mut::<Captured>().0 = None;
+    app.world_mut()
+        .spawn(Screenshot::image(target.clone()))
+        .observe(
+            |shot: On<ScreenshotCaptured>, mut captured: ResMut<Captured>| {
+                captured.0 = Some(shot.image.clone());
+            },
+        );
+    for _ in 0..60 {
+        app.update();
+        if let Some(image) = app.world_mut().resource_mut::<Captured>().0.take() {
+            return image;
+        }
+    }
+    panic!("a screenshot was requested but never captured");
+}
+
+/// Pixels that are not the background (taken from the top-left corner, which the arm never
+/// reaches).
+fn rendered_mask(image: &Image) -> Vec<bool> {
+    let data = image.data.as_ref().expect("a captured image has its bytes");
+    let background = &data[0..4];
+    data.chunks_exact(4)
+        .map(|p| (0..3).any(|c| p[c].abs_diff(background[c]) > 12))
+        .collect()
+}
+
+/// Rasterizes triangles (already in viewport pixels) at pixel centres.
+fn rasterize(points: &[Option<Vec2>], indices: &[u32]) -> Vec<bool> {
+    let mut mask = vec![false; (WIDTH * HEIGHT) as usize];
+    let edge = |a: Vec2, b: Vec2, p: Vec2| (b - a).perp_dot(p - a);
+    for triangle in indices.chunks_exact(3) {
+        let [Some(a), Some(b), Some(c)] = [0, 1, 2].map(|k| points[triangle[k] as usize]) else {
+            continue;
+        };
+        let area = edge(a, b, c);
+        if area.abs() < 1e-9 {
+            continue;
+        }
+        let min = a.min(b).min(c).floor().max(Vec2::ZERO);
+        let max = a
+            .max(b)
+            .max(c)
+            .ceil()
+            .min(Vec2::new(WIDTH as f32, HEIGHT as f32));
+        for y in min.y as u32..max.y as u32 {
+            for x in min.x as u32..max.x as u32 {
+                let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let (w0, w1, w2) = (edge(b, c, p), edge(c, a, p), edge(a, b, p));
+                let inside = if area > 0.0 {
+                    w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0
+                } else {
+                    w0 <= 0.0 && w1 <= 0.0 && w2 <= 0.0
+                };
+                if inside {
+                    mask[(y * WIDTH + x) as usize] = true;
+                }
+            }
+        }
+    }
+    mask
+}
+
+fn iou(a: &[bool], b: &[bool]) -> f64 {
+    let both = a.iter().zip(b).filter(|(x, y)| **x && **y).count();
+    let either = a.iter().zip(b).filter(|(x, y)| **x || **y).count();
+    both as f64 / either.max(1) as f64
+}
+
+/// The silhouette the CPU skinning formula predicts for the arm's current pose.
+fn cpu_silhouette(app: &mut App, joints: &[Entity], camera: Entity) -> Vec<bool> {
+    let world = app.world_mut();
+    let file = read_file_mesh(
+        &std::fs::read(assets_dir().join("arm.glb")).expect("the asset is committed"),
+    );
+    // Posed joint matrices from the joints' own transforms, composed by hand (the same
+    // hierarchy walk as the plugin's test helper), and the rest frames from the model constants.
+    let posed: Vec<Mat4> = joints
+        .iter()
+        .map(|&j| crate::common::world_matrix(world, j))
+        .collect();
+    let rest: Vec<Mat4> = arm_model::bind_matrices().to_vec();
+    let rest_inverse: Vec<Mat4> = rest.iter().map(Mat4::inverse).collect();
+    let mut matrices = vec![Mat4::ZERO; joints.len()];
+    skinning_matrices(&posed, &rest_inverse, &mut matrices);
+    let mut skinned = vec![Vec3::ZERO; file.positions.len()];
+    skin_vertices(&file.positions, &file.influences, &matrices, &mut skinned);
+
+    let mut skins = world.query::<(&SkinnedMesh, &Mesh3d)>();
+    let mesh = skins
+        .iter(world)
+        .next()
+        .expect("a skinned mesh")
+        .1
+        .0
+        .clone();
+    let mesh = world
+        .resource::<Assets<Mesh>>()
+        .get(&mesh)
+        .expect("mesh")
+        .clone();
+    let indices: Vec<u32> = mesh
+        .indices()
+        .expect("indexed")
+        .iter()
+        .map(|i| i as u32)
+        .collect();
+    assert!(matches!(
+        mesh.attribute(Mesh::ATTRIBUTE_POSITION),
+        Some(VertexAttributeValues::Float32x3(p)) if p.len() == skinned.len()
+    ));
+    let (camera, camera_transform) = world
+        .query::<(&Camera, &GlobalTransform)>()
+        .get(world, camera)
+        .expect("the camera");
+    let points: Vec<Option<Vec2>> = skinned
+        .iter()
+        .map(|&p| camera.world_to_viewport(camera_transform, p).ok())
+        .collect();
+    rasterize(&points, &indices)
+}
+
+fn save(image: &Image, name: &str) {
+    // Kept for a person to look at when the test fails.
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    if let Ok(dynamic) = image.clone().try_into_dynamic() {
+        let _ = dynamic.to_rgb8().save(dir.join(name));
+    }
+}
+
+#[test]
+fn the_rendered_arm_matches_cpu_skinning_at_two_targets() {
+    let mut app = model_app(&assets_dir(), Some(RenderPlugin::default()));
+    app.init_resource::<Captured>()
+        .insert_resource(ClearColor(Color::srgb(1.0, 0.0, 1.0)))
+        .insert_resource(GlobalAmbientLight {
+            brightness: 1_500.0,
+            ..default()
+        });
+    let target_image =
+        app.world_mut()
+            .resource_mut::<Assets<Image>>()
+            .add(Image::new_target_texture(
+                WIDTH,
+                HEIGHT,
+                TextureFormat::Rgba8UnormSrgb,
+                None,
+            ));
+    let camera = app
+        .world_mut()
+        .spawn((
+            Camera3d::default(),
+            RenderTarget::Image(target_image.clone().into()),
+            Msaa::Off,
+            Transform::from_xyz(0.7, 1.3, 3.9).looking_at(Vec3::new(0.6, 1.1, 0.0), Vec3::Y),
+        ))
+        .id();
+    let (_, status) = spawn_model(&mut app, "arm.glb", arm_rig());
+    let IkRigStatus::Bound { joints, effector } = status else {
+        panic!("the arm did not bind: {status:?}");
+    };
+    let target = app
+        .world_mut()
+        .spawn((Transform::from_xyz(1.4, 1.5, 0.3), IkTarget::new(effector)))
+        .id();
+
+    let mut shots = Vec::new();
+    for (k, position) in [Vec3::new(1.4, 1.5, 0.3), Vec3::new(0.3, 2.1, -0.9)]
+        .into_iter()
+        .enumerate()
+    {
+        app.world_mut()
+            .get_mut::<Transform>(target)
+            .unwrap()
+            .translation = position;
+        for _ in 0..20 {
+            app.update();
+        }
+        let report = *app.world().get::<IkReport>(effector).unwrap();
+        assert!(report.converged(), "target {k}: {report:?}");
+        // Software renderers compile pipelines for a while before the mesh shows: wait for
+        // the arm to appear at all, then a few frames more.
+        let mut image = capture(&mut app, &target_image);
+        let mut frames = 0;
+        while rendered_mask(&image).iter().filter(|&&p| p).count() < 200 {
+            frames += 1;
+            assert!(frames < 60, "the arm never appeared in the render");
+            for _ in 0..10 {
+                app.update();
+            }
+            image = capture(&mut app, &target_image);
+        }
+        for _ in 0..10 {
+            app.update();
+        }
+        let image = capture(&mut app, &target_image);
+        save(&image, &format!("render_{k}.png"));
+        let rendered = rendered_mask(&image);
+        let predicted = cpu_silhouette(&mut app, &joints, camera);
+        let overlap = iou(&rendered, &predicted);
+        let area = predicted.iter().filter(|&&p| p).count();
+        println!("target {k}: silhouette IoU {overlap:.4} over {area} predicted pixels");
+        assert!(
+            area > 2_000,
+            "the arm should fill a good part of the frame, not {area} px"
+        );
+        assert!(
+            overlap >= 0.9,
+            "target {k}: rendered silhouette vs CPU skinning IoU {overlap:.3} < 0.9 (see {})",
+            env!("CARGO_TARGET_TMPDIR")
+        );
+        shots.push((rendered, image));
+    }
+    let (a, b) = (&shots[0].0, &shots[1].0);
+    let moved = a.iter().zip(b).filter(|(x, y)| x != y).count();
+    let union = a.iter().zip(b).filter(|(x, y)| **x || **y).count();
+    println!("pixels that changed between the two targets: {moved} of {union}");
+    assert!(
+        moved as f64 > 0.3 * union as f64,
+        "the two renders barely differ ({moved} of {union} pixels): the arm did not move"
+    );
+}
