@@ -16,6 +16,9 @@ usage: cargo run --example arm -- [FLAGS]
   --follow               the arm follows the drone instead of the target
   --compare              show the other method's arm, translucent, for the same target
   --weights              colour the mesh by bone weight
+  --lengths L0,L1,L2     bone lengths in metres (default 1,0.8,0.6)
+  --gizmos               draw the skeleton gizmos
+  --ellipsoid            draw the manipulability ellipsoid
   --screenshot FILE      once the scene is drawn, save a PNG and exit
   --frames N             exit after N frames (a smoke run)";
 
@@ -29,6 +32,9 @@ pub struct Options {
     pub follow: bool,
     pub compare: bool,
     pub weights: bool,
+    pub lengths: Option<[f32; 3]>,
+    pub gizmos: bool,
+    pub ellipsoid: bool,
     pub screenshot: Option<PathBuf>,
     pub frames: Option<u32>,
 }
@@ -44,6 +50,9 @@ impl Default for Options {
             follow: false,
             compare: false,
             weights: false,
+            lengths: None,
+            gizmos: false,
+            ellipsoid: false,
             screenshot: None,
             frames: None,
         }
@@ -86,6 +95,17 @@ impl Options {
                 "--follow" => options.follow = true,
                 "--compare" => options.compare = true,
                 "--weights" => options.weights = true,
+                "--lengths" => {
+                    let lengths: [f32; 3] = floats(&flag, args.next())?;
+                    if lengths.iter().any(|l| !(0.05..=5.0).contains(l)) {
+                        return Err(format!(
+                            "--lengths must be between 0.05 and 5 m, got {lengths:?}"
+                        ));
+                    }
+                    options.lengths = Some(lengths);
+                }
+                "--gizmos" => options.gizmos = true,
+                "--ellipsoid" => options.ellipsoid = true,
                 "--screenshot" => {
                     options.screenshot =
                         Some(args.next().ok_or("--screenshot needs a file name")?.into());

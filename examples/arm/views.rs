@@ -64,12 +64,12 @@ impl Demo {
             tolerance: 1e-3,
             ik: options.ik,
             follow: options.follow,
-            gizmos: false,
+            gizmos: options.gizmos,
             interpolation: true,
             weights: options.weights,
-            manipulability: false,
+            manipulability: options.ellipsoid,
             compare: options.compare,
-            lengths: MODEL_LENGTHS,
+            lengths: options.lengths.unwrap_or(MODEL_LENGTHS),
             angles: options.pose.unwrap_or([0.0, 0.6, -0.9, -0.5]),
             start_target: options.target,
             reset: false,
@@ -356,7 +356,11 @@ pub fn record_error(time: Res<Time>, mut demo: ResMut<Demo>, reports: Query<&IkR
 }
 
 /// The ellipsoid of `JJᵀ` at the effector: three principal ellipses, radii the singular values.
-pub fn draw_manipulability(demo: Res<Demo>, chains: Query<&IkChain>, mut gizmos: Gizmos) {
+pub fn draw_manipulability(
+    demo: Res<Demo>,
+    chains: Query<&IkChain>,
+    mut gizmos: Gizmos<bevy_jacobian_ik::IkGizmoGroup>,
+) {
     if !demo.manipulability {
         return;
     }
@@ -378,7 +382,7 @@ pub fn draw_manipulability(demo: Res<Demo>, chains: Query<&IkChain>, mut gizmos:
     let axes = m
         .axes
         .map(|a| to_world.transform_vector3(a).normalize_or_zero());
-    let scale = 0.35;
+    let scale = 0.2;
     let radii = m.radii.map(|r| (r * scale).max(0.002));
     let color = Color::srgb(1.0, 0.85, 0.2);
     for (a, b, ra, rb) in [

@@ -1,8 +1,16 @@
 //! Debug drawing: joints, bones, effectors, targets and the error line.
 
+use bevy::gizmos::AppGizmoBuilder;
+use bevy::gizmos::config::{GizmoConfig, GizmoConfigGroup};
 use bevy::prelude::*;
 
 use crate::{IkChain, IkEffector, Joint};
+
+/// The gizmo group the IK drawing uses. By default it draws on top of meshes (the bones run
+/// inside the model); change that with `GizmoConfigStore::config_mut::<IkGizmoGroup>()`.
+#[derive(Default, Reflect, GizmoConfigGroup)]
+#[reflect(Default)]
+pub struct IkGizmoGroup;
 
 /// Draws every chain with [`Gizmos`]: add it next to [`IkPlugin`](crate::IkPlugin) (it needs
 /// Bevy's gizmo rendering, which `DefaultPlugins` brings). Configure it with [`IkGizmos`].
@@ -12,6 +20,13 @@ impl Plugin for IkGizmosPlugin {
     fn build(&self, app: &mut App) {
         app.register_type::<IkGizmos>()
             .init_resource::<IkGizmos>()
+            .insert_gizmo_config(
+                IkGizmoGroup,
+                GizmoConfig {
+                    depth_bias: -1.0,
+                    ..default()
+                },
+            )
             .add_systems(
                 PostUpdate,
                 draw_chains
@@ -50,7 +65,7 @@ impl Default for IkGizmos {
             effector: true,
             target: true,
             error: true,
-            radius: 0.05,
+            radius: 0.04,
         }
     }
 }
@@ -59,7 +74,7 @@ fn draw_chains(
     config: Res<IkGizmos>,
     chains: Query<(&IkChain, &GlobalTransform), With<IkEffector>>,
     joints: Query<(&GlobalTransform, &Joint)>,
-    mut gizmos: Gizmos,
+    mut gizmos: Gizmos<IkGizmoGroup>,
 ) {
     let joint_color = Color::srgb(0.95, 0.75, 0.2);
     let bone_color = Color::srgb(0.3, 0.8, 1.0);

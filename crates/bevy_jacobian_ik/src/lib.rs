@@ -23,7 +23,7 @@ pub use components::{
     IkEffector, IkMethod, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointLimits, JointPose,
 };
 #[cfg(feature = "gizmos")]
-pub use gizmos::{IkGizmos, IkGizmosPlugin};
+pub use gizmos::{IkGizmoGroup, IkGizmos, IkGizmosPlugin};
 pub use interpolation::IkInterpolation;
 /// The solver core this plugin runs, for direct use (and its `glam`).
 pub use jacobian_ik;
