@@ -76,7 +76,7 @@ fn spawn_arms(world: &mut World, n: usize, contender: Contender) -> Vec<(Entity,
                 .spawn((
                     Mover {
                         centre: origin + Vec3::new(0.0, 1.2, 0.0),
-                        phase: rng.next() * 3.0,
+                        phase: rng.uniform() * 3.0,
                     },
                     Transform::from_translation(origin + Vec3::new(1.2, 1.2, 0.0)),
                 ))

@@ -17,7 +17,7 @@ pub struct Lcg(pub u64);
 
 impl Lcg {
     /// The next number in `[-1, 1)`.
-    pub fn next(&mut self) -> f32 {
+    pub fn uniform(&mut self) -> f32 {
         self.0 = self
             .0
             .wrapping_mul(6_364_136_223_846_793_005)
@@ -27,7 +27,7 @@ impl Lcg {
 
     /// Four random angles in `[-π, π)`.
     pub fn angles(&mut self) -> [f32; 4] {
-        core::array::from_fn(|_| self.next() * core::f32::consts::PI)
+        core::array::from_fn(|_| self.uniform() * core::f32::consts::PI)
     }
 }
 

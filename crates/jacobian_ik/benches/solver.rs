@@ -114,6 +114,16 @@ fn bench_chain(c: &mut Criterion, name: &str, chain: Chain, rng: &mut Lcg) {
             })
         });
     }
+    // One iteration as the solver runs it (with its fast path for yaw-pitch chains such as the
+    // arm): a solve capped at one iteration, from a start far from the target.
+    group.bench_function("dls_solver_iteration", |b| {
+        let mut working = chain.clone();
+        let mut one = Solver::new(SolverSettings::damped_least_squares(0.1).with_max_iterations(1));
+        b.iter(|| {
+            working.set_angles(&cases[0].0);
+            black_box(one.solve(&mut working, black_box(cases[0].1)).ok())
+        })
+    });
     let reach = chain.reach();
     let mut solver = Solver::new(
         SolverSettings::damped_least_squares(0.1)

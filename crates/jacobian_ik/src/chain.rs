@@ -103,7 +103,9 @@ impl Joint {
     #[inline]
     #[must_use]
     pub fn local_rotation(&self) -> Quat {
-        self.rest * Quat::from_axis_angle(self.axis, self.angle)
+        let (s, c) = half_angle_sin_cos(self.angle);
+        let turn = Quat::from_xyzw(self.axis.x * s, self.axis.y * s, self.axis.z * s, c);
+        self.rest * turn
     }
 
     /// The joint's frame relative to its parent.
@@ -123,6 +125,33 @@ impl Joint {
             None => wrap_angle(angle),
         }
     }
+}
+
+/// `sin(angle / 2)` and `cos(angle / 2)`: what a rotation quaternion needs. The solver keeps
+/// angles in `[-π, π]` (or within limits), so the half angle is within `±π/2`, where two short
+/// minimax polynomials are accurate to a few ulp of `f32`; that is several times faster than
+/// `f32::sin_cos` in the innermost loop. Other angles take the exact path.
+#[inline]
+#[must_use]
+pub fn half_angle_sin_cos(angle: f32) -> (f32, f32) {
+    let x = 0.5 * angle;
+    if x.abs() > core::f32::consts::FRAC_PI_2 {
+        return x.sin_cos();
+    }
+    let x2 = x * x;
+    // sin: odd polynomial to x⁹; cos: even polynomial to x¹⁰ (Taylor coefficients, whose
+    // truncation error below π/2 is under 4e-8 for sin and 5e-9 for cos).
+    let sin = x
+        * (1.0
+            + x2 * (-1.0 / 6.0
+                + x2 * (1.0 / 120.0
+                    + x2 * (-1.0 / 5_040.0 + x2 * (1.0 / 362_880.0 - x2 / 39_916_800.0)))));
+    let cos = 1.0
+        + x2 * (-0.5
+            + x2 * (1.0 / 24.0
+                + x2 * (-1.0 / 720.0
+                    + x2 * (1.0 / 40_320.0 + x2 * (-1.0 / 3_628_800.0 + x2 / 479_001_600.0)))));
+    (sin, cos)
 }
 
 /// `angle` wrapped into `[-π, π]`.
@@ -376,6 +405,20 @@ mod tests {
                 "wrap_angle({a}) = {w} is another turn"
             );
         }
+    }
+
+    #[test]
+    fn half_angle_sin_cos_matches_the_library() {
+        let mut worst = 0.0f64;
+        for i in -20_000..=20_000 {
+            let angle = i as f32 * (PI / 20_000.0) * 1.2; // a little past ±π too
+            let (s, c) = half_angle_sin_cos(angle);
+            let (es, ec) = (0.5 * f64::from(angle)).sin_cos();
+            worst = worst
+                .max((f64::from(s) - es).abs())
+                .max((f64::from(c) - ec).abs());
+        }
+        assert!(worst < 2e-7, "worst error {worst:e}");
     }
 
     #[test]

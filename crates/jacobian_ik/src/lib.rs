@@ -8,8 +8,9 @@ mod manipulability;
 pub mod skinning;
 mod solver;
 mod step;
+mod yaw_pitch;
 
-pub use chain::{AngleLimits, Chain, Joint, wrap_angle};
+pub use chain::{AngleLimits, Chain, Joint, half_angle_sin_cos, wrap_angle};
 pub use error::IkError;
 pub use frame::Frame;
 pub use manipulability::Manipulability;

@@ -2,6 +2,7 @@
 
 use glam::Vec3;
 
+use crate::yaw_pitch::YawPitch;
 use crate::{Chain, Frame, IkError, damped_least_squares_step, jacobian_transpose_step};
 
 /// How each iteration turns the error into joint updates.
@@ -148,6 +149,9 @@ pub const MAX_COORDINATE: f32 = 1e15;
 const STALL_ITERATIONS: u32 = 2;
 /// An iteration "makes progress" when it removes at least this fraction of the error.
 const PROGRESS: f32 = 0.3;
+/// Iterations without any improvement of the best error after which, with every other remedy
+/// tried, the pose is nudged even if the gradient is not quite zero (a near-saddle).
+const STAGNANT_ITERATIONS: u32 = 6;
 /// The least damping a stalled solve lowers `λ` to, relative to the chain's reach.
 const MIN_DAMPING: f32 = 1e-4;
 /// How often one solve may nudge a pose out of a stuck configuration.
@@ -193,6 +197,8 @@ struct Progress {
     /// Solve in column-normalized joint coordinates (see `normalize_columns`).
     scaled: bool,
     slow: u32,
+    /// Iterations since the best error last improved at all.
+    stagnant: u32,
     /// The last iteration was undone; this one starts again from the best pose.
     retrying: bool,
     nudges: u32,
@@ -225,11 +231,15 @@ impl Solver {
     /// pose); then every Jacobian column is normalized so that a joint with a short lever (the
     /// base yaw while the effector is near its axis) moves as readily as the others; then, if no
     /// joint can move the effector along the error at all (`Jᵀe ≈ 0`, a saddle such as the arm
-    /// stretched away from the target), the joints are nudged by a deterministic pseudo-random
-    /// amount, at most eight times. An iteration that makes the error worse is undone and retried
-    /// with half the step (a backtracking line search). The chain is left in the best pose seen,
-    /// so the final error never exceeds the initial one. The solve is a deterministic function of
-    /// its inputs.
+    /// stretched away from the target) or the best error has not improved for six iterations, the
+    /// joints are nudged by a deterministic pseudo-random amount, at most eight times. An iteration
+    /// that makes the error worse is undone and retried with half the step (a backtracking line
+    /// search). The chain is left in the best pose seen, so the final error never exceeds the
+    /// initial one. The solve is a deterministic function of its inputs.
+    ///
+    /// Chains shaped like the assignment's arm (a yaw about +Y, then pitch joints about +Z on
+    /// bones along +X, no rest rotations) take a closed-form path for forward kinematics and the
+    /// Jacobian; other chains take the general one. Both give the same steps up to rounding.
     ///
     /// # Errors
     /// [`IkError`] if the target, the chain or the settings are unusable (non-finite values,
@@ -255,7 +265,15 @@ impl Solver {
         } else {
             base + (target - base) * (reach / distance)
         };
-        let initial_error = chain.effector_position().distance(target);
+        // The yaw-pitch fast path works in the chain's own frame; errors and steps are the same
+        // there, since both methods are invariant under a rotation of the task space.
+        let fast = YawPitch::detect(chain);
+        let (goal_eval, target_eval) = match &fast {
+            Some(f) => (f.into_local(goal), f.into_local(target)),
+            None => (goal, target),
+        };
+        let mut initial_error = f32::NAN;
+        let mut best_target_error = f32::INFINITY;
         let max_error = settings
             .max_error_step
             .min(2.0 * reach.max(f32::MIN_POSITIVE));
@@ -270,18 +288,36 @@ impl Solver {
             step_scale: 1.0,
             scaled: false,
             slow: 0,
+            stagnant: 0,
             retrying: false,
             nudges: 0,
             seed: 0x9E37_79B9,
         };
         let mut iterations = 0;
         let stop = loop {
-            let effector = chain.joint_frames(&mut self.frames[..n]);
-            let e = goal - effector;
+            let effector = match &fast {
+                Some(f) => f.evaluate(chain, &mut self.columns[..n]),
+                None => chain.joint_frames(&mut self.frames[..n]),
+            };
+            let e = goal_eval - effector;
             let error = e.length();
+            let target_error = if reachable {
+                error
+            } else {
+                target_eval.distance(effector)
+            };
+            if initial_error.is_nan() {
+                initial_error = target_error;
+            }
             let improved = error < progress.best_error * (1.0 - PROGRESS);
+            if error < progress.best_error * (1.0 - 1e-4) - noise {
+                progress.stagnant = 0;
+            } else {
+                progress.stagnant += 1;
+            }
             if error < progress.best_error {
                 progress.best_error = error;
+                best_target_error = target_error;
                 chain.angles_into(&mut self.best[..n]);
             }
             if error <= settings.tolerance {
@@ -314,7 +350,9 @@ impl Solver {
             }
             progress.previous_error = error;
 
-            chain.jacobian(&self.frames[..n], effector, &mut self.columns[..n]);
+            if fast.is_none() {
+                chain.jacobian(&self.frames[..n], effector, &mut self.columns[..n]);
+            }
             let e = clamp_length(e, error, max_error);
             if progress.slow >= STALL_ITERATIONS {
                 progress.slow = 0;
@@ -322,7 +360,9 @@ impl Solver {
                     progress.lambda = (progress.lambda * 0.1).max(min_lambda);
                 } else if !progress.scaled {
                     progress.scaled = true;
-                } else if is_stuck(&self.columns[..n], e) {
+                } else if is_stuck(&self.columns[..n], e)
+                    || progress.stagnant >= STAGNANT_ITERATIONS
+                {
                     if progress.nudges == MAX_NUDGES {
                         break StopReason::Stalled;
                     }
@@ -338,7 +378,7 @@ impl Solver {
             self.step(chain, e, &progress);
         };
         chain.set_angles(&self.best[..n]);
-        let mut error = chain.effector_position().distance(target);
+        let mut error = best_target_error;
         if error > initial_error {
             // Only possible out of reach, where the best pose for the goal can be a hair farther
             // from the target itself than the start was.

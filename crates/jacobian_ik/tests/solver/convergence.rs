@@ -7,7 +7,7 @@ use jacobian_ik::{Chain, Method, Solver, SolverSettings, StopReason};
 use crate::rng::Rng;
 
 const LENGTHS: [f32; 3] = [1.0, 0.8, 0.6];
-const CASES: usize = 20_000;
+const CASES: usize = 100_000;
 
 struct Stats {
     converged: usize,
