@@ -236,7 +236,7 @@ pub fn arm_document() -> (json::Root, Vec<u8>) {
         extras: Default::default(),
     });
 
-    // Nodes: the skeleton chain, then the mesh, then the model's root holding both.
+    // Nodes: the skeleton chain, then the mesh.
     let node = |name: &str, translation: Vec3| json::Node {
         name: Some(name.into()),
         translation: (translation != Vec3::ZERO).then(|| translation.to_array()),
@@ -265,16 +265,13 @@ pub fn arm_document() -> (json::Root, Vec<u8>) {
         skin: Some(skin),
         ..Default::default()
     });
-    let model = root.push(json::Node {
-        name: Some("arm".into()),
-        children: Some(vec![mesh_node, chain[0]]),
-        ..Default::default()
-    });
+    // The skinned mesh is a root node, as the spec recommends (parent transforms do not apply
+    // to skinned meshes); the skeleton is the other root.
     let scene = root.push(json::Scene {
         extensions: None,
         extras: Default::default(),
         name: Some("arm".into()),
-        nodes: vec![model],
+        nodes: vec![mesh_node, chain[0]],
     });
     root.scene = Some(scene);
     (root, bin)
