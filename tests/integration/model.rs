@@ -144,3 +144,19 @@ pub fn read_file_mesh(bytes: &[u8]) -> FileMesh {
         joint_names,
     }
 }
+
+/// The spawned model's skinned mesh: its `SkinnedMesh` component and its mesh as Bevy loaded it.
+pub fn loaded_skin(world: &mut World) -> (bevy::mesh::skinning::SkinnedMesh, Mesh) {
+    let mut skins = world.query::<(&bevy::mesh::skinning::SkinnedMesh, &Mesh3d)>();
+    let (skin, mesh) = skins
+        .iter(world)
+        .next()
+        .expect("the model spawned a skinned mesh");
+    let (skin, mesh) = (skin.clone(), mesh.0.clone());
+    let mesh = world
+        .resource::<Assets<Mesh>>()
+        .get(&mesh)
+        .expect("the mesh is kept on the CPU")
+        .clone();
+    (skin, mesh)
+}

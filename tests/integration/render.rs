@@ -9,7 +9,6 @@ use std::path::Path;
 
 use bevy::camera::RenderTarget;
 use bevy::image::Image;
-use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy::render::RenderPlugin;
@@ -18,7 +17,7 @@ use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
 use bevy_jacobian_ik::jacobian_ik::skinning::{skin_vertices, skinning_matrices};
 use bevy_jacobian_ik::prelude::*;
 
-use crate::model::{arm_rig, assets_dir, model_app, read_file_mesh, spawn_model};
+use crate::model::{arm_rig, assets_dir, loaded_skin, model_app, read_file_mesh, spawn_model};
 
 const WIDTH: u32 = 480;
 const HEIGHT: u32 = 360;
@@ -115,19 +114,7 @@ fn cpu_silhouette(app: &mut App, joints: &[Entity], camera: Entity) -> Vec<bool>
     let mut skinned = vec![Vec3::ZERO; file.positions.len()];
     skin_vertices(&file.positions, &file.influences, &matrices, &mut skinned);
 
-    let mut skins = world.query::<(&SkinnedMesh, &Mesh3d)>();
-    let mesh = skins
-        .iter(world)
-        .next()
-        .expect("a skinned mesh")
-        .1
-        .0
-        .clone();
-    let mesh = world
-        .resource::<Assets<Mesh>>()
-        .get(&mesh)
-        .expect("mesh")
-        .clone();
+    let (_, mesh) = loaded_skin(world);
     let indices: Vec<u32> = mesh
         .indices()
         .expect("indexed")

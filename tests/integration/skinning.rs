@@ -1,7 +1,7 @@
 //! The arm model: the committed asset is its generator's output, its weights are sound, Bevy's
 //! skinning of it equals the CPU formula, and bad model files are reported, not fatal.
 
-use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
+use bevy::mesh::skinning::SkinnedMeshInverseBindposes;
 use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_jacobian_ik::jacobian_ik::skinning::{WeightError, skin_vertices, skinning_matrices};
@@ -10,7 +10,7 @@ use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::skinned_mesh_from_weights;
 
 use crate::common::random_angles;
-use crate::model::{arm_rig, assets_dir, model_app, read_file_mesh, spawn_model};
+use crate::model::{arm_rig, assets_dir, loaded_skin, model_app, read_file_mesh, spawn_model};
 
 fn committed_asset() -> Vec<u8> {
     std::fs::read(assets_dir().join("arm.glb")).expect("assets/arm.glb is committed")
@@ -96,12 +96,7 @@ fn bevy_skinning_of_the_model_equals_the_cpu_formula() {
 
     // Bevy's view of the model: the skinned mesh, its inverse bind poses, its weights.
     let world = app.world_mut();
-    let mut skins = world.query::<(&SkinnedMesh, &Mesh3d)>();
-    let (skin, mesh) = skins
-        .iter(world)
-        .next()
-        .expect("the model spawned a skinned mesh");
-    let (skin, mesh) = (skin.clone(), mesh.0.clone());
+    let (skin, mesh) = loaded_skin(world);
     assert_eq!(
         skin.joints, joints,
         "the skin's joints are the rig's joints"
@@ -111,11 +106,6 @@ fn bevy_skinning_of_the_model_equals_the_cpu_formula() {
         .get(&skin.inverse_bindposes)
         .expect("loaded")
         .to_vec();
-    let mesh = world
-        .resource::<Assets<Mesh>>()
-        .get(&mesh)
-        .expect("kept on the CPU")
-        .clone();
     let Some(VertexAttributeValues::Float32x3(rest)) = mesh.attribute(Mesh::ATTRIBUTE_POSITION)
     else {
         panic!("positions")

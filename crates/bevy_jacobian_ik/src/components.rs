@@ -83,7 +83,8 @@ impl Joint {
     #[inline]
     #[must_use]
     pub fn rotation(&self) -> Quat {
-        self.rest * Quat::from_axis_angle(self.axis, self.angle)
+        // The same rotation the solver computes, so what is shown is what was solved.
+        self.to_solver(Vec3::ZERO).local_rotation()
     }
 
     /// The same joint in the solver's terms, for a bone at `offset` from its parent.

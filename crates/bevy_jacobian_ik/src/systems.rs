@@ -156,19 +156,31 @@ pub(crate) fn write_joint_angles(effectors: Query<&IkChain>, mut joints: Query<&
         }
         for (&entity, solved) in chain.joints.iter().zip(&chain.chain.joints) {
             if let Ok(mut joint) = joints.get_mut(entity) {
-                joint.angle = solved.angle;
+                // Unchanged angles stay unchanged for change detection, so their rotations are
+                // not recomputed below.
+                if joint.angle != solved.angle {
+                    joint.angle = solved.angle;
+                }
             }
         }
     }
 }
 
 /// Turns every joint's angle into its `Transform` rotation, and shifts the interpolation pair.
-pub(crate) fn apply_joint_rotations(mut joints: Query<(&Joint, &mut Transform, &mut JointPose)>) {
+pub(crate) fn apply_joint_rotations(
+    mut joints: Query<(Ref<Joint>, &mut Transform, &mut JointPose)>,
+) {
     joints
         .par_iter_mut()
         .for_each(|(joint, mut transform, mut pose)| {
+            if pose.previous != pose.current {
+                pose.previous = pose.current;
+            }
+            if !joint.is_changed() {
+                // Same angle as last step: the rotation is the one already there.
+                return;
+            }
             let rotation = joint.rotation();
-            pose.previous = pose.current;
             let length_squared = rotation.length_squared();
             if !length_squared.is_finite() || length_squared < 1e-12 {
                 // A NaN angle or a zero axis set by hand: keep the last good rotation.
