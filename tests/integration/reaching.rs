@@ -197,3 +197,35 @@ fn a_bone_length_change_is_followed() {
         "the solver must not touch translations"
     );
 }
+
+#[test]
+fn a_scaled_parent_scales_the_arm_and_the_report_is_in_world_units() {
+    for scale in [Vec3::splat(2.0), Vec3::new(1.0, 2.0, 1.5)] {
+        let mut app = create_app(Duration::from_millis(16));
+        let arm = spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
+        app.world_mut()
+            .get_mut::<Transform>(arm.root)
+            .unwrap()
+            .scale = scale;
+        let target = Vec3::new(1.5, 2.5, 1.0);
+        app.world_mut().spawn((
+            Transform::from_translation(target),
+            IkTarget::new(arm.effector),
+        ));
+        fixed_steps(&mut app, 3);
+        let world = app.world_mut();
+        let report = report(world, arm.effector);
+        let distance = effector_position(world, arm.effector).distance(target);
+        assert!(
+            (report.error - distance).abs() < 1e-4,
+            "scale {scale}: the report says {} but the effector is {distance} away",
+            report.error
+        );
+        if scale == Vec3::splat(2.0) {
+            assert!(
+                report.converged() && distance < 2.0 * 1e-3 * 1.01,
+                "{report:?}"
+            );
+        }
+    }
+}

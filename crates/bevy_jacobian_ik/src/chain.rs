@@ -43,6 +43,10 @@ pub struct IkChain {
     /// The target in world space, when there is one this step.
     #[reflect(ignore)]
     pub(crate) target_world: Option<Vec3>,
+    /// The parent's scale when it is uniform (then world distances are that times the
+    /// solver's); `None` for a non-uniform one.
+    #[reflect(ignore)]
+    pub(crate) uniform_scale: Option<f32>,
     /// Whether the last solve moved the angles (they must be written back).
     #[reflect(ignore)]
     pub(crate) solved: bool,
@@ -210,6 +214,11 @@ impl IkChain {
             Some(parent) => world_affine(hierarchy, parent)?,
             None => Affine3A::IDENTITY,
         };
+        let m = self.parent_to_world.matrix3;
+        let scales = [m.x_axis.length(), m.y_axis.length(), m.z_axis.length()];
+        let uniform = (scales[0] - scales[1]).abs() <= 1e-6 * scales[0]
+            && (scales[0] - scales[2]).abs() <= 1e-6 * scales[0];
+        self.uniform_scale = uniform.then_some(scales[0]);
         Ok(())
     }
 }

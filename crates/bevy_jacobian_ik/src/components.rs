@@ -184,12 +184,14 @@ pub enum IkMethod {
 pub struct IkSettings {
     /// The update rule.
     pub method: IkMethod,
-    /// `λ` for damped least squares, in world length units.
+    /// `λ` for damped least squares, in length units of the chain's parent (the entity above the
+    /// top joint): world units unless that parent is scaled.
     pub damping: f32,
     /// Iterations per solver step (per fixed update). Each step warm-starts from the last pose,
     /// so a moving target is tracked over several steps.
     pub iterations: u32,
-    /// Stop iterating once the effector is this close to the target (length units).
+    /// Stop iterating once the effector is this close to the target, in the chain parent's length
+    /// units like [`damping`](Self::damping). [`IkReport::error`] is always in world units.
     pub tolerance: f32,
     /// No joint turns more than this many radians in one iteration.
     pub max_angle_step: f32,

@@ -128,10 +128,14 @@ pub(crate) fn solve_chains(
                     chain.solved = true;
                     report.status = solve.stop.into();
                     report.iterations = solve.iterations;
-                    // In world units: the chain's parent may be scaled.
-                    report.error = chain
-                        .target_world
-                        .map_or(f32::NAN, |t| chain.effector_world().distance(t));
+                    // In world units: the chain's parent may be scaled. A uniform scale just
+                    // scales the distance; anything else needs the effector in the world.
+                    report.error = match chain.uniform_scale {
+                        Some(scale) => scale * solve.error,
+                        None => chain
+                            .target_world
+                            .map_or(f32::NAN, |t| chain.effector_world().distance(t)),
+                    };
                     if chain
                         .warned
                         .is_some_and(|w| !matches!(w, ChainProblem::SharedTarget { .. }))
