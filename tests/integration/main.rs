@@ -1,5 +1,7 @@
-//! Headless integration tests of the `bevy_jacobian_ik` plugin: `MinimalPlugins`,
-//! `TransformPlugin` and manual time. One binary, one module per concern.
+//! Integration tests of the `bevy_jacobian_ik` plugin, one binary with one module per concern.
+//! Most run headless on `MinimalPlugins`, `TransformPlugin` and manual time; `skinning` loads the
+//! arm model with Bevy's asset and glTF plugins (no renderer), and `render` draws it on a real
+//! Vulkan adapter (Mesa's software one in CI).
 
 mod bad_input;
 mod common;
