@@ -8,11 +8,14 @@ use bevy_jacobian_ik::prelude::*;
 
 pub const USAGE: &str = "\
 usage: cargo run --example arm -- [FLAGS]
-  --method jt|dls        solver: Jacobian transpose or damped least squares (default dls)
+  --method M             solver: jt (Jacobian transpose), dls (damped least squares, the
+                         default), adaptive (adaptive damping), sdls (selectively damped),
+                         pinv (pseudo-inverse)
   --damping L            λ for damped least squares (default 0.1)
   --target X,Y,Z         where the target starts (default 1.2,1.1,0.5)
   --pose A,B,C,D         start angles θ0..θ3 in radians (with --no-ik they stay)
   --no-ik                start with IK off: the sliders drive the joints
+  --limits               start with joint limits on (drawn as arcs with --gizmos)
   --follow               the arm follows the drone instead of the target
   --compare              show the other method's arm, translucent, for the same target
   --weights              colour the mesh by bone weight
@@ -29,6 +32,7 @@ pub struct Options {
     pub target: Vec3,
     pub pose: Option<[f32; 4]>,
     pub ik: bool,
+    pub limits: bool,
     pub follow: bool,
     pub compare: bool,
     pub weights: bool,
@@ -47,6 +51,7 @@ impl Default for Options {
             target: Vec3::new(1.2, 1.1, 0.5),
             pose: None,
             ik: true,
+            limits: false,
             follow: false,
             compare: false,
             weights: false,
@@ -85,13 +90,21 @@ impl Options {
                     options.method = match args.next().as_deref() {
                         Some("jt") => IkMethod::JacobianTranspose,
                         Some("dls") => IkMethod::DampedLeastSquares,
-                        other => return Err(format!("--method takes jt or dls, got {other:?}")),
+                        Some("adaptive") => IkMethod::AdaptiveDampedLeastSquares,
+                        Some("sdls") => IkMethod::SelectivelyDampedLeastSquares,
+                        Some("pinv") => IkMethod::PseudoInverse,
+                        other => {
+                            return Err(format!(
+                                "--method takes jt, dls, adaptive, sdls or pinv, got {other:?}"
+                            ));
+                        }
                     }
                 }
                 "--damping" => options.damping = floats::<1>(&flag, args.next())?[0].max(0.0),
                 "--target" => options.target = Vec3::from_array(floats(&flag, args.next())?),
                 "--pose" => options.pose = Some(floats(&flag, args.next())?),
                 "--no-ik" => options.ik = false,
+                "--limits" => options.limits = true,
                 "--follow" => options.follow = true,
                 "--compare" => options.compare = true,
                 "--weights" => options.weights = true,

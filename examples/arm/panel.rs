@@ -9,9 +9,26 @@ use crate::scene::TargetMarker;
 use crate::views::{Demo, HISTORY_SECONDS};
 
 fn method_name(method: IkMethod) -> &'static str {
+    method.name()
+}
+
+fn method_help(method: IkMethod) -> &'static str {
     match method {
-        IkMethod::JacobianTranspose => "Jacobian transpose",
-        IkMethod::DampedLeastSquares => "damped least squares",
+        IkMethod::DampedLeastSquares => {
+            "Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e: converges in a few iterations and stays smooth near singular poses"
+        }
+        IkMethod::AdaptiveDampedLeastSquares => {
+            "Damped least squares whose λ grows only when the smallest singular value of J drops below ε: exact steps where the arm is well-conditioned, damped ones near singular poses"
+        }
+        IkMethod::SelectivelyDampedLeastSquares => {
+            "Buss & Kim's SDLS: each singular direction is clamped by how far it would swing the effector; nothing to tune"
+        }
+        IkMethod::JacobianTranspose => {
+            "Δθ = αJᵀe with α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩: cheap per iteration, converges slowly"
+        }
+        IkMethod::PseudoInverse => {
+            "Δθ = J⁺e, undamped: fast far from singular poses, jittery near them (for comparison)"
+        }
     }
 }
 
@@ -43,25 +60,33 @@ fn sections(
     targets: &mut Query<&mut Transform, With<TargetMarker>>,
 ) {
     ui.heading("Solver");
-    ui.horizontal(|ui| {
-                for method in [IkMethod::DampedLeastSquares, IkMethod::JacobianTranspose] {
-                    ui.radio_value(&mut demo.method, method, method_name(method))
-                        .on_hover_text(match method {
-                            IkMethod::DampedLeastSquares => {
-                                "Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e: converges in a few iterations and stays smooth near singular poses"
-                            }
-                            IkMethod::JacobianTranspose => {
-                                "Δθ = αJᵀe with α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩: cheap per iteration, converges slowly"
-                            }
-                        });
-                }
-            });
+    egui::ComboBox::from_label("method")
+        .selected_text(method_name(demo.method))
+        .show_ui(ui, |ui| {
+            for method in IkMethod::ALL {
+                ui.selectable_value(&mut demo.method, method, method_name(method))
+                    .on_hover_text(method_help(method));
+            }
+        })
+        .response
+        .on_hover_text(method_help(demo.method));
+    let damped = matches!(
+        demo.method,
+        IkMethod::DampedLeastSquares | IkMethod::AdaptiveDampedLeastSquares
+    );
     ui.add_enabled(
-        demo.method == IkMethod::DampedLeastSquares || demo.compare,
+        damped || demo.compare,
         egui::Slider::new(&mut demo.damping, 0.0..=1.0).text("damping λ"),
     )
     .on_hover_text(
-        "λ of damped least squares: larger is smoother near singular poses but slower to converge",
+        "λ of damped least squares (the most λ of the adaptive kind): larger is smoother near singular poses but slower to converge",
+    );
+    ui.add_enabled(
+        demo.method == IkMethod::AdaptiveDampedLeastSquares,
+        egui::Slider::new(&mut demo.singular_threshold, 0.01..=1.0).text("threshold ε"),
+    )
+    .on_hover_text(
+        "Adaptive damping sets in when the smallest singular value of J is below ε (metres)",
     );
     ui.add(egui::Slider::new(&mut demo.iterations, 1..=100).text("iterations / step"))
                 .on_hover_text("Solver iterations per fixed update (64 per second); each step continues from the last pose");
@@ -91,6 +116,20 @@ fn sections(
         )
         .on_hover_text("Joint angle in radians; with IK on it shows the solver's live value");
     }
+    ui.checkbox(&mut demo.limits, "joint limits")
+        .on_hover_text("Limit each joint's angle (base ±2, shoulder −0.3..1.7, elbow −2.3..0.4, wrist −1.6..1.2 rad); the solver holds a joint at its limit and lets the others make up for it. The gizmos draw the allowed arcs");
+    ui.collapsing("joint weights", |ui| {
+        for (weight, name) in
+            demo.joint_weights
+                .iter_mut()
+                .zip(["w0 base", "w1 shoulder", "w2 elbow", "w3 wrist"])
+        {
+            ui.add(egui::Slider::new(weight, 0.0..=1.0).text(name))
+                .on_hover_text(
+                    "How readily the solver turns this joint: 1 normal, smaller stiffer, 0 frozen",
+                );
+        }
+    });
     for (length, name) in demo
         .lengths
         .iter_mut()

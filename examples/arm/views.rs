@@ -14,6 +14,10 @@ use crate::scene::{CompareArm, MainArm, TargetMarker};
 
 /// The model's bone lengths, which the mesh was bound at.
 pub const MODEL_LENGTHS: [f32; 3] = [1.0, 0.8, 0.6];
+/// The limits the "joint limits" toggle puts on base, shoulder, elbow and wrist (radians): a
+/// base that cannot turn all the way round, a shoulder that cannot dip far below horizontal, an
+/// elbow and a wrist that bend one way further than the other.
+pub const JOINT_LIMITS: [(f32, f32); 4] = [(-2.0, 2.0), (-0.3, 1.7), (-2.3, 0.4), (-1.6, 1.2)];
 /// Seconds of error history in the plot.
 pub const HISTORY_SECONDS: f64 = 6.0;
 
@@ -31,6 +35,7 @@ pub struct ArmHandles {
 pub struct Demo {
     pub method: IkMethod,
     pub damping: f32,
+    pub singular_threshold: f32,
     pub iterations: u32,
     pub tolerance: f32,
     pub ik: bool,
@@ -42,6 +47,10 @@ pub struct Demo {
     pub compare: bool,
     pub lengths: [f32; 3],
     pub angles: [f32; 4],
+    /// Per-joint mobility weights (0 frozen).
+    pub joint_weights: [f32; 4],
+    /// Whether the joints carry [`JOINT_LIMITS`].
+    pub limits: bool,
     pub start_target: Vec3,
     pub reset: bool,
     pub main: Option<ArmHandles>,
@@ -60,6 +69,7 @@ impl Demo {
         Self {
             method: options.method,
             damping: options.damping,
+            singular_threshold: IkSettings::default().singular_threshold,
             iterations: 10,
             tolerance: 1e-3,
             ik: options.ik,
@@ -71,6 +81,8 @@ impl Demo {
             compare: options.compare,
             lengths: options.lengths.unwrap_or(MODEL_LENGTHS),
             angles: options.pose.unwrap_or([0.0, 0.6, -0.9, -0.5]),
+            joint_weights: [1.0; 4],
+            limits: options.limits,
             start_target: options.target,
             reset: false,
             main: None,
@@ -83,10 +95,12 @@ impl Demo {
         }
     }
 
+    /// The method of the compare arm: Jacobian transpose next to damped least squares, damped
+    /// least squares next to anything else.
     pub fn other_method(&self) -> IkMethod {
         match self.method {
-            IkMethod::JacobianTranspose => IkMethod::DampedLeastSquares,
             IkMethod::DampedLeastSquares => IkMethod::JacobianTranspose,
+            _ => IkMethod::DampedLeastSquares,
         }
     }
 }
@@ -194,6 +208,7 @@ pub fn apply_demo_settings(
         demo.reset = false;
         demo.angles = [0.0; 4];
         demo.lengths = MODEL_LENGTHS;
+        demo.joint_weights = [1.0; 4];
         demo.history.clear();
         if let Ok(mut target) = targets.single_mut() {
             target.translation = demo.start_target;
@@ -210,10 +225,13 @@ pub fn apply_demo_settings(
     let methods = [demo.method, demo.other_method()];
     let demo_settings = SolverPanel {
         damping: demo.damping,
+        singular_threshold: demo.singular_threshold,
         iterations: demo.iterations,
         tolerance: demo.tolerance,
         ik: demo.ik,
     };
+    let joint_weights = demo.joint_weights;
+    let limits = demo.limits;
     let Demo {
         main,
         other,
@@ -227,6 +245,7 @@ pub fn apply_demo_settings(
             let wanted = IkSettings {
                 method,
                 damping: demo_settings.damping,
+                singular_threshold: demo_settings.singular_threshold,
                 iterations: demo_settings.iterations,
                 tolerance: demo_settings.tolerance,
                 enabled: demo_settings.ik,
@@ -234,6 +253,19 @@ pub fn apply_demo_settings(
             };
             if *s != wanted {
                 *s = wanted;
+            }
+        }
+        // Weights and limits on every joint (written only when they change).
+        for (k, &entity) in arm.joints.iter().enumerate() {
+            if let Ok(mut joint) = joints.get_mut(entity) {
+                let wanted = limits.then(|| JointLimits {
+                    min: JOINT_LIMITS[k].0,
+                    max: JOINT_LIMITS[k].1,
+                });
+                if joint.limits != wanted || joint.weight != joint_weights[k] {
+                    joint.limits = wanted;
+                    joint.weight = joint_weights[k];
+                }
             }
         }
         // Bone lengths: the joints' translations, and the skin proxies stretched to match.
@@ -276,6 +308,7 @@ pub fn apply_demo_settings(
 /// The solver part of the panel, copied out so the arms can be borrowed at the same time.
 struct SolverPanel {
     damping: f32,
+    singular_threshold: f32,
     iterations: u32,
     tolerance: f32,
     ik: bool,

@@ -76,6 +76,68 @@ fn jacobian_transpose_reaches_a_static_target_within_fifty_fixed_steps() {
     println!("JT (10 iterations per step): converged after {steps} fixed steps");
 }
 
+#[test]
+fn every_method_reaches_a_static_target_through_the_plugin() {
+    for method in IkMethod::ALL {
+        let settings = IkSettings {
+            method,
+            ..default()
+        };
+        let budget = if method == IkMethod::JacobianTranspose {
+            50
+        } else {
+            5
+        };
+        let steps = reach_static_target(settings, budget);
+        println!(
+            "{} (10 iterations per step): converged after {steps} fixed step(s)",
+            method.name()
+        );
+    }
+}
+
+#[test]
+fn limits_hold_and_frozen_joints_stay_put_in_the_plugin() {
+    let mut app = create_app(Duration::from_secs_f64(1.0 / 64.0));
+    let arm = spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
+    let limits = [(-0.5, 0.5), (0.0, 1.0), (-1.0, 0.0), (-0.4, 0.4)];
+    for (&entity, (min, max)) in arm.joints.iter().zip(limits) {
+        let mut joint = app.world_mut().get_mut::<Joint>(entity).unwrap();
+        joint.limits = Some(JointLimits { min, max });
+    }
+    // The wrist frozen at a bend.
+    {
+        let mut wrist = app.world_mut().get_mut::<Joint>(arm.joints[3]).unwrap();
+        wrist.angle = 0.3;
+        wrist.weight = 0.0;
+    }
+    let target = app
+        .world_mut()
+        .spawn((
+            Transform::from_xyz(1.5, 1.2, -0.4),
+            IkTarget::new(arm.effector),
+        ))
+        .id();
+    let mut state = 11;
+    for round in 0..40 {
+        // Targets all over, most beyond what the limits allow.
+        let a = random_angles(&mut state);
+        app.world_mut()
+            .get_mut::<Transform>(target)
+            .unwrap()
+            .translation = Vec3::new(a[0], a[1].abs(), a[2]) * 0.8;
+        fixed_steps(&mut app, 3);
+        let now = angles(app.world(), &arm);
+        for (k, (angle, (min, max))) in now.iter().zip(limits).enumerate() {
+            assert!(
+                (min..=max).contains(angle),
+                "round {round}: joint {k} at {angle}"
+            );
+        }
+        assert_eq!(now[3], 0.3, "round {round}: the frozen wrist moved");
+    }
+}
+
 /// Moves its entity around a horizontal circle about the arm, one radian per second.
 #[derive(Component)]
 struct Circling {

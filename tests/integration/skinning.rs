@@ -213,7 +213,7 @@ fn bad_model_files_are_reported_and_the_app_keeps_running() {
     let dir = scratch_assets();
     let mut app = model_app(&dir, None);
     type Case = (&'static str, IkRig, fn(&RigError) -> bool);
-    let cases: [Case; 4] = [
+    let cases: [Case; 6] = [
         ("missing.glb", arm_rig(), |e| {
             matches!(e, RigError::LoadFailed(_))
         }),
@@ -230,6 +230,19 @@ fn bad_model_files_are_reported_and_the_app_keeps_running() {
             },
             |e| *e == RigError::MissingBone("forearm".into()),
         ),
+        (
+            "arm.glb",
+            {
+                let mut rig = arm_rig();
+                rig.joints[1].axis = Vec3::NAN;
+                rig.joints[3] = rig.joints[3].clone().with_limits(1.0, -1.0);
+                rig
+            },
+            |e| matches!(e, RigError::InvalidJoint { name, .. } if name == "shoulder"),
+        ),
+        ("arm.glb", IkRig::new([], "tip"), |e| {
+            *e == RigError::NoJoints
+        }),
     ];
     for (file, rig, expected) in cases {
         let (_, status) = spawn_model(&mut app, file, rig);

@@ -53,6 +53,9 @@ pub struct IkChain {
     /// The problem that was last warned about, so each one is logged once.
     #[reflect(ignore)]
     pub(crate) warned: Option<ChainProblem>,
+    /// The target used when several name this effector, once warned about.
+    #[reflect(ignore)]
+    pub(crate) warned_shared: Option<Entity>,
 }
 
 impl IkChain {
@@ -82,7 +85,9 @@ impl IkChain {
     }
 
     /// The problem that keeps this chain from solving, if any (it was logged once when it
-    /// appeared). `None` once the chain solves again.
+    /// appeared, not every step). `None` once the chain solves again. Several targets naming one
+    /// effector are warned about once too, but do not stop the solve, so they are not reported
+    /// here.
     #[must_use]
     pub fn problem(&self) -> Option<ChainProblem> {
         self.warned
@@ -120,6 +125,7 @@ pub enum ChainProblem {
         error: IkError,
     },
     /// Several [`IkTarget`](crate::IkTarget)s name this effector; the lowest entity is used.
+    /// Only logged: the chain still solves.
     #[error("several IkTargets name effector {effector}; using the one on {used}")]
     SharedTarget {
         /// The effector.

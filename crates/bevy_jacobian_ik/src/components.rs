@@ -40,8 +40,12 @@ pub struct Joint {
     /// Current angle about [`axis`](Self::axis) in radians, measured from the rest pose. The
     /// solver writes it; set it yourself to pose the joint without IK.
     pub angle: f32,
-    /// Optional bounds on [`angle`](Self::angle).
+    /// Optional bounds on [`angle`](Self::angle). The solver holds a joint at its limit and
+    /// lets the others make up for it; it never steps past one.
     pub limits: Option<JointLimits>,
+    /// How readily the solver turns this joint relative to the others: `1` (default), `0`
+    /// frozen, `0.25` stiff. See [`jacobian_ik::Joint::weight`].
+    pub weight: f32,
     /// The bone's rotation relative to its parent at angle 0. Captured from the entity's
     /// `Transform` when the joint is added.
     pub rest: Quat,
@@ -54,13 +58,18 @@ impl Default for Joint {
 }
 
 impl Joint {
-    /// A joint turning about `axis` (normalized here; a zero axis becomes +Z).
+    /// A joint turning about `axis` (normalized here, in `f64` so that any finite non-zero axis
+    /// keeps its direction; a zero or non-finite axis becomes +Z).
     #[must_use]
     pub fn new(axis: Vec3) -> Self {
         Self {
-            axis: axis.try_normalize().unwrap_or(Vec3::Z),
+            axis: axis
+                .as_dvec3()
+                .try_normalize()
+                .map_or(Vec3::Z, |a| a.as_vec3()),
             angle: 0.0,
             limits: None,
+            weight: 1.0,
             rest: Quat::IDENTITY,
         }
     }
@@ -76,6 +85,13 @@ impl Joint {
     #[must_use]
     pub fn with_limits(mut self, min: f32, max: f32) -> Self {
         self.limits = Some(JointLimits { min, max });
+        self
+    }
+
+    /// This joint with a mobility weight (`0` freezes it).
+    #[must_use]
+    pub fn with_weight(mut self, weight: f32) -> Self {
+        self.weight = weight;
         self
     }
 
@@ -98,6 +114,7 @@ impl Joint {
             limits: self
                 .limits
                 .map(|l| jacobian_ik::AngleLimits::new(l.min, l.max)),
+            weight: self.weight,
         }
     }
 }
@@ -176,6 +193,49 @@ pub enum IkMethod {
     /// `Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e`: few iterations, smooth near singular poses.
     #[default]
     DampedLeastSquares,
+    /// Damped least squares with `λ` (up to [`IkSettings::damping`]) only near singular poses,
+    /// where the smallest singular value drops below [`IkSettings::singular_threshold`].
+    AdaptiveDampedLeastSquares,
+    /// Selectively damped least squares (Buss & Kim 2005): each singular direction damped by how
+    /// far it would swing the effector; nothing to tune.
+    SelectivelyDampedLeastSquares,
+    /// The pseudo-inverse: undamped, for comparison (jitters near singular poses).
+    PseudoInverse,
+}
+
+impl IkMethod {
+    /// Every method, in the order a settings menu would list them.
+    pub const ALL: [IkMethod; 5] = [
+        IkMethod::DampedLeastSquares,
+        IkMethod::AdaptiveDampedLeastSquares,
+        IkMethod::SelectivelyDampedLeastSquares,
+        IkMethod::JacobianTranspose,
+        IkMethod::PseudoInverse,
+    ];
+
+    /// The solver core's method.
+    #[must_use]
+    pub fn to_solver(self) -> Method {
+        match self {
+            IkMethod::JacobianTranspose => Method::JacobianTranspose,
+            IkMethod::DampedLeastSquares => Method::DampedLeastSquares,
+            IkMethod::AdaptiveDampedLeastSquares => Method::AdaptiveDampedLeastSquares,
+            IkMethod::SelectivelyDampedLeastSquares => Method::SelectivelyDampedLeastSquares,
+            IkMethod::PseudoInverse => Method::PseudoInverse,
+        }
+    }
+
+    /// A short human name ("damped least squares", …).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            IkMethod::JacobianTranspose => "Jacobian transpose",
+            IkMethod::DampedLeastSquares => "damped least squares",
+            IkMethod::AdaptiveDampedLeastSquares => "adaptive damped least squares",
+            IkMethod::SelectivelyDampedLeastSquares => "selectively damped least squares",
+            IkMethod::PseudoInverse => "pseudo-inverse",
+        }
+    }
 }
 
 /// How a chain is solved: put it on the [`IkEffector`] entity (it comes with a default).
@@ -184,9 +244,13 @@ pub enum IkMethod {
 pub struct IkSettings {
     /// The update rule.
     pub method: IkMethod,
-    /// `λ` for damped least squares, in length units of the chain's parent (the entity above the
-    /// top joint): world units unless that parent is scaled.
+    /// `λ` for damped least squares (`λ_max` for the adaptive kind), in length units of the
+    /// chain's parent (the entity above the top joint): world units unless that parent is
+    /// scaled.
     pub damping: f32,
+    /// `ε` for [`IkMethod::AdaptiveDampedLeastSquares`]: damping sets in when the Jacobian's
+    /// smallest singular value is below it (same length units as [`damping`](Self::damping)).
+    pub singular_threshold: f32,
     /// Iterations per solver step (per fixed update). Each step warm-starts from the last pose,
     /// so a moving target is tracked over several steps.
     pub iterations: u32,
@@ -207,6 +271,7 @@ impl Default for IkSettings {
         Self {
             method: IkMethod::DampedLeastSquares,
             damping: 0.1,
+            singular_threshold: 0.25,
             iterations: 10,
             tolerance: 1e-3,
             max_angle_step: 0.5,
@@ -221,11 +286,9 @@ impl IkSettings {
     #[must_use]
     pub fn to_solver(&self) -> SolverSettings {
         SolverSettings {
-            method: match self.method {
-                IkMethod::JacobianTranspose => Method::JacobianTranspose,
-                IkMethod::DampedLeastSquares => Method::DampedLeastSquares,
-            },
+            method: self.method.to_solver(),
             damping: self.damping,
+            singular_threshold: self.singular_threshold,
             max_iterations: self.iterations,
             tolerance: self.tolerance,
             max_error_step: self.max_error_step,

@@ -1,4 +1,4 @@
-//! Debug drawing: joints, bones, effectors, targets and the error line.
+//! Debug drawing: joints, their limits, bones, effectors, targets and the error line.
 
 use bevy::gizmos::AppGizmoBuilder;
 use bevy::gizmos::config::{GizmoConfig, GizmoConfigGroup};
@@ -52,6 +52,9 @@ pub struct IkGizmos {
     pub target: bool,
     /// A line from each effector to its target.
     pub error: bool,
+    /// For each joint with limits, the arc of angles it may take and a spoke at its angle (red
+    /// while it is held at a limit).
+    pub limits: bool,
     /// Radius of the joint spheres, world units.
     pub radius: f32,
 }
@@ -65,6 +68,7 @@ impl Default for IkGizmos {
             effector: true,
             target: true,
             error: true,
+            limits: true,
             radius: 0.04,
         }
     }
@@ -102,6 +106,9 @@ fn draw_chains(
             {
                 gizmos.line(previous, pivot, bone_color);
             }
+            if config.limits {
+                draw_limits(&mut gizmos, global, joint, config.radius * 4.0);
+            }
             previous = Some(pivot);
         }
         if config.bones
@@ -129,4 +136,42 @@ fn draw_chains(
             }
         }
     }
+}
+
+/// The arc of a limited joint's allowed angles around its axis, from its rest orientation, and
+/// a spoke at its current angle.
+fn draw_limits(
+    gizmos: &mut Gizmos<IkGizmoGroup>,
+    global: &GlobalTransform,
+    joint: &Joint,
+    radius: f32,
+) {
+    let Some(limits) = joint.limits else {
+        return;
+    };
+    let allowed = Color::srgb(1.0, 0.55, 0.1);
+    let held = Color::srgb(1.0, 0.15, 0.15);
+    let pivot = global.translation();
+    // The joint's frame at angle 0: its world rotation without its own turn.
+    let rest = global.rotation() * Quat::from_axis_angle(joint.axis, -joint.angle);
+    let spoke = joint.axis.any_orthonormal_vector();
+    let at =
+        |angle: f32| pivot + rest * (Quat::from_axis_angle(joint.axis, angle) * spoke) * radius;
+    let (min, max) = (
+        limits.min.max(-std::f32::consts::PI),
+        limits.max.min(std::f32::consts::PI),
+    );
+    let segments = 24;
+    gizmos.linestrip(
+        (0..=segments).map(|k| at(min + (max - min) * k as f32 / segments as f32)),
+        allowed,
+    );
+    gizmos.line(pivot, at(min), allowed);
+    gizmos.line(pivot, at(max), allowed);
+    let at_limit = joint.angle <= limits.min + 1e-4 || joint.angle >= limits.max - 1e-4;
+    gizmos.line(
+        pivot,
+        at(joint.angle),
+        if at_limit { held } else { allowed },
+    );
 }

@@ -37,6 +37,21 @@ impl RigJoint {
         self.limits = Some(JointLimits { min, max });
         self
     }
+
+    /// What is wrong with this bone's description, if anything: a zero or non-finite axis, or
+    /// limits that are not finite with `min <= max`.
+    fn problem(&self) -> Option<&'static str> {
+        // In f64: a finite axis with huge components still has a direction.
+        if self.axis.as_dvec3().try_normalize().is_none() {
+            return Some("its axis is zero or not finite");
+        }
+        match self.limits {
+            Some(l) if !(l.min.is_finite() && l.max.is_finite() && l.min <= l.max) => {
+                Some("its limits are not finite with min <= max")
+            }
+            _ => None,
+        }
+    }
 }
 
 /// Turns named bones below this entity into an IK chain once they exist: each one in
@@ -143,6 +158,17 @@ pub enum RigError {
         /// The bone that should be below it.
         child: String,
     },
+    /// A bone of the rig has an unusable description.
+    #[error("the rig's bone {name:?} is unusable: {reason}")]
+    InvalidJoint {
+        /// The bone's name.
+        name: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The rig lists no bones, so nothing could move.
+    #[error("the rig lists no bones; give it at least one RigJoint")]
+    NoJoints,
     /// No skinned mesh in the model uses these bones, so IK would move nothing visible.
     #[error("the model has no skin over the rig's bones (a glTF without a skin, or other bones)")]
     NoSkin,
@@ -192,6 +218,23 @@ pub(crate) fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView
     } = model;
     for (rig_entity, rig, mut status, root, spawned) in &mut rigs {
         if !matches!(*status, IkRigStatus::Waiting) {
+            continue;
+        }
+        // The rig's own description first: it is wrong whatever the model holds.
+        if rig.joints.is_empty() {
+            fail(&mut status, rig_entity, RigError::NoJoints);
+            continue;
+        }
+        if let Some((joint, reason)) = rig
+            .joints
+            .iter()
+            .find_map(|j| j.problem().map(|reason| (j, reason)))
+        {
+            let error = RigError::InvalidJoint {
+                name: joint.name.clone(),
+                reason: reason.to_owned(),
+            };
+            fail(&mut status, rig_entity, error);
             continue;
         }
         if let (Some(root), Some(assets)) = (root, &assets)

@@ -51,6 +51,10 @@ pub(crate) fn prepare_chains(
             })
             .or_insert((target, 1));
     }
+    // Forget targets that are gone, so churn leaves nothing behind.
+    if !warned_dangling.is_empty() {
+        warned_dangling.retain(|target, _| targets.contains(*target));
+    }
 
     let claims = &*claims;
     effectors
@@ -61,12 +65,13 @@ pub(crate) fn prepare_chains(
             chain.target_world = None;
             chain.solved = false;
             report.steps += 1;
+            // `Ok(Some(used))`: several targets name this effector, `used` is the one taken.
             let result = chain
                 .rebuild(&hierarchy, effector, settings.max_joints)
                 .and_then(|()| {
                     report.joints = chain.joints.len() as u32;
                     let Some(&(target, count)) = claims.get(&effector) else {
-                        return Ok(());
+                        return Ok(None);
                     };
                     let world = world_affine(&hierarchy, target)?;
                     let target_world = Vec3::from(world.translation);
@@ -76,24 +81,32 @@ pub(crate) fn prepare_chains(
                     }
                     chain.target_world = Some(target_world);
                     chain.target_local = Some(inverse.transform_point3(target_world));
-                    if count > 1 {
-                        return Err(ChainProblem::SharedTarget {
-                            effector,
-                            used: target,
-                        });
-                    }
-                    Ok(())
+                    Ok((count > 1).then_some(target))
                 });
             match result {
-                // Sharing a target is worth one warning but does not stop the solve.
-                Err(problem @ ChainProblem::SharedTarget { .. }) => warn_once(chain, problem),
                 Err(problem) => {
                     warn_once(chain, problem);
                     chain.target_local = None;
                     report.status = IkStatus::Invalid;
                     return;
                 }
-                Ok(()) => chain.warned = None,
+                Ok(shared) => {
+                    // Sharing a target is worth one warning but does not stop the solve.
+                    match shared {
+                        Some(used) if chain.warned_shared != Some(used) => {
+                            warn!("{}", ChainProblem::SharedTarget { effector, used });
+                            chain.warned_shared = Some(used);
+                        }
+                        Some(_) => {}
+                        None => chain.warned_shared = None,
+                    }
+                    // The hierarchy is fine now. A solver problem stands until a solve
+                    // succeeds (the solve below checks it again), or there is nothing to solve.
+                    let solver_problem = matches!(chain.warned, Some(ChainProblem::Solver { .. }));
+                    if !solver_problem || chain.target_local.is_none() || !config.enabled {
+                        chain.warned = None;
+                    }
+                }
             }
             if !config.enabled {
                 report.status = IkStatus::Disabled;
@@ -136,12 +149,7 @@ pub(crate) fn solve_chains(
                             .target_world
                             .map_or(f32::NAN, |t| chain.effector_world().distance(t)),
                     };
-                    if chain
-                        .warned
-                        .is_some_and(|w| !matches!(w, ChainProblem::SharedTarget { .. }))
-                    {
-                        chain.warned = None;
-                    }
+                    chain.warned = None;
                 }
                 Err(error) => {
                     report.status = IkStatus::Invalid;

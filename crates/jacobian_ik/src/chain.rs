@@ -59,8 +59,13 @@ pub struct Joint {
     pub axis: Vec3,
     /// Current angle about [`axis`](Self::axis), in radians.
     pub angle: f32,
-    /// Optional bounds on [`angle`](Self::angle).
+    /// Optional bounds on [`angle`](Self::angle). The solver never steps past them: a joint
+    /// that would is held at its limit and the step is recomputed for the others.
     pub limits: Option<AngleLimits>,
+    /// How readily this joint moves, relative to the others: `1` by default, `0` frozen, `0.25`
+    /// a stiff joint that takes a quarter of its share (the solve minimizes
+    /// `Σ Δθᵢ² / weightᵢ`). Finite and `>= 0`.
+    pub weight: f32,
 }
 
 impl Joint {
@@ -75,6 +80,7 @@ impl Joint {
             axis: axis.normalize_or_zero(),
             angle: 0.0,
             limits: None,
+            weight: 1.0,
         }
     }
 
@@ -96,6 +102,13 @@ impl Joint {
     #[must_use]
     pub fn with_limits(mut self, min: f32, max: f32) -> Self {
         self.limits = Some(AngleLimits::new(min, max));
+        self
+    }
+
+    /// This joint with a mobility weight (`0` freezes it; see [`weight`](Self::weight)).
+    #[must_use]
+    pub fn with_weight(mut self, weight: f32) -> Self {
+        self.weight = weight;
         self
     }
 
@@ -273,8 +286,8 @@ impl Chain {
         }
     }
 
-    /// Checks that the chain can be solved: at least one joint, unit axes, finite values, valid
-    /// limits, no coordinate beyond [`MAX_COORDINATE`](crate::MAX_COORDINATE).
+    /// Checks that the chain can be solved: at least one joint, unit axes, unit rotations,
+    /// finite values, valid limits, no coordinate beyond [`MAX_COORDINATE`](crate::MAX_COORDINATE).
     ///
     /// # Errors
     /// The first problem found, naming the joint.
@@ -282,7 +295,7 @@ impl Chain {
         if self.joints.is_empty() {
             return Err(IkError::EmptyChain);
         }
-        if !self.root.is_finite() || !in_range(self.root.translation) {
+        if !self.root.is_finite() || !in_range(self.root.translation) || !unit(self.root.rotation) {
             return Err(IkError::NonFiniteRoot);
         }
         for (index, joint) in self.joints.iter().enumerate() {
@@ -293,11 +306,17 @@ impl Chain {
             {
                 return Err(IkError::NonFiniteJoint { index });
             }
+            if !unit(joint.rest) {
+                return Err(IkError::InvalidRest { index });
+            }
             if !joint.axis.is_finite() || (joint.axis.length_squared() - 1.0).abs() > 1e-3 {
                 return Err(IkError::InvalidAxis { index });
             }
             if joint.limits.is_some_and(|l| !l.is_valid()) {
                 return Err(IkError::InvalidLimits { index });
+            }
+            if !(joint.weight.is_finite() && joint.weight >= 0.0) {
+                return Err(IkError::InvalidWeight { index });
             }
         }
         if !self.effector.is_finite() || !in_range(self.effector) {
@@ -382,6 +401,12 @@ impl Chain {
 }
 
 #[inline]
+/// Whether a finite quaternion is a rotation: unit length, to glam's own tolerance
+/// (`Quat::is_normalized`), loose enough for rotations read from files and composed in `f32`.
+fn unit(q: Quat) -> bool {
+    (q.length_squared() - 1.0).abs() <= 2e-4
+}
+
 fn in_range(v: Vec3) -> bool {
     v.abs().max_element() <= crate::MAX_COORDINATE
 }

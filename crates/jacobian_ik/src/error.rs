@@ -16,9 +16,11 @@ pub enum IkError {
     /// uninitialised transform, an entity far outside the world).
     #[error("the target position is NaN, infinite or beyond ±1e15; the pose was left unchanged")]
     NonFiniteTarget,
-    /// The root frame has a NaN or infinite value, or a coordinate beyond
-    /// [`MAX_COORDINATE`](crate::MAX_COORDINATE).
-    #[error("the chain's root frame is NaN, infinite or beyond ±1e15; the pose was left unchanged")]
+    /// The root frame has a NaN or infinite value, a coordinate beyond
+    /// [`MAX_COORDINATE`](crate::MAX_COORDINATE), or a rotation that is not a unit quaternion.
+    #[error(
+        "the chain's root frame is NaN, infinite, beyond ±1e15 or not a rotation; the pose was left unchanged"
+    )]
     NonFiniteRoot,
     /// A joint's offset, rest rotation or angle (or the effector offset, reported on the last
     /// joint) is NaN, infinite or beyond [`MAX_COORDINATE`](crate::MAX_COORDINATE).
@@ -26,6 +28,15 @@ pub enum IkError {
         "joint {index} has a NaN or infinite offset, rotation or angle; the pose was left unchanged"
     )]
     NonFiniteJoint {
+        /// Index of the joint in the chain.
+        index: usize,
+    },
+    /// A joint's rest rotation is not a unit quaternion (beyond rounding), so it is not a
+    /// rotation at all.
+    ///
+    /// To fix this error, normalize the rotation where it is made (`Quat::normalize`).
+    #[error("joint {index} has a rest rotation that is not a unit quaternion")]
+    InvalidRest {
         /// Index of the joint in the chain.
         index: usize,
     },
@@ -41,6 +52,12 @@ pub enum IkError {
     /// A joint's limits are not finite or have `min > max`.
     #[error("joint {index} has angle limits with min > max or a non-finite bound")]
     InvalidLimits {
+        /// Index of the joint in the chain.
+        index: usize,
+    },
+    /// A joint's weight is negative, NaN or infinite.
+    #[error("joint {index} has a negative or non-finite weight")]
+    InvalidWeight {
         /// Index of the joint in the chain.
         index: usize,
     },

@@ -8,6 +8,7 @@ mod manipulability;
 pub mod skinning;
 mod solver;
 mod step;
+mod svd;
 mod yaw_pitch;
 
 pub use chain::{AngleLimits, Chain, Joint, half_angle_sin_cos, wrap_angle};
@@ -16,6 +17,10 @@ pub use frame::Frame;
 pub use manipulability::Manipulability;
 pub use solver::{MAX_COORDINATE, Method, SolveReport, Solver, SolverSettings, StopReason};
 pub use step::{DAMPING_FLOOR, damped_least_squares_step, jacobian_transpose_step};
+pub use svd::{
+    SDLS_MAX_ANGLE, SINGULAR_CUTOFF, TaskSvd, adaptive_damped_step, pseudo_inverse_step,
+    selectively_damped_step,
+};
 
 /// The glam this crate is built on (the one Bevy 0.19 uses), so users need not pin it themselves.
 pub use glam;

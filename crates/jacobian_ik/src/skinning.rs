@@ -104,9 +104,10 @@ impl VertexInfluences {
             return Err(WeightError::TooManyJoints(joint_count));
         }
         // Up to four distinct joints with the largest summed weights, without allocating.
-        let mut best: [(u16, f32); MAX_INFLUENCES] = [(0, 0.0); MAX_INFLUENCES];
+        // Sums are in f64: weights near f32::MAX add up without overflowing.
+        let mut best: [(u16, f64); MAX_INFLUENCES] = [(0, 0.0); MAX_INFLUENCES];
         let mut used = 0;
-        let mut total = 0.0f32;
+        let mut total = 0.0f64;
         let mut adjusted = false;
         for (i, &(joint, weight)) in weights.iter().enumerate() {
             if !weight.is_finite() || weight < 0.0 {
@@ -119,14 +120,18 @@ impl VertexInfluences {
                     joints: joint_count,
                 });
             }
-            if weight == 0.0 || weights[..i].iter().any(|&(j, _)| j == joint) {
+            // Each joint is summed once, at its first pair (whatever that pair's weight).
+            if weights[..i].iter().any(|&(j, _)| j == joint) {
                 continue;
             }
-            let summed: f32 = weights[i..]
+            let summed: f64 = weights[i..]
                 .iter()
                 .filter(|&&(j, _)| j == joint)
-                .map(|&(_, w)| w)
+                .map(|&(_, w)| f64::from(w))
                 .sum();
+            if summed == 0.0 {
+                continue;
+            }
             total += summed;
             if used < MAX_INFLUENCES {
                 best[used] = (joint, summed);
@@ -137,7 +142,7 @@ impl VertexInfluences {
                     best.iter()
                         .enumerate()
                         .fold(
-                            (0, f32::INFINITY),
+                            (0, f64::INFINITY),
                             |(k, m), (i, &(_, w))| if w < m { (i, w) } else { (k, m) },
                         );
                 if summed > best[smallest].1 {
@@ -145,8 +150,8 @@ impl VertexInfluences {
                 }
             }
         }
-        let kept: f32 = best[..used].iter().map(|&(_, w)| w).sum();
-        if used == 0 || kept <= 0.0 || !total.is_finite() {
+        let kept: f64 = best[..used].iter().map(|&(_, w)| w).sum();
+        if used == 0 || kept <= 0.0 {
             return Err(WeightError::NoInfluence { vertex });
         }
         // Largest first, stable: the order a glTF exporter would write.
@@ -155,7 +160,7 @@ impl VertexInfluences {
         let mut influences = VertexInfluences::default();
         for (k, &(joint, weight)) in best[..used].iter().enumerate() {
             influences.joints[k] = joint;
-            influences.weights[k] = weight / kept;
+            influences.weights[k] = (weight / kept) as f32;
         }
         Ok(Normalized {
             influences,
@@ -237,6 +242,16 @@ mod tests {
 
         let exact = VertexInfluences::from_weights(0, &[(0, 0.5), (1, 0.5)], 2).unwrap();
         assert!(!exact.adjusted, "weights summing to 1 are used as they are");
+    }
+
+    /// Found by the `weights` fuzz target: a joint whose first pair has weight 0 lost its later
+    /// pairs, and huge weights overflowed the f32 sum.
+    #[test]
+    fn a_zero_first_pair_and_huge_weights_are_summed_correctly() {
+        let n = VertexInfluences::from_weights(0, &[(0, 0.0), (1, 1.0), (0, 1.0)], 2).unwrap();
+        assert_eq!(n.influences.weights[..2], [0.5, 0.5]);
+        let huge = VertexInfluences::from_weights(0, &[(0, 3e38), (1, 3e38)], 2).unwrap();
+        assert_eq!(huge.influences.weights[..2], [0.5, 0.5]);
     }
 
     #[test]

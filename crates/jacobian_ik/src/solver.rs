@@ -3,7 +3,10 @@
 use glam::Vec3;
 
 use crate::yaw_pitch::YawPitch;
-use crate::{Chain, Frame, IkError, damped_least_squares_step, jacobian_transpose_step};
+use crate::{
+    Chain, Frame, IkError, adaptive_damped_step, damped_least_squares_step,
+    jacobian_transpose_step, pseudo_inverse_step, selectively_damped_step,
+};
 
 /// How each iteration turns the error into joint updates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -15,6 +18,38 @@ pub enum Method {
     /// iterations and stays smooth near singular poses.
     #[default]
     DampedLeastSquares,
+    /// Damped least squares with `λ` grown only near singular poses: `λ² = λ_max²(1 −
+    /// (σ_min/ε)²)` below `ε` = [`SolverSettings::singular_threshold`], else 0, with `λ_max` =
+    /// [`SolverSettings::damping`] (Chiaverini's rule, as in KDL's weighted DLS). Fast where the
+    /// arm is well-conditioned, smooth where it is not. See [`adaptive_damped_step`](crate::adaptive_damped_step).
+    AdaptiveDampedLeastSquares,
+    /// Selectively damped least squares (Buss & Kim 2005): each singular direction clamped by
+    /// how far it would swing the effector; no damping constant. See
+    /// [`selectively_damped_step`](crate::selectively_damped_step).
+    SelectivelyDampedLeastSquares,
+    /// The pseudo-inverse `Δθ = J⁺e` (near-zero singular values cut off): the undamped
+    /// reference, fast far from singular poses and jittery near them.
+    PseudoInverse,
+}
+
+impl Method {
+    /// Every method, for tools and tests that try them all.
+    pub const ALL: [Method; 5] = [
+        Method::JacobianTranspose,
+        Method::DampedLeastSquares,
+        Method::AdaptiveDampedLeastSquares,
+        Method::SelectivelyDampedLeastSquares,
+        Method::PseudoInverse,
+    ];
+
+    /// Whether [`SolverSettings::damping`] is this method's `λ` (or `λ_max`).
+    #[must_use]
+    pub fn is_damped(self) -> bool {
+        matches!(
+            self,
+            Method::DampedLeastSquares | Method::AdaptiveDampedLeastSquares
+        )
+    }
 }
 
 /// What a solve does: method, damping, budget, tolerance and Buss's per-iteration clamps.
@@ -37,6 +72,9 @@ pub struct SolverSettings {
     pub max_error_step: f32,
     /// Scale each update so that no joint turns more than this (radians) in one iteration.
     pub max_angle_step: f32,
+    /// `ε` of [`Method::AdaptiveDampedLeastSquares`]: below this smallest singular value of the
+    /// Jacobian (chain length units), damping sets in.
+    pub singular_threshold: f32,
 }
 
 impl Default for SolverSettings {
@@ -48,6 +86,7 @@ impl Default for SolverSettings {
             tolerance: 1e-4,
             max_error_step: f32::INFINITY,
             max_angle_step: 0.5,
+            singular_threshold: 0.25,
         }
     }
 }
@@ -93,6 +132,8 @@ impl SolverSettings {
             && non_negative(self.tolerance)
             && self.max_error_step > 0.0
             && self.max_angle_step > 0.0
+            && self.singular_threshold > 0.0
+            && self.singular_threshold.is_finite()
         {
             Ok(())
         } else {
@@ -186,6 +227,10 @@ pub struct Solver {
     start: Vec<f32>,
     best: Vec<f32>,
     scales: Vec<f32>,
+    /// The columns a step solves with: weighted, normalized, zero for joints held at a limit.
+    effective: Vec<Vec3>,
+    /// Joints held at a limit for the rest of this step.
+    held: Vec<bool>,
 }
 
 /// Where the solve loop stands: the error it must beat and how it adapts.
@@ -194,7 +239,7 @@ struct Progress {
     previous_error: f32,
     lambda: f32,
     step_scale: f32,
-    /// Solve in column-normalized joint coordinates (see `normalize_columns`).
+    /// Solve in column-normalized joint coordinates (each column scaled to unit length).
     scaled: bool,
     slow: u32,
     /// Iterations since the best error last improved at all.
@@ -219,11 +264,18 @@ impl Solver {
     ///
     /// Each iteration: forward kinematics, the error `e = goal − effector` (clamped, see
     /// [`SolverSettings::max_error_step`]), the Jacobian, the method's `Δθ`, scaled down to
-    /// [`SolverSettings::max_angle_step`], then the angles are moved and clamped into their limits
-    /// (unlimited angles are wrapped into `[-π, π]`). The goal is the target itself, or, for a
+    /// [`SolverSettings::max_angle_step`], then the angles are moved; a joint whose update would
+    /// cross one of its limits is held at the limit and the update recomputed for the others, so
+    /// limits are never crossed and never cause a flip (unlimited angles are wrapped into
+    /// `[-π, π]`). Joint [`weight`](crate::Joint::weight)s make the update the weighted
+    /// least-norm one. The goal is the target itself, or, for a
     /// target beyond [`Chain::reach`], the point at full reach on the line from
     /// [`Chain::base`] to it: the radial part of the error could never be removed there and
-    /// would only shake the stretched pose.
+    /// would only shake the stretched pose. Such a solve stops with [`StopReason::Unreachable`]
+    /// once the effector is within the tolerance of `distance − reach` from the target (the
+    /// closest a fully stretched chain gets), or once no joint can bring it nearer to first
+    /// order, with the misalignment left worth less than the tolerance (a chain whose bones
+    /// cannot all line up, like the arm's vertical base, never reaches `reach`).
     ///
     /// When two iterations running each remove less than 30 % of the error, the solver adapts
     /// instead of giving up, in this order: damped least squares divides its `λ` by ten (down to
@@ -320,7 +372,13 @@ impl Solver {
                 best_target_error = target_error;
                 chain.angles_into(&mut self.best[..n]);
             }
-            if error <= settings.tolerance {
+            // Out of reach, the best any pose can do is `distance - reach` from the target;
+            // within tolerance of that is as converged as such a target gets (waiting for the
+            // goal itself would spend every iteration creeping along the singular, fully
+            // stretched pose).
+            if error <= settings.tolerance
+                || (!reachable && target_error <= distance - reach + settings.tolerance)
+            {
                 break if reachable {
                     StopReason::Converged
                 } else {
@@ -353,14 +411,29 @@ impl Solver {
             if fast.is_none() {
                 chain.jacobian(&self.frames[..n], effector, &mut self.columns[..n]);
             }
+            // Out of reach, the closest pose is where no joint can bring the effector nearer
+            // the target to first order: every column's share along the error, relative to the
+            // columns' size, below `tolerance / reach`. (A first-order test is loose along soft
+            // directions such as an arm bent into a shallow Z, hence the square of the ratio,
+            // not the ratio: bends left behind are then far below the tolerance.) Unlike the
+            // test above, it holds whether or not the reach bound is tight.
+            if !reachable
+                && is_stuck(
+                    &self.columns[..n],
+                    target_eval - effector,
+                    (settings.tolerance / reach).powi(2),
+                )
+            {
+                break StopReason::Unreachable;
+            }
             let e = clamp_length(e, error, max_error);
             if progress.slow >= STALL_ITERATIONS {
                 progress.slow = 0;
-                if settings.method == Method::DampedLeastSquares && progress.lambda > min_lambda {
+                if settings.method.is_damped() && progress.lambda > min_lambda {
                     progress.lambda = (progress.lambda * 0.1).max(min_lambda);
                 } else if !progress.scaled {
                     progress.scaled = true;
-                } else if is_stuck(&self.columns[..n], e)
+                } else if is_stuck(&self.columns[..n], e, 1e-4)
                     || progress.stagnant >= STAGNANT_ITERATIONS
                 {
                     if progress.nudges == MAX_NUDGES {
@@ -394,35 +467,116 @@ impl Solver {
     }
 
     /// One update of the angles from the Jacobian in `self.columns` and the error `e`.
+    ///
+    /// Joint limits act inside the step: a joint whose update would cross a limit is moved to
+    /// the limit and held there, the error is reduced by what that move does to first order, and
+    /// the update is recomputed for the joints still free (at most once per joint). Weights scale
+    /// the columns (`√w`) and the update (`√w`), the weighted least-norm step; a weight of 0
+    /// freezes the joint.
     fn step(&mut self, chain: &mut Chain, e: Vec3, progress: &Progress) {
         let n = chain.len();
-        let columns = &mut self.columns[..n];
+        let settings = self.settings;
+        let plain = !progress.scaled
+            && chain
+                .joints
+                .iter()
+                .all(|j| j.limits.is_none() && j.weight == 1.0);
+        if plain {
+            // Nothing to hold, weigh or rescale: the step on the columns as they are.
+            let delta = &mut self.delta[..n];
+            method_step(&settings, &self.columns[..n], e, progress.lambda, delta);
+            let scale = step_scale(delta, progress.step_scale, settings.max_angle_step);
+            for (joint, d) in chain.joints.iter_mut().zip(delta.iter()) {
+                joint.angle = joint.admissible_angle(joint.angle + d * scale);
+            }
+            return;
+        }
+        let columns = &self.columns[..n];
         let scales = &mut self.scales[..n];
+        let effective = &mut self.effective[..n];
+        let held = &mut self.held[..n];
         let delta = &mut self.delta[..n];
-        if progress.scaled {
-            normalize_columns(columns, scales);
+        for ((s, c), joint) in scales.iter_mut().zip(columns).zip(&chain.joints) {
+            let normalize = if progress.scaled {
+                let length = c.length();
+                if length > f32::MIN_POSITIVE {
+                    1.0 / length
+                } else {
+                    0.0
+                }
+            } else {
+                1.0
+            };
+            *s = joint.weight.sqrt() * normalize;
         }
-        match self.settings.method {
-            Method::JacobianTranspose => {
-                jacobian_transpose_step(columns, e, delta);
+        held.fill(false);
+        let mut remaining = e;
+        for _ in 0..=n {
+            for (((out, c), s), h) in effective.iter_mut().zip(columns).zip(&*scales).zip(&*held) {
+                *out = if *h { Vec3::ZERO } else { *c * *s };
             }
-            Method::DampedLeastSquares => {
-                damped_least_squares_step(columns, e, progress.lambda, delta);
-            }
-        }
-        if progress.scaled {
-            delta
+            method_step(&settings, effective, remaining, progress.lambda, delta);
+            delta.iter_mut().zip(&*scales).for_each(|(d, s)| *d *= s);
+            let scale = step_scale(delta, progress.step_scale, settings.max_angle_step);
+            let mut crossed = false;
+            for (((joint, d), h), c) in chain
+                .joints
                 .iter_mut()
-                .zip(scales.iter())
-                .for_each(|(d, s)| *d *= s);
-        }
-        let largest = delta.iter().fold(0.0f32, |m, d| m.max(d.abs()));
-        let mut scale = progress.step_scale;
-        if largest > self.settings.max_angle_step {
-            scale *= self.settings.max_angle_step / largest;
-        }
-        for (joint, d) in chain.joints.iter_mut().zip(delta.iter()) {
-            joint.angle = joint.admissible_angle(joint.angle + d * scale);
+                .zip(delta.iter())
+                .zip(held.iter_mut())
+                .zip(columns)
+            {
+                let Some(limits) = joint.limits else { continue };
+                if *h {
+                    continue;
+                }
+                let wanted = joint.angle + d * scale;
+                if !limits.contains(wanted) {
+                    let at_limit = limits.clamp(wanted);
+                    remaining -= *c * (at_limit - joint.angle);
+                    joint.angle = at_limit;
+                    *h = true;
+                    crossed = true;
+                }
+            }
+            if !crossed {
+                let mut residual = remaining;
+                for (((joint, d), h), c) in chain
+                    .joints
+                    .iter_mut()
+                    .zip(delta.iter())
+                    .zip(&*held)
+                    .zip(columns)
+                {
+                    if !*h {
+                        let before = joint.angle;
+                        joint.angle = joint.admissible_angle(joint.angle + d * scale);
+                        residual -= *c * (joint.angle - before);
+                    }
+                }
+                // A joint held because the coupled step pushed it out may still be able to
+                // help by moving in: the error left points inward for it. Then it takes its own
+                // one-joint damped step inward (otherwise the solve could settle where the held
+                // joint should have moved, short of a constrained minimum).
+                let lambda2 = progress.lambda * progress.lambda;
+                for ((joint, h), c) in chain.joints.iter_mut().zip(&*held).zip(columns) {
+                    let Some(limits) = joint.limits else { continue };
+                    if !*h || joint.weight == 0.0 {
+                        continue;
+                    }
+                    let d = c.dot(residual) / (c.length_squared() + lambda2).max(f32::MIN_POSITIVE);
+                    let d = d.clamp(-settings.max_angle_step, settings.max_angle_step)
+                        * progress.step_scale;
+                    let inward = (joint.angle >= limits.max && d < 0.0)
+                        || (joint.angle <= limits.min && d > 0.0);
+                    if inward && d.is_finite() {
+                        let before = joint.angle;
+                        joint.angle = limits.clamp(joint.angle + d);
+                        residual -= *c * (joint.angle - before);
+                    }
+                }
+                return;
+            }
         }
     }
 
@@ -434,7 +588,42 @@ impl Solver {
             self.start.resize(n, 0.0);
             self.best.resize(n, 0.0);
             self.scales.resize(n, 0.0);
+            self.effective.resize(n, Vec3::ZERO);
+            self.held.resize(n, false);
         }
+    }
+}
+
+/// The method's `Δθ` for `columns` and `e` into `delta`.
+fn method_step(
+    settings: &SolverSettings,
+    columns: &[Vec3],
+    e: Vec3,
+    lambda: f32,
+    delta: &mut [f32],
+) {
+    match settings.method {
+        Method::JacobianTranspose => {
+            jacobian_transpose_step(columns, e, delta);
+        }
+        Method::DampedLeastSquares => damped_least_squares_step(columns, e, lambda, delta),
+        Method::AdaptiveDampedLeastSquares => {
+            adaptive_damped_step(columns, e, lambda, settings.singular_threshold, delta);
+        }
+        Method::SelectivelyDampedLeastSquares => selectively_damped_step(columns, e, delta),
+        Method::PseudoInverse => pseudo_inverse_step(columns, e, delta),
+    }
+}
+
+/// The factor that applies the line search's `step_scale` and keeps every joint's turn within
+/// `max_angle`.
+#[inline]
+fn step_scale(delta: &[f32], step_scale: f32, max_angle: f32) -> f32 {
+    let largest = delta.iter().fold(0.0f32, |m, d| m.max(d.abs()));
+    if largest > max_angle {
+        step_scale * max_angle / largest
+    } else {
+        step_scale
     }
 }
 
@@ -444,32 +633,19 @@ fn clamp_length(e: Vec3, length: f32, max: f32) -> Vec3 {
     if length > max { e * (max / length) } else { e }
 }
 
-/// Whether no joint can move the effector along `e` to first order: `|Jᵀe|` is tiny next to
-/// `|J| |e|` (a saddle of the error, as at a stretched or folded singular pose).
-fn is_stuck(columns: &[Vec3], e: Vec3) -> bool {
+/// Whether no joint can move the effector along `e` to first order: `|Jᵀe|²` is at most
+/// `ratio · |J|² |e|²` (a saddle or minimum of the error, as at a stretched or folded singular
+/// pose; `ratio` is the squared sine of the misalignment allowed).
+fn is_stuck(columns: &[Vec3], e: Vec3, ratio: f32) -> bool {
     let (gradient, norm) = columns.iter().fold((0.0f32, 0.0f32), |(g, n), c| {
         let d = c.dot(e);
         (g + d * d, n + c.length_squared())
     });
-    gradient <= 1e-4 * norm * e.length_squared()
+    gradient <= ratio * norm * e.length_squared()
 }
 
-/// Rescales each column to unit length (zero columns stay zero) and stores the factor `1/|cᵢ|`
-/// in `scales`: a step computed on these columns, multiplied by `scales`, is the step in joint
-/// angles. It lets a joint with a short lever act as strongly as the others.
-fn normalize_columns(columns: &mut [Vec3], scales: &mut [f32]) {
-    for (c, s) in columns.iter_mut().zip(scales.iter_mut()) {
-        let length = c.length();
-        *s = if length > f32::MIN_POSITIVE {
-            1.0 / length
-        } else {
-            0.0
-        };
-        *c *= *s;
-    }
-}
-
-/// Turns every joint by a deterministic pseudo-random angle in `[-NUDGE, NUDGE]`.
+/// Turns every joint by a deterministic pseudo-random angle in `[-NUDGE, NUDGE]` (scaled by its
+/// weight when that is below 1; frozen joints stay put).
 fn nudge(chain: &mut Chain, seed: &mut u32) {
     for joint in &mut chain.joints {
         // xorshift32: reproducible, no dependency, plenty for a nudge.
@@ -477,6 +653,9 @@ fn nudge(chain: &mut Chain, seed: &mut u32) {
         *seed ^= *seed >> 17;
         *seed ^= *seed << 5;
         let unit = (*seed as f32 / u32::MAX as f32) * 2.0 - 1.0;
-        joint.angle = joint.admissible_angle(joint.angle + unit * NUDGE);
+        if joint.weight > 0.0 {
+            let turn = unit * NUDGE * joint.weight.min(1.0);
+            joint.angle = joint.admissible_angle(joint.angle + turn);
+        }
     }
 }

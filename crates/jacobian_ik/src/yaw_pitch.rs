@@ -33,6 +33,19 @@ impl YawPitch {
             || joints[1].offset != Vec3::ZERO
             || joints.iter().any(|j| j.rest != Quat::IDENTITY)
             || joints[1..].iter().any(|j| j.axis != Vec3::Z)
+            // Its sum-of-angles form wraps angles, which agrees with composing rotations only
+            // for angles of ordinary size (found by the `solver` fuzz target: a start at 1e30
+            // rad, and limits at 1e15 rad that clamp an angle there). Those solve on the general
+            // path; a start far out is fast again from the next solve, once wrapped.
+            // It maps targets into the root frame with the inverse rotation, which matches the
+            // general path's forward rotation only for a unit quaternion (fuzzing found a
+            // 2e-4 gap for |q|² = 0.9998); any root the solver accepts solves correctly on the
+            // general path.
+            || (chain.root.rotation.length_squared() - 1.0).abs() > 1e-6
+            || joints.iter().any(|j| {
+                let big = |a: f32| a.abs() > 4.0 * core::f32::consts::TAU;
+                big(j.angle) || j.limits.is_some_and(|l| big(l.min) || big(l.max))
+            })
         {
             return None;
         }

@@ -85,6 +85,16 @@ fn non_finite_chains_are_rejected() {
         IkError::NonFiniteJoint { index: 3 },
     );
 
+    // Found by the `solver` fuzz target: a finite but non-unit rest rotation overflowed
+    // forward kinematics into NaN.
+    let mut chain = posed_arm();
+    chain.joints[0].rest = Quat::from_xyzw(0.0, 0.0, -1.7e38, 2.0);
+    assert_rejected(chain, target, settings, IkError::InvalidRest { index: 0 });
+
+    let mut chain = posed_arm();
+    chain.root.rotation = Quat::from_xyzw(0.0, 0.0, 0.0, 2.0);
+    assert_rejected(chain, target, settings, IkError::NonFiniteRoot);
+
     let mut chain = posed_arm();
     chain.joints[1].axis = Vec3::ZERO;
     assert_rejected(chain, target, settings, IkError::InvalidAxis { index: 1 });

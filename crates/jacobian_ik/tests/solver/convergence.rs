@@ -173,3 +173,22 @@ fn singular_starts_are_escaped() {
         }
     }
 }
+
+#[test]
+fn the_svd_methods_reach_reachable_targets() {
+    let cases = 20_000;
+    for (method, seed) in [
+        (Method::AdaptiveDampedLeastSquares, 11),
+        (Method::SelectivelyDampedLeastSquares, 12),
+        (Method::PseudoInverse, 13),
+    ] {
+        let stats = run(method, cases, seed);
+        let line = summary(&format!("{method:?}"), &stats, cases);
+        println!("{line}");
+        assert!(
+            stats.converged as f64 >= 0.999 * cases as f64,
+            "{line}\n{}",
+            stats.failures.join("\n")
+        );
+    }
+}

@@ -6,6 +6,7 @@ mod arm_formula;
 mod bad_input;
 mod convergence;
 mod finite_differences;
+mod limits_and_weights;
 mod no_allocation;
 mod properties;
 mod rng;
