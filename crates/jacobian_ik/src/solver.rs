@@ -248,6 +248,8 @@ struct Progress {
     retrying: bool,
     nudges: u32,
     seed: u32,
+    /// No joint has limits or a weight other than 1: every step is the method's step as it is.
+    free_chain: bool,
 }
 
 impl Solver {
@@ -344,6 +346,10 @@ impl Solver {
             retrying: false,
             nudges: 0,
             seed: 0x9E37_79B9,
+            free_chain: chain
+                .joints
+                .iter()
+                .all(|j| j.limits.is_none() && j.weight == 1.0),
         };
         let mut iterations = 0;
         let stop = loop {
@@ -476,12 +482,7 @@ impl Solver {
     fn step(&mut self, chain: &mut Chain, e: Vec3, progress: &Progress) {
         let n = chain.len();
         let settings = self.settings;
-        let plain = !progress.scaled
-            && chain
-                .joints
-                .iter()
-                .all(|j| j.limits.is_none() && j.weight == 1.0);
-        if plain {
+        if !progress.scaled && progress.free_chain {
             // Nothing to hold, weigh or rescale: the step on the columns as they are.
             let delta = &mut self.delta[..n];
             method_step(&settings, &self.columns[..n], e, progress.lambda, delta);
