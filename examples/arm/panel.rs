@@ -8,10 +8,6 @@ use egui_plot::{Legend, Line, Plot, PlotPoints};
 use crate::scene::TargetMarker;
 use crate::views::{Demo, HISTORY_SECONDS};
 
-fn method_name(method: IkMethod) -> &'static str {
-    method.name()
-}
-
 fn method_help(method: IkMethod) -> &'static str {
     match method {
         IkMethod::DampedLeastSquares => {
@@ -61,10 +57,10 @@ fn sections(
 ) {
     ui.heading("Solver");
     egui::ComboBox::from_label("method")
-        .selected_text(method_name(demo.method))
+        .selected_text(demo.method.name())
         .show_ui(ui, |ui| {
             for method in IkMethod::ALL {
-                ui.selectable_value(&mut demo.method, method, method_name(method))
+                ui.selectable_value(&mut demo.method, method, method.name())
                     .on_hover_text(method_help(method));
             }
         })
@@ -160,8 +156,8 @@ fn sections(
     ui.separator();
     ui.heading("Readouts");
     for (arm, label) in [
-        (&demo.main, method_name(demo.method)),
-        (&demo.other, method_name(demo.other_method())),
+        (&demo.main, demo.method.name()),
+        (&demo.other, demo.other_method().name()),
     ] {
         let Some(report) = arm.as_ref().and_then(|a| reports.get(a.effector).ok()) else {
             continue;
@@ -195,9 +191,9 @@ fn sections(
                 .allow_zoom(false)
                 .allow_scroll(false)
                 .show(ui, |plot| {
-                    plot.line(Line::new(method_name(demo.method), series(1)));
+                    plot.line(Line::new(demo.method.name(), series(1)));
                     if demo.compare {
-                        plot.line(Line::new(method_name(demo.other_method()), series(2)));
+                        plot.line(Line::new(demo.other_method().name(), series(2)));
                     }
                 })
                 .response

@@ -1,14 +1,12 @@
 //! The soak run: many arms tracking moving targets for a long time (some out of reach, some
 //! despawned and respawned, bone lengths changing), with the invariants that must hold all along.
 
-use std::time::Duration;
-
 use bevy::math::Affine3A;
 use bevy::prelude::*;
-use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::prelude::*;
 
 use crate::alloc::live_bytes;
+use crate::{Rng, headless_app};
 
 /// What to run.
 #[derive(Clone, Copy, Debug)]
@@ -111,28 +109,20 @@ fn spawn_arm(world: &mut World, origin: Vec3, rest_yaw: f32) -> SoakArm {
             ChildOf(base),
         ))
         .id();
+    // Elbow and wrist joints, then the effector, each one bone along +X from the one before.
     let bones = LENGTHS.map(|l| Vec3::new(l, 0.0, 0.0));
-    let elbow = world
-        .spawn((
-            Joint::new(Vec3::Z),
-            Transform::from_translation(bones[0]),
-            ChildOf(shoulder),
-        ))
-        .id();
-    let wrist = world
-        .spawn((
-            Joint::new(Vec3::Z),
-            Transform::from_translation(bones[1]),
-            ChildOf(elbow),
-        ))
-        .id();
-    let effector = world
-        .spawn((
-            IkEffector::default(),
-            Transform::from_translation(bones[2]),
-            ChildOf(wrist),
-        ))
-        .id();
+    let mut ends = [shoulder; 3];
+    for (k, bone) in bones.iter().enumerate() {
+        let parent = if k == 0 { shoulder } else { ends[k - 1] };
+        let mut entity = world.spawn((Transform::from_translation(*bone), ChildOf(parent)));
+        if k < 2 {
+            entity.insert(Joint::new(Vec3::Z));
+        } else {
+            entity.insert(IkEffector::default());
+        }
+        ends[k] = entity.id();
+    }
+    let [elbow, wrist, effector] = ends;
     SoakArm {
         origin,
         joints: [base, shoulder, elbow, wrist],
@@ -142,6 +132,15 @@ fn spawn_arm(world: &mut World, origin: Vec3, rest_yaw: f32) -> SoakArm {
         bones,
         unreachable: false,
     }
+}
+
+/// Spawns a target for `arm` at `position` and remembers it.
+fn spawn_target(world: &mut World, arm: &mut SoakArm, position: Vec3) {
+    let target = world.spawn((
+        Transform::from_translation(position),
+        IkTarget::new(arm.effector),
+    ));
+    arm.target = Some(target.id());
 }
 
 /// Where arm `i`'s target is at `time`: a slow loop around the arm, out of reach for every
@@ -162,26 +161,12 @@ fn target_position(arm: &SoakArm, i: usize, time: f32) -> Vec3 {
         )
 }
 
-/// A tiny deterministic generator for bone lengths.
-fn next(state: &mut u64) -> f32 {
-    *state = state
-        .wrapping_mul(6_364_136_223_846_793_005)
-        .wrapping_add(1_442_695_040_888_963_407);
-    (*state >> 40) as f32 / (1u64 << 24) as f32
-}
-
 /// Runs the soak, calling `on_sample` at every check.
 ///
 /// # Panics
 /// Never on purpose: violations are counted in the report for the caller to judge.
 pub fn run(config: SoakConfig, mut on_sample: impl FnMut(&SoakSample)) -> SoakReport {
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, TransformPlugin, IkPlugin::default()))
-        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
-            STEP,
-        )));
-    app.finish();
-    app.cleanup();
+    let mut app = headless_app();
 
     let side = (config.arms as f32).sqrt().ceil() as usize;
     let mut arms: Vec<SoakArm> = (0..config.arms)
@@ -194,14 +179,7 @@ pub fn run(config: SoakConfig, mut on_sample: impl FnMut(&SoakSample)) -> SoakRe
         .collect();
     for (i, arm) in arms.iter_mut().enumerate() {
         let position = target_position(arm, i, 0.0);
-        arm.target = Some(
-            app.world_mut()
-                .spawn((
-                    Transform::from_translation(position),
-                    IkTarget::new(arm.effector),
-                ))
-                .id(),
-        );
+        spawn_target(app.world_mut(), arm, position);
     }
 
     // The samples are allocated up front, so the harness's own bookkeeping does not show up
@@ -210,7 +188,7 @@ pub fn run(config: SoakConfig, mut on_sample: impl FnMut(&SoakSample)) -> SoakRe
         samples: Vec::with_capacity((config.steps / config.check_every.max(1) + 2) as usize),
         ..SoakReport::default()
     };
-    let mut rng = 0x5eed_u64;
+    let mut rng = Rng(0x5eed);
     for step in 1..=config.steps {
         let time = (step as f64 * STEP) as f32;
         // Despawn a tenth of the targets; bring back the ones despawned a few steps ago.
@@ -227,14 +205,7 @@ pub fn run(config: SoakConfig, mut on_sample: impl FnMut(&SoakSample)) -> SoakRe
             for (i, arm) in arms.iter_mut().enumerate() {
                 if arm.target.is_none() {
                     let position = target_position(arm, i, time);
-                    arm.target = Some(
-                        app.world_mut()
-                            .spawn((
-                                Transform::from_translation(position),
-                                IkTarget::new(arm.effector),
-                            ))
-                            .id(),
-                    );
+                    spawn_target(app.world_mut(), arm, position);
                 }
             }
         }
@@ -243,7 +214,7 @@ pub fn run(config: SoakConfig, mut on_sample: impl FnMut(&SoakSample)) -> SoakRe
                 let i = ((step / RESIZE_EVERY) as usize * 5 + k * 17) % arms.len();
                 let arm = &mut arms[i];
                 let bone = (step as usize + k) % 3;
-                arm.bones[bone].x = 0.4 + 0.8 * next(&mut rng);
+                arm.bones[bone].x = 0.4 + 0.8 * rng.unit();
                 let entity = [arm.joints[2], arm.joints[3], arm.effector][bone];
                 app.world_mut()
                     .get_mut::<Transform>(entity)

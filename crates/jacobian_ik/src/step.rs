@@ -116,10 +116,11 @@ fn solve_symmetric(a: &Mat3, b: Vec3) -> Option<Vec3> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn columns() -> [Vec3; 4] {
+    /// A well-conditioned 3×4 Jacobian the step tests (and the SVD ones) share.
+    pub(crate) fn columns() -> [Vec3; 4] {
         [
             Vec3::new(0.3, -1.2, 0.5),
             Vec3::new(1.0, 0.2, -0.4),

@@ -199,15 +199,7 @@ pub fn selectively_damped_step(columns: &[Vec3], error: Vec3, delta: &mut [f32])
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn columns() -> [Vec3; 4] {
-        [
-            Vec3::new(0.3, -1.2, 0.5),
-            Vec3::new(1.0, 0.2, -0.4),
-            Vec3::new(-0.7, 0.9, 0.1),
-            Vec3::new(0.05, 0.4, 1.3),
-        ]
-    }
+    use crate::step::tests::columns;
 
     #[test]
     fn the_svd_reconstructs_jjt() {

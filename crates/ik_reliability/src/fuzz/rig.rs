@@ -1,10 +1,7 @@
 //! `IkRig` binding on arbitrary named hierarchies, then solving what was bound.
 
-use std::time::Duration;
-
 use arbitrary::Unstructured;
 use bevy::prelude::*;
-use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::prelude::*;
 
 use super::{float, quat, vec3};
@@ -35,18 +32,6 @@ fn below(nodes: &[Node], ancestor: usize, descendant: usize) -> bool {
         node = nodes[i].parent;
     }
     false
-}
-
-/// A headless app with only what rigs and the solver need.
-fn app() -> App {
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, IkPlugin::default()))
-        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
-            1.0 / 64.0,
-        )));
-    app.finish();
-    app.cleanup();
-    app
 }
 
 /// Fuzzes [`IkRig`] binding on a hand-spawned hierarchy (up to 24 nodes, names from a small
@@ -102,7 +87,7 @@ pub fn rig(data: &[u8]) {
     rig.settings.tolerance = float(&mut u, 0.01);
     let target = vec3(&mut u, 3.0);
 
-    let mut app = app();
+    let mut app = crate::headless_app();
     let world = app.world_mut();
     let entities: Vec<Entity> = nodes
         .iter()

@@ -2,44 +2,14 @@
 //! solver runs. Nothing panics, nothing non-finite appears, every problem is warned about once
 //! (not every step), and when everything is despawned nothing is left behind.
 
-use std::time::Duration;
-
 use bevy::prelude::*;
-use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::prelude::*;
-
-/// A deterministic generator for the churn.
-struct Rng(u64);
-
-impl Rng {
-    fn below(&mut self, n: usize) -> usize {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        ((self.0 >> 33) as usize) % n.max(1)
-    }
-
-    fn unit(&mut self) -> f32 {
-        self.below(1 << 20) as f32 / (1 << 20) as f32
-    }
-}
+use ik_reliability::{Rng, headless_app};
 
 struct ChurnArm {
     root: Entity,
     bones: Vec<Entity>,
     effector: Entity,
-}
-
-fn app() -> App {
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, TransformPlugin, IkPlugin::default()))
-        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
-            1.0 / 64.0,
-        )));
-    app.finish();
-    app.cleanup();
-    app
 }
 
 /// An arm of 1–5 joints with random axes under a root at a random place.
@@ -78,17 +48,24 @@ fn spawn_arm(world: &mut World, rng: &mut Rng) -> ChurnArm {
     }
 }
 
-fn target_near(arm: &ChurnArm, world: &World, rng: &mut Rng) -> Vec3 {
+/// A new target for `arm`, somewhere around it.
+fn spawn_target_near(arm: &ChurnArm, world: &mut World, rng: &mut Rng) -> Entity {
     let origin = world
         .get::<Transform>(arm.root)
         .map_or(Vec3::ZERO, |t| t.translation);
-    origin + Vec3::new(rng.unit() - 0.5, rng.unit(), rng.unit() - 0.5) * 3.0
+    let position = origin + Vec3::new(rng.unit() - 0.5, rng.unit(), rng.unit() - 0.5) * 3.0;
+    world
+        .spawn((
+            Transform::from_translation(position),
+            IkTarget::new(arm.effector),
+        ))
+        .id()
 }
 
 #[test]
 fn churn_never_panics_spams_or_leaves_anything_behind() {
     let _turn = crate::serial();
-    let mut app = app();
+    let mut app = headless_app();
     app.update();
     let baseline = app.world().entities().count_spawned();
     let mut rng = Rng(7);
@@ -106,15 +83,7 @@ fn churn_never_panics_spams_or_leaves_anything_behind() {
                 // A new arm reaching for a new target.
                 0 | 1 => {
                     let arm = spawn_arm(world, &mut rng);
-                    let position = target_near(&arm, world, &mut rng);
-                    targets.push(
-                        world
-                            .spawn((
-                                Transform::from_translation(position),
-                                IkTarget::new(arm.effector),
-                            ))
-                            .id(),
-                    );
+                    targets.push(spawn_target_near(&arm, world, &mut rng));
                     arms.push(arm);
                 }
                 // A whole arm despawned (its targets now name a despawned entity).
@@ -150,15 +119,7 @@ fn churn_never_panics_spams_or_leaves_anything_behind() {
                 // A second target for an arm (one warning: two targets, lowest wins).
                 6 if !arms.is_empty() => {
                     let arm = &arms[rng.below(arms.len())];
-                    let position = target_near(arm, world, &mut rng);
-                    targets.push(
-                        world
-                            .spawn((
-                                Transform::from_translation(position),
-                                IkTarget::new(arm.effector),
-                            ))
-                            .id(),
-                    );
+                    targets.push(spawn_target_near(arm, world, &mut rng));
                 }
                 // A target moved to a NaN position, or back to a good one.
                 7 if !targets.is_empty() => {
