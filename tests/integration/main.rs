@@ -9,4 +9,5 @@ mod fixed_schedule;
 mod model;
 mod reaching;
 mod render;
+mod skeletons;
 mod skinning;

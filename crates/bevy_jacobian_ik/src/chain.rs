@@ -56,6 +56,18 @@ pub struct IkChain {
     /// The target used when several name this effector, once warned about.
     #[reflect(ignore)]
     pub(crate) warned_shared: Option<Entity>,
+    /// The effector's rotation in the last joint's frame (its "hand frame").
+    #[reflect(ignore)]
+    pub(crate) effector_rotation: Quat,
+    /// The target's world rotation, when its [`IkTarget`](crate::IkTarget) asks for one.
+    #[reflect(ignore)]
+    pub(crate) target_rotation: Option<Quat>,
+    /// [`IkTarget::rotation_weight`](crate::IkTarget::rotation_weight) of this step's target.
+    #[reflect(ignore)]
+    pub(crate) rotation_weight: f32,
+    /// Solved this step together with other chains (or for a rotation) as one skeleton.
+    #[reflect(ignore)]
+    pub(crate) grouped: bool,
 }
 
 impl IkChain {
@@ -194,6 +206,12 @@ impl IkChain {
             parent = next;
         };
         self.chain.effector = Vec3::from(tip.translation);
+        let (_, rotation, _) = tip.to_scale_rotation_translation();
+        self.effector_rotation = if rotation.is_finite() {
+            rotation.normalize()
+        } else {
+            Quat::IDENTITY
+        };
 
         // The joints, collected tip first.
         let limit = max_joints.map_or(usize::MAX, |m| m as usize);

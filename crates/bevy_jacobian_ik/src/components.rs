@@ -175,13 +175,51 @@ impl Default for JointPose {
 ///
 /// The chain is rebuilt from the hierarchy every step, so bones can be re-parented, lengthened or
 /// removed at run time.
-#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq, Default)]
+///
+/// **Several effectors on one skeleton**: when the chains of effectors that have targets share
+/// joints (two arms on one torso, with `max_joints` reaching down into the torso), they are solved
+/// together, as one task with a stacked Jacobian: the shared joints find the compromise that
+/// serves all of them, weighted by [`weight`](Self::weight), instead of the last chain solved
+/// winning. Such a group solves with the [`IkSettings`] of its lowest effector entity.
+///
+/// The effector entity's own rotation (and that of entities between it and the last joint) is
+/// the "hand frame" that an orientation target ([`IkTarget::with_rotation`]) aligns with the
+/// target entity's rotation.
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq)]
 #[require(Transform, IkSettings, IkReport, IkChain)]
 pub struct IkEffector {
     /// Use at most this many joints above the effector (`None`: all of them). Useful when the
     /// arm hangs on a spine whose bones are joints too.
     pub max_joints: Option<u32>,
+    /// How much this effector's target counts when it shares joints with other effectors and not
+    /// all targets can be met: `1` by default, `0` ignored. A chain of its own is unaffected.
+    pub weight: f32,
+}
+
+impl Default for IkEffector {
+    fn default() -> Self {
+        Self {
+            max_joints: None,
+            weight: 1.0,
+        }
+    }
+}
+
+impl IkEffector {
+    /// An effector using at most `max_joints` joints above it.
+    #[must_use]
+    pub fn with_max_joints(mut self, max_joints: u32) -> Self {
+        self.max_joints = Some(max_joints);
+        self
+    }
+
+    /// This effector with a weight against the effectors it shares joints with.
+    #[must_use]
+    pub fn with_weight(mut self, weight: f32) -> Self {
+        self.weight = weight;
+        self
+    }
 }
 
 /// Which update rule a chain solves with.
@@ -302,19 +340,38 @@ impl IkSettings {
 ///
 /// If several targets name the same effector, the one on the lowest [`Entity`] is used and a
 /// warning is logged once. When the target entity is despawned the chain keeps its last pose.
+///
+/// By default only the position counts. [`with_rotation`](Self::with_rotation) asks the effector
+/// to match the target entity's world rotation too (a hand grabbing a handle the right way up).
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Component, Debug, PartialEq)]
 #[require(Transform)]
 pub struct IkTarget {
     /// The effector that reaches for this entity.
     pub effector: Entity,
+    /// `0` (default): position only. Above 0, the effector's rotation should match this entity's
+    /// world rotation too, and one radian of misalignment counts like this many length units
+    /// (of the chain parent's space, like [`IkSettings::tolerance`]) of distance. It also sets the
+    /// angular tolerance: `tolerance / rotation_weight` radians.
+    pub rotation_weight: f32,
 }
 
 impl IkTarget {
-    /// A target for `effector`.
+    /// A position-only target for `effector`.
     #[must_use]
     pub fn new(effector: Entity) -> Self {
-        Self { effector }
+        Self {
+            effector,
+            rotation_weight: 0.0,
+        }
+    }
+
+    /// This target asking for the entity's rotation too, a radian weighing like `weight` units
+    /// of distance (`1.0` is a good start for human-sized rigs).
+    #[must_use]
+    pub fn with_rotation(mut self, weight: f32) -> Self {
+        self.rotation_weight = weight;
+        self
     }
 }
 
@@ -329,6 +386,9 @@ pub struct IkReport {
     /// Distance from the effector to the target after the last step (world units), or NaN when
     /// there was nothing to measure.
     pub error: f32,
+    /// Angle between the effector's and the target's rotation after the last step (radians),
+    /// for an orientation target ([`IkTarget::with_rotation`]); NaN otherwise.
+    pub rotation_error: f32,
     /// Number of joints in the chain.
     pub joints: u32,
     /// Solver steps run since the chain appeared.
@@ -341,6 +401,7 @@ impl Default for IkReport {
             status: IkStatus::NoTarget,
             iterations: 0,
             error: f32::NAN,
+            rotation_error: f32::NAN,
             joints: 0,
             steps: 0,
         }

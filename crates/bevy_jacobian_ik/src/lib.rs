@@ -5,6 +5,7 @@ mod chain;
 mod components;
 #[cfg(feature = "gizmos")]
 mod gizmos;
+mod groups;
 mod interpolation;
 #[cfg(feature = "gltf")]
 mod rig;
@@ -90,9 +91,10 @@ impl IkPlugin {
 pub enum IkSystems {
     /// Empty: a hook for systems that must run before anything IK does (moving targets, say).
     First,
-    /// Builds each chain from the hierarchy and reads its target's position.
+    /// Builds each chain from the hierarchy, reads its target, and groups the chains that share
+    /// joints (or reach for a rotation) into skeletons.
     Prepare,
-    /// Solves every chain, in parallel.
+    /// Solves every chain, in parallel, then every group of chains as one skeleton.
     Solve,
     /// Writes solved angles into [`Joint`]s and joint rotations into `Transform`s.
     Writeback,
@@ -114,6 +116,7 @@ impl Plugin for IkPlugin {
             .register_type::<IkChain>()
             .register_type::<IkInterpolation>()
             .init_resource::<IkInterpolation>()
+            .init_resource::<groups::IkGroups>()
             .configure_sets(
                 self.schedule,
                 (
@@ -129,8 +132,12 @@ impl Plugin for IkPlugin {
             .add_systems(
                 self.schedule,
                 (
-                    systems::prepare_chains.in_set(IkSystems::Prepare),
-                    systems::solve_chains.in_set(IkSystems::Solve),
+                    (systems::prepare_chains, groups::group_chains)
+                        .chain()
+                        .in_set(IkSystems::Prepare),
+                    (systems::solve_chains, groups::solve_groups)
+                        .chain()
+                        .in_set(IkSystems::Solve),
                     (systems::write_joint_angles, systems::apply_joint_rotations)
                         .chain()
                         .in_set(IkSystems::Writeback),

@@ -317,9 +317,7 @@ pub(crate) fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView
             commands.entity(entity).insert(component);
         }
         commands.entity(effector).insert((
-            IkEffector {
-                max_joints: Some(joints.len() as u32),
-            },
+            IkEffector::default().with_max_joints(joints.len() as u32),
             rig.settings,
         ));
         *status = IkRigStatus::Bound { joints, effector };

@@ -32,7 +32,7 @@ pub(crate) fn prepare_chains(
         warned_dangling,
     } = &mut *claims;
     claims.clear();
-    for (target, IkTarget { effector }) in &targets {
+    for (target, IkTarget { effector, .. }) in &targets {
         if !effectors.contains(*effector) {
             if warned_dangling.insert(target, *effector) != Some(*effector) {
                 warn!(
@@ -63,6 +63,8 @@ pub(crate) fn prepare_chains(
             let chain = &mut *chain;
             chain.target_local = None;
             chain.target_world = None;
+            chain.target_rotation = None;
+            chain.grouped = false;
             chain.solved = false;
             report.steps += 1;
             // `Ok(Some(used))`: several targets name this effector, `used` is the one taken.
@@ -75,6 +77,12 @@ pub(crate) fn prepare_chains(
                     };
                     let world = world_affine(&hierarchy, target)?;
                     let target_world = Vec3::from(world.translation);
+                    chain.rotation_weight =
+                        targets.get(target).map_or(0.0, |(_, t)| t.rotation_weight);
+                    if chain.rotation_weight != 0.0 {
+                        let (_, rotation, _) = world.to_scale_rotation_translation();
+                        chain.target_rotation = Some(rotation);
+                    }
                     let inverse = chain.parent_to_world.inverse();
                     if !inverse.is_finite() {
                         return Err(ChainProblem::SingularParent(effector));
@@ -117,7 +125,7 @@ pub(crate) fn prepare_chains(
         });
 }
 
-fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
+pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
     if chain.warned != Some(problem) {
         warn!("{problem}; the chain keeps its last good pose");
         chain.warned = Some(problem);
@@ -135,12 +143,17 @@ pub(crate) fn solve_chains(
             let Some(target) = chain.target_local else {
                 return;
             };
+            if chain.grouped {
+                // Solved with the chains it shares joints with (`solve_groups`).
+                return;
+            }
             chain.solver.settings = settings.to_solver();
             match chain.solver.solve(&mut chain.chain, target) {
                 Ok(solve) => {
                     chain.solved = true;
                     report.status = solve.stop.into();
                     report.iterations = solve.iterations;
+                    report.rotation_error = f32::NAN;
                     // In world units: the chain's parent may be scaled. A uniform scale just
                     // scales the distance; anything else needs the effector in the world.
                     report.error = match chain.uniform_scale {

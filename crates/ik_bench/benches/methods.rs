@@ -72,20 +72,12 @@ fn run(method: Method, updates: usize) -> Row {
         total_iterations += u64::from(report.iterations);
         let p = arm.joint_frames(&mut frames);
         arm.jacobian(&frames, p, &mut columns);
+        let turned = ik_bench::turned(&arm.joints, &mut previous);
         if TaskSvd::new(&columns).sigma[2] < NEAR_SINGULAR {
             near += 1;
-            jitter += arm
-                .joints
-                .iter()
-                .zip(&previous)
-                .map(|(j, p)| f64::from(jacobian_ik::wrap_angle(j.angle - p).abs()))
-                .sum::<f64>();
+            jitter += turned;
             target_motion += f64::from(target.distance(previous_target));
         }
-        previous
-            .iter_mut()
-            .zip(&arm.joints)
-            .for_each(|(p, j)| *p = j.angle);
         previous_target = target;
     }
     Row {

@@ -58,6 +58,20 @@ pub fn cases(count: usize, seed: u64) -> Vec<Case> {
         .collect()
 }
 
+/// How far the joints turned since `previous` (Σ|Δθ|, each the short way round), which then
+/// becomes their current angles: the jitter measure of the `methods` and `shapes` benches.
+pub fn turned(joints: &[jacobian_ik::Joint], previous: &mut [f32]) -> f64 {
+    joints
+        .iter()
+        .zip(previous.iter_mut())
+        .map(|(j, p)| {
+            let change = jacobian_ik::wrap_angle(j.angle - *p).abs();
+            *p = j.angle;
+            f64::from(change)
+        })
+        .sum()
+}
+
 /// The median of `samples` (which it sorts).
 #[must_use]
 pub fn median(samples: &mut [Duration]) -> Duration {

@@ -138,6 +138,32 @@ impl Joint {
             None => wrap_angle(angle),
         }
     }
+
+    /// Checks that the joint can be solved (finite values within
+    /// [`MAX_COORDINATE`](crate::MAX_COORDINATE), unit rest rotation and axis, valid limits and
+    /// weight); `index` names it in the error.
+    pub(crate) fn validate(&self, index: usize) -> Result<(), IkError> {
+        if !self.offset.is_finite()
+            || !in_range(self.offset)
+            || !self.rest.is_finite()
+            || !self.angle.is_finite()
+        {
+            return Err(IkError::NonFiniteJoint { index });
+        }
+        if !unit(self.rest) {
+            return Err(IkError::InvalidRest { index });
+        }
+        if !self.axis.is_finite() || (self.axis.length_squared() - 1.0).abs() > 1e-3 {
+            return Err(IkError::InvalidAxis { index });
+        }
+        if self.limits.is_some_and(|l| !l.is_valid()) {
+            return Err(IkError::InvalidLimits { index });
+        }
+        if !(self.weight.is_finite() && self.weight >= 0.0) {
+            return Err(IkError::InvalidWeight { index });
+        }
+        Ok(())
+    }
 }
 
 /// `sin(angle / 2)` and `cos(angle / 2)`: what a rotation quaternion needs. The solver keeps
@@ -299,25 +325,7 @@ impl Chain {
             return Err(IkError::NonFiniteRoot);
         }
         for (index, joint) in self.joints.iter().enumerate() {
-            if !joint.offset.is_finite()
-                || !in_range(joint.offset)
-                || !joint.rest.is_finite()
-                || !joint.angle.is_finite()
-            {
-                return Err(IkError::NonFiniteJoint { index });
-            }
-            if !unit(joint.rest) {
-                return Err(IkError::InvalidRest { index });
-            }
-            if !joint.axis.is_finite() || (joint.axis.length_squared() - 1.0).abs() > 1e-3 {
-                return Err(IkError::InvalidAxis { index });
-            }
-            if joint.limits.is_some_and(|l| !l.is_valid()) {
-                return Err(IkError::InvalidLimits { index });
-            }
-            if !(joint.weight.is_finite() && joint.weight >= 0.0) {
-                return Err(IkError::InvalidWeight { index });
-            }
+            joint.validate(index)?;
         }
         if !self.effector.is_finite() || !in_range(self.effector) {
             return Err(IkError::NonFiniteJoint {
@@ -400,14 +408,14 @@ impl Chain {
     }
 }
 
-#[inline]
 /// Whether a finite quaternion is a rotation: unit length, to glam's own tolerance
 /// (`Quat::is_normalized`), loose enough for rotations read from files and composed in `f32`.
-fn unit(q: Quat) -> bool {
+#[inline]
+pub(crate) fn unit(q: Quat) -> bool {
     (q.length_squared() - 1.0).abs() <= 2e-4
 }
 
-fn in_range(v: Vec3) -> bool {
+pub(crate) fn in_range(v: Vec3) -> bool {
     v.abs().max_element() <= crate::MAX_COORDINATE
 }
 

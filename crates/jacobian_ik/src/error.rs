@@ -61,6 +61,31 @@ pub enum IkError {
         /// Index of the joint in the chain.
         index: usize,
     },
+    /// A skeleton joint names a parent that does not come before it (parents must be listed
+    /// first, so that index order is a valid forward-kinematics order and there are no cycles).
+    #[error("joint {index} names a parent that is not an earlier joint")]
+    InvalidParent {
+        /// Index of the joint in the skeleton.
+        index: usize,
+    },
+    /// A skeleton has no effectors, or an effector hangs on a joint that does not exist or has a
+    /// non-finite (or unit-less) offset or rotation.
+    #[error("effector {index} hangs on a missing joint or has a non-finite offset or rotation")]
+    InvalidEffector {
+        /// Index of the effector in the skeleton.
+        index: usize,
+    },
+    /// The goals do not match the skeleton's effectors one for one, or a goal has a NaN or
+    /// negative weight, or a rotation that is not a unit quaternion.
+    ///
+    /// To fix this error, pass exactly one [`Goal`](crate::Goal) per effector, in the same order.
+    #[error(
+        "goal {index} is missing, or has a negative or NaN weight or a rotation that is not a unit quaternion"
+    )]
+    InvalidGoal {
+        /// Index of the goal (the effector it is for).
+        index: usize,
+    },
     /// The solver's settings are unusable: a negative or NaN damping, tolerance or step clamp.
     #[error("the solver settings have a negative or NaN damping, tolerance or step clamp")]
     InvalidSettings,

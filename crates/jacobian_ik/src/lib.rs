@@ -5,6 +5,7 @@ mod chain;
 mod error;
 mod frame;
 mod manipulability;
+mod skeleton;
 pub mod skinning;
 mod solver;
 mod step;
@@ -15,6 +16,7 @@ pub use chain::{AngleLimits, Chain, Joint, half_angle_sin_cos, wrap_angle};
 pub use error::IkError;
 pub use frame::Frame;
 pub use manipulability::Manipulability;
+pub use skeleton::{Effector, EffectorError, Goal, Skeleton, SkeletonReport, SkeletonSolver};
 pub use solver::{MAX_COORDINATE, Method, SolveReport, Solver, SolverSettings, StopReason};
 pub use step::{DAMPING_FLOOR, damped_least_squares_step, jacobian_transpose_step};
 pub use svd::{
@@ -28,7 +30,7 @@ pub use glam;
 /// Everything a typical user needs: `use jacobian_ik::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        AngleLimits, Chain, Frame, IkError, Joint, Method, SolveReport, Solver, SolverSettings,
-        StopReason,
+        AngleLimits, Chain, Effector, Frame, Goal, IkError, Joint, Method, Skeleton,
+        SkeletonSolver, SolveReport, Solver, SolverSettings, StopReason,
     };
 }

@@ -125,7 +125,7 @@ impl SolverSettings {
         self
     }
 
-    fn validate(&self) -> Result<(), IkError> {
+    pub(crate) fn validate(&self) -> Result<(), IkError> {
         let non_negative = |v: f32| v >= 0.0; // false for NaN
         if non_negative(self.damping)
             && self.damping.is_finite()
@@ -187,16 +187,16 @@ impl SolveReport {
 pub const MAX_COORDINATE: f32 = 1e15;
 
 /// Iterations of too little progress before the solver reacts (lower `λ`, or nudge the pose).
-const STALL_ITERATIONS: u32 = 2;
+pub(crate) const STALL_ITERATIONS: u32 = 2;
 /// An iteration "makes progress" when it removes at least this fraction of the error.
-const PROGRESS: f32 = 0.3;
+pub(crate) const PROGRESS: f32 = 0.3;
 /// Iterations without any improvement of the best error after which, with every other remedy
 /// tried, the pose is nudged even if the gradient is not quite zero (a near-saddle).
-const STAGNANT_ITERATIONS: u32 = 6;
+pub(crate) const STAGNANT_ITERATIONS: u32 = 6;
 /// The least damping a stalled solve lowers `λ` to, relative to the chain's reach.
-const MIN_DAMPING: f32 = 1e-4;
+pub(crate) const MIN_DAMPING: f32 = 1e-4;
 /// How often one solve may nudge a pose out of a stuck configuration.
-const MAX_NUDGES: u32 = 8;
+pub(crate) const MAX_NUDGES: u32 = 8;
 /// Largest nudge per joint, radians.
 const NUDGE: f32 = 0.3;
 
@@ -446,7 +446,7 @@ impl Solver {
                         break StopReason::Stalled;
                     }
                     progress.nudges += 1;
-                    nudge(chain, &mut progress.seed);
+                    nudge(&mut chain.joints, &mut progress.seed);
                     progress.lambda = settings.damping;
                     progress.scaled = false;
                     progress.step_scale = 1.0;
@@ -630,7 +630,7 @@ fn step_scale(delta: &[f32], step_scale: f32, max_angle: f32) -> f32 {
 
 /// `e` shortened to at most `max`, given its length (which may be large but is finite).
 #[inline]
-fn clamp_length(e: Vec3, length: f32, max: f32) -> Vec3 {
+pub(crate) fn clamp_length(e: Vec3, length: f32, max: f32) -> Vec3 {
     if length > max { e * (max / length) } else { e }
 }
 
@@ -647,8 +647,8 @@ fn is_stuck(columns: &[Vec3], e: Vec3, ratio: f32) -> bool {
 
 /// Turns every joint by a deterministic pseudo-random angle in `[-NUDGE, NUDGE]` (scaled by its
 /// weight when that is below 1; frozen joints stay put).
-fn nudge(chain: &mut Chain, seed: &mut u32) {
-    for joint in &mut chain.joints {
+pub(crate) fn nudge(joints: &mut [crate::Joint], seed: &mut u32) {
+    for joint in joints {
         // xorshift32: reproducible, no dependency, plenty for a nudge.
         *seed ^= *seed << 13;
         *seed ^= *seed >> 17;

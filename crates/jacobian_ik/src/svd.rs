@@ -168,17 +168,7 @@ pub fn selectively_damped_step(columns: &[Vec3], error: Vec3, delta: &mut [f32])
             m += v.abs() * c.length();
             largest = largest.max((alpha / sigma * v).abs());
         }
-        let m = m / sigma;
-        let gamma = if m > 1.0 {
-            SDLS_MAX_ANGLE / m
-        } else {
-            SDLS_MAX_ANGLE
-        };
-        let scale = if largest > gamma {
-            gamma / largest
-        } else {
-            1.0
-        };
+        let scale = sdls_scale(f64::from(m / sigma), 1.0, f64::from(largest)) as f32;
         if !scale.is_finite() {
             continue;
         }
@@ -193,6 +183,24 @@ pub fn selectively_damped_step(columns: &[Vec3], error: Vec3, delta: &mut [f32])
     }
     if delta.iter().any(|d| !d.is_finite()) {
         delta.fill(0.0);
+    }
+}
+
+/// Buss & Kim's clamp for one singular direction: with `Mᵢ` (how far a unit move along it swings
+/// the effectors), `Nᵢ` (how far the task moves) and the direction's largest joint change, the
+/// factor that keeps that change within `γᵢ = min(1, Nᵢ/Mᵢ) γ_max`. Not finite for a degenerate
+/// direction (the caller skips it).
+pub(crate) fn sdls_scale(big_m: f64, big_n: f64, largest: f64) -> f64 {
+    let gamma_max = f64::from(SDLS_MAX_ANGLE);
+    let gamma = if big_m > big_n {
+        gamma_max * big_n / big_m
+    } else {
+        gamma_max
+    };
+    if largest > gamma {
+        gamma / largest
+    } else {
+        1.0
     }
 }
 

@@ -10,3 +10,4 @@ mod limits_and_weights;
 mod no_allocation;
 mod properties;
 mod rng;
+mod skeleton;

@@ -74,3 +74,43 @@ fn steady_state_solves_do_not_allocate() {
         );
     }
 }
+
+#[test]
+fn steady_state_skeleton_solves_do_not_allocate_with_dls_or_jt() {
+    use jacobian_ik::glam::Quat;
+    use jacobian_ik::{Goal, Skeleton, SkeletonSolver};
+
+    let mut rng = Rng::new(31);
+    for method in [Method::DampedLeastSquares, Method::JacobianTranspose] {
+        let mut solver = SkeletonSolver::new(SolverSettings {
+            method,
+            max_iterations: 20,
+            ..SolverSettings::default()
+        });
+        let mut skeleton = Skeleton::double_y_shape();
+        skeleton.joints[3] = skeleton.joints[3].with_limits(-0.2, 0.2);
+        let goals = |rng: &mut Rng| -> Vec<Goal> {
+            (0..4)
+                .map(|k| {
+                    let p = rng.direction() * rng.range(0.0, 3.0);
+                    if k == 0 {
+                        Goal::pose(p, Quat::from_rotation_y(rng.angle()))
+                    } else {
+                        Goal::position(p)
+                    }
+                })
+                .collect()
+        };
+        let sets: Vec<Vec<Goal>> = (0..50).map(|_| goals(&mut rng)).collect();
+        solver.solve(&mut skeleton, &sets[0]).expect("finite input");
+        let before = allocations();
+        for goals in &sets {
+            solver.solve(&mut skeleton, goals).expect("finite input");
+        }
+        let during = allocations() - before;
+        assert_eq!(
+            during, 0,
+            "{method:?}: {during} allocations in 50 warm solves"
+        );
+    }
+}

@@ -1,0 +1,249 @@
+//! Chains solved together: effectors whose chains share joints (two arms on one torso), and
+//! effectors with an orientation target, become one [`Skeleton`] with one goal per effector.
+
+use bevy::ecs::entity::EntityHashMap;
+use bevy::prelude::*;
+use jacobian_ik::{Goal, Skeleton, SkeletonSolver};
+
+use crate::chain::ChainProblem;
+use crate::systems::warn_once;
+use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus};
+
+/// The groups of this step and the scratch that finds them, kept to reuse their buffers.
+#[derive(Resource, Default)]
+pub(crate) struct IkGroups {
+    groups: Vec<Group>,
+    /// Union-find over the chains with targets: each one's representative.
+    leaders: Vec<usize>,
+    members: Vec<Entity>,
+    owner: EntityHashMap<usize>,
+}
+
+#[derive(Default)]
+struct Group {
+    /// The effectors, in the order of the skeleton's effectors and goals.
+    effectors: Vec<Entity>,
+    /// Joint entities, in the skeleton's joint order.
+    joints: Vec<Entity>,
+    index: EntityHashMap<usize>,
+    skeleton: Skeleton,
+    goals: Vec<Goal>,
+    solver: SkeletonSolver,
+    /// The chain parent's space of the top chain, which the skeleton lives in.
+    to_world: bevy::math::Affine3A,
+    uniform_scale: Option<f32>,
+}
+
+fn find(leaders: &mut [usize], mut i: usize) -> usize {
+    while leaders[i] != i {
+        leaders[i] = leaders[leaders[i]];
+        i = leaders[i];
+    }
+    i
+}
+
+/// Finds the chains to solve together and builds each group's skeleton and goals.
+pub(crate) fn group_chains(
+    mut chains: Query<(Entity, &IkEffector, &mut IkChain)>,
+    mut groups: ResMut<IkGroups>,
+) {
+    let IkGroups {
+        groups,
+        leaders,
+        members,
+        owner,
+    } = &mut *groups;
+    members.clear();
+    owner.clear();
+    leaders.clear();
+    for (entity, _, chain) in &chains {
+        if chain.target_local.is_some() {
+            members.push(entity);
+        }
+    }
+    members.sort_unstable();
+    leaders.extend(0..members.len());
+    for (i, &entity) in members.iter().enumerate() {
+        let Ok((_, _, chain)) = chains.get(entity) else {
+            continue;
+        };
+        for joint in &chain.joints {
+            match owner.get(joint) {
+                Some(&other) => {
+                    let (a, b) = (find(leaders, i), find(leaders, other));
+                    leaders[a.max(b)] = a.min(b);
+                }
+                None => {
+                    owner.insert(*joint, i);
+                }
+            }
+        }
+    }
+    // One group per set of chains that share joints, or per chain with a rotation goal.
+    let mut used = 0;
+    for leader in 0..members.len() {
+        if find(leaders, leader) != leader {
+            continue;
+        }
+        let in_set = |leaders: &mut Vec<usize>, i: usize| find(leaders, i) == leader;
+        let count = (0..members.len()).filter(|&i| in_set(leaders, i)).count();
+        let rotation = (0..members.len()).any(|i| {
+            in_set(leaders, i)
+                && chains
+                    .get(members[i])
+                    .is_ok_and(|(_, _, c)| c.target_rotation.is_some())
+        });
+        if count < 2 && !rotation {
+            continue;
+        }
+        if groups.len() <= used {
+            groups.push(Group::default());
+        }
+        let group = &mut groups[used];
+        used += 1;
+        group.effectors.clear();
+        for (i, &member) in members.iter().enumerate() {
+            if in_set(leaders, i) {
+                group.effectors.push(member);
+            }
+        }
+        group.build(&mut chains);
+    }
+    groups.truncate(used);
+}
+
+impl Group {
+    /// The skeleton and goals from the member chains (each already rebuilt this step).
+    fn build(&mut self, chains: &mut Query<(Entity, &IkEffector, &mut IkChain)>) {
+        self.joints.clear();
+        self.index.clear();
+        self.goals.clear();
+        let skeleton = &mut self.skeleton;
+        skeleton.joints.clear();
+        skeleton.parents.clear();
+        skeleton.effectors.clear();
+        // The chains of one group nest (they are paths up one hierarchy that share a joint), so
+        // the longest reaches highest: its parent's space is the skeleton's.
+        let top = self
+            .effectors
+            .iter()
+            .copied()
+            .max_by_key(|e| chains.get(*e).map_or(0, |(_, _, c)| c.joints.len()))
+            .expect("a group has members");
+        let Ok((_, _, top_chain)) = chains.get(top) else {
+            return;
+        };
+        self.to_world = top_chain.parent_to_world;
+        self.uniform_scale = top_chain.uniform_scale;
+        let to_group = self.to_world.inverse();
+        let (_, to_group_rotation, _) = to_group.to_scale_rotation_translation();
+        // Joints parent first: walk the chains longest first, each from its top down; a joint
+        // already placed keeps its index.
+        let mut order: Vec<Entity> = self.effectors.clone();
+        order.sort_by_key(|e| {
+            core::cmp::Reverse(chains.get(*e).map_or(0, |(_, _, c)| c.joints.len()))
+        });
+        for &effector in &order {
+            let Ok((_, _, chain)) = chains.get(effector) else {
+                continue;
+            };
+            let mut parent = None;
+            for (entity, joint) in chain.joints.iter().zip(&chain.chain.joints) {
+                let index = *self.index.entry(*entity).or_insert_with(|| {
+                    self.joints.push(*entity);
+                    skeleton.add_joint(parent, *joint)
+                });
+                parent = Some(index);
+            }
+        }
+        for &effector in &self.effectors {
+            let Ok((_, config, mut chain)) = chains.get_mut(effector) else {
+                continue;
+            };
+            chain.grouped = true;
+            let last = chain.joints.last().map_or(0, |e| self.index[e]);
+            skeleton.effectors.push(jacobian_ik::Effector {
+                joint: last,
+                position: chain.chain.effector,
+                rotation: chain.effector_rotation,
+            });
+            let target = chain.target_world.unwrap_or(Vec3::NAN);
+            self.goals.push(Goal {
+                position: to_group.transform_point3(target),
+                rotation: chain
+                    .target_rotation
+                    .map(|q| (to_group_rotation * q).normalize()),
+                weight: config.weight,
+                rotation_weight: chain.rotation_weight,
+            });
+        }
+    }
+}
+
+/// Solves every group and hands the angles and reports back to its chains.
+pub(crate) fn solve_groups(
+    mut chains: Query<(&IkSettings, &mut IkChain, &mut IkReport)>,
+    mut groups: ResMut<IkGroups>,
+) {
+    for group in &mut groups.groups {
+        let Some(&first) = group.effectors.first() else {
+            continue;
+        };
+        let Ok((settings, _, _)) = chains.get(first) else {
+            continue;
+        };
+        group.solver.settings = settings.to_solver();
+        let tolerance = settings.tolerance;
+        let result = group.solver.solve(&mut group.skeleton, &group.goals);
+        for (k, &effector) in group.effectors.iter().enumerate() {
+            let Ok((_, mut chain, mut report)) = chains.get_mut(effector) else {
+                continue;
+            };
+            let chain = &mut *chain;
+            match &result {
+                Ok(solve) => {
+                    for (entity, joint) in chain.joints.iter().zip(&mut chain.chain.joints) {
+                        joint.angle = group.skeleton.joints[group.index[entity]].angle;
+                    }
+                    chain.solved = true;
+                    chain.warned = None;
+                    let error = group.solver.errors()[k];
+                    let goal = &group.goals[k];
+                    let met = error.position <= tolerance
+                        && (goal.rotation.is_none()
+                            || goal.rotation_weight * error.rotation <= tolerance);
+                    report.status = if met {
+                        IkStatus::Converged
+                    } else if solve.converged() {
+                        IkStatus::Solving
+                    } else {
+                        solve.stop.into()
+                    };
+                    report.iterations = solve.iterations;
+                    report.error = match group.uniform_scale {
+                        Some(scale) => scale * error.position,
+                        None => chain
+                            .target_world
+                            .map_or(f32::NAN, |t| chain.effector_world().distance(t)),
+                    };
+                    report.rotation_error = if goal.rotation.is_some() {
+                        error.rotation
+                    } else {
+                        f32::NAN
+                    };
+                }
+                Err(error) => {
+                    report.status = IkStatus::Invalid;
+                    report.iterations = 0;
+                    warn_once(
+                        chain,
+                        ChainProblem::Solver {
+                            effector,
+                            error: *error,
+                        },
+                    );
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,261 @@
+//! Several effectors on one skeleton, and orientation targets, through the plugin: chains that
+//! share joints are solved together; a target can ask for its rotation too.
+
+use std::time::Duration;
+
+use bevy::prelude::*;
+use bevy_jacobian_ik::prelude::*;
+
+use crate::common::{create_app, fixed_steps, report, world_matrix};
+
+/// A torso (yaw and lean) with two arms (shoulder pitch and yaw, elbow), each arm's effector
+/// reaching down into the torso: 8 joints, two effectors sharing 2 of them.
+struct Body {
+    joints: Vec<Entity>,
+    hands: [Entity; 2],
+}
+
+fn spawn_body(world: &mut World, hand_weights: [f32; 2]) -> Body {
+    let root = world.spawn(Transform::default()).id();
+    let yaw = world.spawn((Joint::new(Vec3::Y), ChildOf(root))).id();
+    let lean = world
+        .spawn((
+            Joint::new(Vec3::X).with_limits(-0.8, 0.8),
+            Transform::from_xyz(0.0, 0.2, 0.0),
+            ChildOf(yaw),
+        ))
+        .id();
+    let mut joints = vec![yaw, lean];
+    let mut hands = [Entity::PLACEHOLDER; 2];
+    for (side, x) in [(0, -0.3f32), (1, 0.3)] {
+        let shoulder = world
+            .spawn((
+                Joint::new(Vec3::Z),
+                Transform::from_xyz(x, 0.6, 0.0),
+                ChildOf(lean),
+            ))
+            .id();
+        let twist = world.spawn((Joint::new(Vec3::Y), ChildOf(shoulder))).id();
+        let elbow = world
+            .spawn((
+                Joint::new(Vec3::Z),
+                Transform::from_xyz(x.signum() * 0.45, 0.0, 0.0),
+                ChildOf(twist),
+            ))
+            .id();
+        hands[side] = world
+            .spawn((
+                IkEffector::default()
+                    .with_max_joints(5)
+                    .with_weight(hand_weights[side]),
+                IkSettings {
+                    iterations: 20,
+                    ..default()
+                },
+                Transform::from_xyz(x.signum() * 0.4, 0.0, 0.0),
+                ChildOf(elbow),
+            ))
+            .id();
+        joints.extend([shoulder, twist, elbow]);
+    }
+    Body { joints, hands }
+}
+
+/// Poses the joints at `angles`, reads where the hands are, and puts the joints back at 0.
+fn hands_at(app: &mut App, body: &Body, angles: &[f32]) -> [Vec3; 2] {
+    let world = app.world_mut();
+    for (&joint, &angle) in body.joints.iter().zip(angles) {
+        let mut j = world.get_mut::<Joint>(joint).unwrap();
+        j.angle = angle;
+        let rotation = j.rotation();
+        world.get_mut::<Transform>(joint).unwrap().rotation = rotation;
+    }
+    let hands = body.hands.map(|h| world_matrix(world, h).w_axis.truncate());
+    for &joint in &body.joints {
+        world.get_mut::<Joint>(joint).unwrap().angle = 0.0;
+        let rest = world.get::<Joint>(joint).unwrap().rest;
+        world.get_mut::<Transform>(joint).unwrap().rotation = rest;
+    }
+    hands
+}
+
+#[test]
+fn two_arms_sharing_a_torso_both_reach_their_targets() {
+    let mut converged = 0;
+    let cases = 20;
+    for case in 0..cases {
+        let mut app = create_app(Duration::from_millis(16));
+        let body = spawn_body(app.world_mut(), [1.0, 1.0]);
+        // Both targets from one pose of the whole body: reachable together, and only with the
+        // torso turned and leaning (each arm alone could not get there).
+        let t = case as f32;
+        let angles = [
+            0.9 * (t * 0.7).sin(),
+            0.5 * (t * 1.3).cos(),
+            0.8 * (t * 0.9).sin(),
+            0.6 * (t * 0.4).cos(),
+            0.9 + 0.3 * t.sin(),
+            -0.7 * (t * 1.1).cos(),
+            0.5 * (t * 0.6).sin(),
+            -0.9 - 0.2 * t.cos(),
+        ];
+        let goals = hands_at(&mut app, &body, &angles);
+        for (hand, goal) in body.hands.iter().zip(goals) {
+            app.world_mut()
+                .spawn((IkTarget::new(*hand), Transform::from_translation(goal)));
+        }
+        fixed_steps(&mut app, 40);
+        let world = app.world();
+        let reports = body.hands.map(|h| report(world, h));
+        let errors: Vec<f32> = body
+            .hands
+            .iter()
+            .zip(goals)
+            .map(|(h, g)| world_matrix(world, *h).w_axis.truncate().distance(g))
+            .collect();
+        if reports.iter().all(IkReport::converged) {
+            converged += 1;
+            for (r, e) in reports.iter().zip(&errors) {
+                assert!(*e <= 1.01e-3, "case {case}: {r:?}, measured {e}");
+                assert!(
+                    (r.error - e).abs() < 1e-4,
+                    "case {case}: report {r:?} vs {e}"
+                );
+            }
+        }
+        // The torso joints are one set of angles: what both hands were solved with.
+        let chains: Vec<Vec<Entity>> = body
+            .hands
+            .iter()
+            .map(|h| world.get::<IkChain>(*h).unwrap().joints().to_vec())
+            .collect();
+        assert_eq!(
+            chains[0][..2],
+            chains[1][..2],
+            "both chains hang on the torso"
+        );
+    }
+    assert!(converged >= cases * 9 / 10, "{converged}/{cases} converged");
+}
+
+#[test]
+fn a_heavier_hand_wins_when_both_cannot_be_reached() {
+    // Targets far apart on either side, beyond what the arms span together: the torso has to
+    // choose. The heavier hand gets closer.
+    let mut errors = Vec::new();
+    for weights in [[1.0, 1.0], [10.0, 1.0], [1.0, 10.0]] {
+        let mut app = create_app(Duration::from_millis(16));
+        let body = spawn_body(app.world_mut(), weights);
+        let goals = [Vec3::new(-1.6, 0.9, 0.6), Vec3::new(1.6, 0.9, -0.6)];
+        for (hand, goal) in body.hands.iter().zip(goals) {
+            app.world_mut()
+                .spawn((IkTarget::new(*hand), Transform::from_translation(goal)));
+        }
+        fixed_steps(&mut app, 60);
+        let world = app.world();
+        errors.push(body.hands.map(|h| report(world, h).error));
+    }
+    let [equal, left, right] = [errors[0], errors[1], errors[2]];
+    assert!(
+        equal.iter().all(|e| e.is_finite() && *e > 0.05),
+        "{errors:?}"
+    );
+    assert!(left[0] < equal[0] && left[1] > equal[1], "{errors:?}");
+    assert!(right[1] < equal[1] && right[0] > equal[0], "{errors:?}");
+}
+
+#[test]
+fn an_orientation_target_turns_the_hand() {
+    let mut app = create_app(Duration::from_millis(16));
+    let world = app.world_mut();
+    // A 6-joint arm: yaw, two pitches, a roll, a pitch and a roll at the wrist.
+    let root = world.spawn(Transform::default()).id();
+    let mut parent = root;
+    for (axis, offset) in [
+        (Vec3::Y, Vec3::ZERO),
+        (Vec3::Z, Vec3::new(0.0, 0.3, 0.0)),
+        (Vec3::Z, Vec3::new(1.0, 0.0, 0.0)),
+        (Vec3::X, Vec3::new(0.4, 0.0, 0.0)),
+        (Vec3::Z, Vec3::new(0.4, 0.0, 0.0)),
+        (Vec3::X, Vec3::new(0.2, 0.0, 0.0)),
+    ] {
+        parent = world
+            .spawn((
+                Joint::new(axis),
+                Transform::from_translation(offset),
+                ChildOf(parent),
+            ))
+            .id();
+    }
+    let hand = world
+        .spawn((
+            IkEffector::default(),
+            // The hand frame: the effector's own rotation, a quarter turn about the bone.
+            Transform::from_xyz(0.15, 0.0, 0.0).with_rotation(Quat::from_rotation_x(0.5)),
+            ChildOf(parent),
+        ))
+        .id();
+    let goal_rotation = Quat::from_euler(EulerRot::YXZ, 0.7, -0.4, 0.9);
+    let goal = Vec3::new(1.1, 0.9, -0.6);
+    let target = world
+        .spawn((
+            IkTarget::new(hand).with_rotation(1.0),
+            Transform::from_translation(goal).with_rotation(goal_rotation),
+        ))
+        .id();
+    fixed_steps(&mut app, 30);
+    let world = app.world();
+    let r = report(world, hand);
+    let (_, rotation, position) = world_matrix(world, hand).to_scale_rotation_translation();
+    let angle = rotation.angle_between(goal_rotation);
+    assert!(r.converged(), "{r:?}");
+    assert!(position.distance(goal) <= 1.01e-3, "{r:?}");
+    assert!(angle <= 1.01e-3, "measured {angle} rad, {r:?}");
+    assert!((r.rotation_error - angle).abs() < 1e-4, "{r:?} vs {angle}");
+
+    // Position-only (the default) reaches the same point with the hand any way round.
+    let mut app2 = app;
+    app2.world_mut()
+        .get_mut::<IkTarget>(target)
+        .unwrap()
+        .rotation_weight = 0.0;
+    app2.world_mut()
+        .get_mut::<Transform>(target)
+        .unwrap()
+        .translation = goal + Vec3::new(-0.2, 0.1, 0.1);
+    fixed_steps(&mut app2, 10);
+    let r = report(app2.world(), hand);
+    assert!(r.converged() && r.rotation_error.is_nan(), "{r:?}");
+}
+
+#[test]
+fn groups_with_bad_goals_warn_and_keep_their_pose() {
+    let mut app = create_app(Duration::from_millis(16));
+    let body = spawn_body(app.world_mut(), [1.0, 1.0]);
+    let world = app.world_mut();
+    world.spawn((
+        IkTarget::new(body.hands[0]),
+        Transform::from_xyz(0.5, 1.0, 0.3),
+    ));
+    world.spawn((
+        IkTarget::new(body.hands[1]).with_rotation(f32::NAN),
+        Transform::from_xyz(-0.5, 1.0, 0.3),
+    ));
+    let before: Vec<f32> = body
+        .joints
+        .iter()
+        .map(|j| app.world().get::<Joint>(*j).unwrap().angle)
+        .collect();
+    fixed_steps(&mut app, 3);
+    let world = app.world();
+    for hand in body.hands {
+        assert_eq!(report(world, hand).status, IkStatus::Invalid);
+        assert!(world.get::<IkChain>(hand).unwrap().problem().is_some());
+    }
+    let after: Vec<f32> = body
+        .joints
+        .iter()
+        .map(|j| world.get::<Joint>(*j).unwrap().angle)
+        .collect();
+    assert_eq!(before, after);
+}
