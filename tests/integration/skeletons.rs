@@ -259,3 +259,79 @@ fn groups_with_bad_goals_warn_and_keep_their_pose() {
         .collect();
     assert_eq!(before, after);
 }
+
+#[test]
+fn an_effector_in_the_middle_of_another_chain_is_solved_with_it() {
+    // A 5-joint chain with its tip effector, and a second effector hanging on joint 2: the second
+    // chain is a prefix of the first. Targets from one pose of the chain: both can be met only
+    // if the shared joints serve both.
+    let mut app = create_app(Duration::from_millis(16));
+    let world = app.world_mut();
+    let mut parent = world.spawn(Transform::default()).id();
+    let mut joints = Vec::new();
+    for (i, axis) in [Vec3::Y, Vec3::Z, Vec3::X, Vec3::Z, Vec3::Y]
+        .into_iter()
+        .enumerate()
+    {
+        let offset = if i == 0 {
+            Vec3::ZERO
+        } else {
+            Vec3::new(0.5, 0.0, 0.0)
+        };
+        parent = world
+            .spawn((
+                Joint::new(axis),
+                Transform::from_translation(offset),
+                ChildOf(parent),
+            ))
+            .id();
+        joints.push(parent);
+    }
+    let settings = IkSettings {
+        iterations: 30,
+        ..default()
+    };
+    let tip = world
+        .spawn((
+            IkEffector::default(),
+            settings,
+            Transform::from_xyz(0.5, 0.0, 0.0),
+            ChildOf(parent),
+        ))
+        .id();
+    let middle = world
+        .spawn((
+            IkEffector::default(),
+            settings,
+            Transform::from_xyz(0.0, 0.3, 0.0),
+            ChildOf(joints[2]),
+        ))
+        .id();
+    // Where the two effectors are with the joints at these angles.
+    let angles = [0.6, -0.5, 0.4, 0.9, -0.3];
+    for (&joint, angle) in joints.iter().zip(angles) {
+        let mut j = world.get_mut::<Joint>(joint).unwrap();
+        j.angle = angle;
+        let rotation = j.rotation();
+        world.get_mut::<Transform>(joint).unwrap().rotation = rotation;
+    }
+    let goals = [tip, middle].map(|e| world_matrix(world, e).w_axis.truncate());
+    for &joint in &joints {
+        world.get_mut::<Joint>(joint).unwrap().angle = 0.0;
+    }
+    world.spawn((IkTarget::new(tip), Transform::from_translation(goals[0])));
+    world.spawn((IkTarget::new(middle), Transform::from_translation(goals[1])));
+    fixed_steps(&mut app, 20);
+    let world = app.world();
+    for (effector, goal) in [tip, middle].into_iter().zip(goals) {
+        let r = report(world, effector);
+        let measured = world_matrix(world, effector)
+            .w_axis
+            .truncate()
+            .distance(goal);
+        assert!(
+            r.converged() && measured <= 1.01e-3,
+            "{r:?}, measured {measured}"
+        );
+    }
+}

@@ -5,7 +5,7 @@ use bevy::math::Affine3A;
 use bevy::prelude::*;
 use jacobian_ik::{Chain, IkError, Solver};
 
-use crate::Joint;
+use crate::{IkEffector, Joint};
 
 /// Deeper than this, a hierarchy walk assumes a `ChildOf` cycle.
 const MAX_DEPTH: usize = 4096;
@@ -18,8 +18,16 @@ pub(crate) type Hierarchy<'w, 's> = Query<
         &'static Transform,
         Option<&'static ChildOf>,
         Option<&'static Joint>,
+        Option<&'static Children>,
+        Has<IkEffector>,
     ),
 >;
+
+/// Whether an entity on a chain's path could be where another effector's path joins it: it
+/// branches (two or more children), or is another effector.
+fn may_join(children: Option<&Children>, effector: bool) -> bool {
+    effector || children.is_some_and(|c| c.len() >= 2)
+}
 
 /// The solver's view of one chain, rebuilt from the hierarchy every step; on every
 /// [`IkEffector`](crate::IkEffector).
@@ -68,6 +76,9 @@ pub struct IkChain {
     /// Solved this step together with other chains (or for a rotation) as one skeleton.
     #[reflect(ignore)]
     pub(crate) grouped: bool,
+    /// Some entity on the path could be where another chain joins this one (see `rebuild`).
+    #[reflect(ignore)]
+    pub(crate) may_share: bool,
 }
 
 impl IkChain {
@@ -159,7 +170,7 @@ pub(crate) fn world_affine(
             return Ok(affine);
         };
         match hierarchy.get(current) {
-            Ok((transform, parent, _)) => {
+            Ok((transform, parent, ..)) => {
                 affine = transform.compute_affine() * affine;
                 node = parent.map(ChildOf::parent);
             }
@@ -183,9 +194,13 @@ impl IkChain {
         self.chain.root = jacobian_ik::Frame::IDENTITY;
 
         // From the effector up to the last joint: those transforms place the effector on it.
-        let Ok((transform, mut parent, _)) = hierarchy.get(effector) else {
+        let Ok((transform, mut parent, _, children, _)) = hierarchy.get(effector) else {
             return Err(ChainProblem::NoJoints(effector));
         };
+        // Another effector's path can only share joints with this one where the two paths
+        // meet: at an entity with two children, or at an effector that has the other below it.
+        // Chains that pass no such entity are solved on their own without looking further.
+        self.may_share = children.is_some_and(|c| !c.is_empty());
         let mut tip = transform.compute_affine();
         let mut depth = 0;
         let mut node = loop {
@@ -196,12 +211,13 @@ impl IkChain {
             let Some(current) = parent.map(ChildOf::parent) else {
                 return Err(ChainProblem::NoJoints(effector));
             };
-            let Ok((transform, next, joint)) = hierarchy.get(current) else {
+            let Ok((transform, next, joint, children, is_effector)) = hierarchy.get(current) else {
                 return Err(ChainProblem::NoJoints(effector));
             };
             if joint.is_some() {
                 break Some(current);
             }
+            self.may_share |= may_join(children, is_effector);
             tip = transform.compute_affine() * tip;
             parent = next;
         };
@@ -219,9 +235,11 @@ impl IkChain {
             if self.joints.len() >= limit {
                 break;
             }
-            let Ok((transform, next, Some(joint))) = hierarchy.get(current) else {
+            let Ok((transform, next, Some(joint), children, is_effector)) = hierarchy.get(current)
+            else {
                 break;
             };
+            self.may_share |= may_join(children, is_effector);
             if self.joints.len() > MAX_DEPTH {
                 return Err(ChainProblem::Cycle(effector));
             }

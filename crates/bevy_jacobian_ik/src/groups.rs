@@ -56,8 +56,10 @@ pub(crate) fn group_chains(
     members.clear();
     owner.clear();
     leaders.clear();
+    // Only chains that could share joints (or reach for a rotation) are looked at: a chain whose
+    // path has no branching entity and no other effector on it shares no joint with any other.
     for (entity, _, chain) in &chains {
-        if chain.target_local.is_some() {
+        if chain.target_local.is_some() && (chain.may_share || chain.target_rotation.is_some()) {
             members.push(entity);
         }
     }

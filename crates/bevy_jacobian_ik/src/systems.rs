@@ -9,7 +9,8 @@ use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint
 /// Which target each effector reaches for this step, and how many name it.
 #[derive(Default)]
 pub(crate) struct TargetClaims {
-    claims: EntityHashMap<(Entity, u32)>,
+    /// Per effector: the target used (the lowest entity), its rotation weight, how many name it.
+    claims: EntityHashMap<(Entity, f32, u32)>,
     /// Targets already warned about for naming an entity that is not an effector.
     warned_dangling: EntityHashMap<Entity>,
 }
@@ -32,7 +33,8 @@ pub(crate) fn prepare_chains(
         warned_dangling,
     } = &mut *claims;
     claims.clear();
-    for (target, IkTarget { effector, .. }) in &targets {
+    for (target, claim) in &targets {
+        let (effector, rotation_weight) = (&claim.effector, claim.rotation_weight);
         if !effectors.contains(*effector) {
             if warned_dangling.insert(target, *effector) != Some(*effector) {
                 warn!(
@@ -45,11 +47,14 @@ pub(crate) fn prepare_chains(
         warned_dangling.remove(&target);
         claims
             .entry(*effector)
-            .and_modify(|(used, count)| {
-                *used = (*used).min(target);
+            .and_modify(|(used, weight, count)| {
+                if target < *used {
+                    *used = target;
+                    *weight = rotation_weight;
+                }
                 *count += 1;
             })
-            .or_insert((target, 1));
+            .or_insert((target, rotation_weight, 1));
     }
     // Forget targets that are gone, so churn leaves nothing behind.
     if !warned_dangling.is_empty() {
@@ -72,13 +77,12 @@ pub(crate) fn prepare_chains(
                 .rebuild(&hierarchy, effector, settings.max_joints)
                 .and_then(|()| {
                     report.joints = chain.joints.len() as u32;
-                    let Some(&(target, count)) = claims.get(&effector) else {
+                    let Some(&(target, rotation_weight, count)) = claims.get(&effector) else {
                         return Ok(None);
                     };
                     let world = world_affine(&hierarchy, target)?;
                     let target_world = Vec3::from(world.translation);
-                    chain.rotation_weight =
-                        targets.get(target).map_or(0.0, |(_, t)| t.rotation_weight);
+                    chain.rotation_weight = rotation_weight;
                     if chain.rotation_weight != 0.0 {
                         let (_, rotation, _) = world.to_scale_rotation_translation();
                         chain.target_rotation = Some(rotation);
