@@ -45,6 +45,12 @@ pub struct IkChain {
     pub(crate) solver: Solver,
     #[reflect(ignore)]
     pub(crate) parent_to_world: Affine3A,
+    /// Its inverse (not finite for a singular parent).
+    #[reflect(ignore)]
+    pub(crate) world_to_parent: Affine3A,
+    /// Whether `world_to_parent` and `uniform_scale` are those of `parent_to_world`.
+    #[reflect(ignore)]
+    pub(crate) parent_cached: bool,
     /// The target in the chain parent's space, when there is one this step.
     #[reflect(ignore)]
     pub(crate) target_local: Option<Vec3>,
@@ -202,6 +208,8 @@ impl IkChain {
         // Chains that pass no such entity are solved on their own without looking further.
         self.may_share = children.is_some_and(|c| !c.is_empty());
         let mut tip = transform.compute_affine();
+        // The hand frame, composed from the rotations (entities on a chain have unit scale).
+        let mut tip_rotation = transform.rotation;
         let mut depth = 0;
         let mut node = loop {
             depth += 1;
@@ -219,12 +227,13 @@ impl IkChain {
             }
             self.may_share |= may_join(children, is_effector);
             tip = transform.compute_affine() * tip;
+            tip_rotation = transform.rotation * tip_rotation;
             parent = next;
         };
         self.chain.effector = Vec3::from(tip.translation);
-        let (_, rotation, _) = tip.to_scale_rotation_translation();
-        self.effector_rotation = if rotation.is_finite() {
-            rotation.normalize()
+        let length = tip_rotation.length();
+        self.effector_rotation = if length.is_finite() && length > 0.0 {
+            tip_rotation / length
         } else {
             Quat::IDENTITY
         };
@@ -252,15 +261,22 @@ impl IkChain {
         self.joints.reverse();
         self.chain.joints.reverse();
 
-        self.parent_to_world = match node {
+        let parent_to_world = match node {
             Some(parent) => world_affine(hierarchy, parent)?,
             None => Affine3A::IDENTITY,
         };
-        let m = self.parent_to_world.matrix3;
-        let scales = [m.x_axis.length(), m.y_axis.length(), m.z_axis.length()];
-        let uniform = (scales[0] - scales[1]).abs() <= 1e-6 * scales[0]
-            && (scales[0] - scales[2]).abs() <= 1e-6 * scales[0];
-        self.uniform_scale = uniform.then_some(scales[0]);
+        if !self.parent_cached || parent_to_world != self.parent_to_world {
+            // The parent moved (or this is the first step): its inverse and scale anew. Most
+            // chains stand still in the world, so this is skipped on most steps.
+            self.parent_to_world = parent_to_world;
+            self.world_to_parent = parent_to_world.inverse();
+            let m = parent_to_world.matrix3;
+            let scales = [m.x_axis.length(), m.y_axis.length(), m.z_axis.length()];
+            let uniform = (scales[0] - scales[1]).abs() <= 1e-6 * scales[0]
+                && (scales[0] - scales[2]).abs() <= 1e-6 * scales[0];
+            self.uniform_scale = uniform.then_some(scales[0]);
+            self.parent_cached = true;
+        }
         Ok(())
     }
 }

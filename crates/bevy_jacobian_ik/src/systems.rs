@@ -87,7 +87,7 @@ pub(crate) fn prepare_chains(
                         let (_, rotation, _) = world.to_scale_rotation_translation();
                         chain.target_rotation = Some(rotation);
                     }
-                    let inverse = chain.parent_to_world.inverse();
+                    let inverse = chain.world_to_parent;
                     if !inverse.is_finite() {
                         return Err(ChainProblem::SingularParent(effector));
                     }

@@ -199,6 +199,13 @@ pub fn half_angle_sin_cos(angle: f32) -> (f32, f32) {
 pub fn wrap_angle(angle: f32) -> f32 {
     if (-PI..=PI).contains(&angle) {
         angle
+    } else if (-3.0 * PI..=3.0 * PI).contains(&angle) {
+        // One turn off, as a sum of two wrapped angles is: no division needed.
+        if angle > 0.0 {
+            angle - 2.0 * PI
+        } else {
+            angle + 2.0 * PI
+        }
     } else {
         (angle + PI).rem_euclid(2.0 * PI) - PI
     }
@@ -425,7 +432,9 @@ mod tests {
 
     #[test]
     fn wrap_angle_keeps_the_turn_and_bounds_the_value() {
-        for &a in &[0.0f32, 1.0, -3.0, 3.5, -7.0, 100.0, -1000.25] {
+        for &a in &[
+            0.0f32, 1.0, -3.0, 3.5, -3.5, 6.0, -9.0, 9.42, -9.42, -7.0, 100.0, -1000.25,
+        ] {
             let w = wrap_angle(a);
             assert!(
                 (-PI..=PI).contains(&w),

@@ -231,6 +231,46 @@ pub struct Solver {
     effective: Vec<Vec3>,
     /// Joints held at a limit for the rest of this step.
     held: Vec<bool>,
+    /// The last chain's validated shape.
+    shape: Shape,
+}
+
+/// What a solve works out from a chain's structure (everything but the angles), kept for the
+/// next solve: a tracking chain is the same chain every frame, so its validation, fast-path
+/// detection and reach need not be redone.
+#[derive(Clone, Debug, Default)]
+struct Shape {
+    /// The chain these were worked out for; its angles are not compared.
+    chain: Chain,
+    reach: f32,
+    base: Vec3,
+    /// The fast path, if the shape has one (whether today's angles allow it is checked anew).
+    yaw_pitch: Option<YawPitch>,
+    free_chain: bool,
+}
+
+impl Shape {
+    /// Whether `chain` has this shape: bit-for-bit the same root, effector and joints but for
+    /// their angles (a NaN never matches, so a broken chain is always validated anew).
+    fn matches(&self, chain: &Chain) -> bool {
+        let same = |a: &crate::Joint, b: &crate::Joint| {
+            a.offset == b.offset
+                && a.rest == b.rest
+                && a.axis == b.axis
+                && a.limits == b.limits
+                && a.weight == b.weight
+        };
+        self.chain.len() == chain.len()
+            && !chain.is_empty()
+            && self.chain.root == chain.root
+            && self.chain.effector == chain.effector
+            && self
+                .chain
+                .joints
+                .iter()
+                .zip(&chain.joints)
+                .all(|(a, b)| same(a, b))
+    }
 }
 
 /// Where the solve loop stands: the error it must beat and how it adapts.
@@ -302,7 +342,25 @@ impl Solver {
         if !target.is_finite() || target.abs().max_element() > MAX_COORDINATE {
             return Err(IkError::NonFiniteTarget);
         }
-        chain.validate()?;
+        if self.shape.matches(chain) {
+            // The structure was validated last time; only the angles are new.
+            if let Some(index) = chain.joints.iter().position(|j| !j.angle.is_finite()) {
+                return Err(IkError::NonFiniteJoint { index });
+            }
+        } else {
+            chain.validate()?;
+            // Field by field: `Chain`'s derived `clone_from` would allocate a new `Vec`.
+            self.shape.chain.root = chain.root;
+            self.shape.chain.effector = chain.effector;
+            self.shape.chain.joints.clone_from(&chain.joints);
+            self.shape.reach = chain.reach();
+            self.shape.base = chain.base();
+            self.shape.yaw_pitch = YawPitch::detect(chain);
+            self.shape.free_chain = chain
+                .joints
+                .iter()
+                .all(|j| j.limits.is_none() && j.weight == 1.0);
+        }
         self.settings.validate()?;
         let settings = self.settings;
         let n = chain.len();
@@ -310,8 +368,7 @@ impl Solver {
         chain.angles_into(&mut self.start[..n]);
         self.best[..n].copy_from_slice(&self.start[..n]);
 
-        let reach = chain.reach();
-        let base = chain.base();
+        let (reach, base) = (self.shape.reach, self.shape.base);
         let distance = target.distance(base);
         let reachable = distance <= reach;
         let goal = if reachable {
@@ -321,9 +378,9 @@ impl Solver {
         };
         // The yaw-pitch fast path works in the chain's own frame; errors and steps are the same
         // there, since both methods are invariant under a rotation of the task space.
-        let fast = YawPitch::detect(chain);
+        let fast = self.shape.yaw_pitch.filter(|_| YawPitch::angles_fit(chain));
         let (goal_eval, target_eval) = match &fast {
-            Some(f) => (f.into_local(goal), f.into_local(target)),
+            Some(f) => (f.local_point(goal), f.local_point(target)),
             None => (goal, target),
         };
         let mut initial_error = f32::NAN;
@@ -346,10 +403,7 @@ impl Solver {
             retrying: false,
             nudges: 0,
             seed: 0x9E37_79B9,
-            free_chain: chain
-                .joints
-                .iter()
-                .all(|j| j.limits.is_none() && j.weight == 1.0),
+            free_chain: self.shape.free_chain,
         };
         let mut iterations = 0;
         let stop = loop {

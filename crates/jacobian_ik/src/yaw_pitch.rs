@@ -24,7 +24,8 @@ pub(crate) struct YawPitch {
 }
 
 impl YawPitch {
-    /// The fast path for `chain`, if it has the yaw-then-pitch shape exactly.
+    /// The fast path for `chain`, if it has the yaw-then-pitch shape exactly. Its angles must
+    /// also pass [`angles_fit`](Self::angles_fit) on each solve.
     pub(crate) fn detect(chain: &Chain) -> Option<Self> {
         let joints = &chain.joints;
         let pitches = joints.len().checked_sub(1)?;
@@ -42,10 +43,9 @@ impl YawPitch {
             // 2e-4 gap for |q|² = 0.9998); any root the solver accepts solves correctly on the
             // general path.
             || (chain.root.rotation.length_squared() - 1.0).abs() > 1e-6
-            || joints.iter().any(|j| {
-                let big = |a: f32| a.abs() > 4.0 * core::f32::consts::TAU;
-                big(j.angle) || j.limits.is_some_and(|l| big(l.min) || big(l.max))
-            })
+            || joints
+                .iter()
+                .any(|j| j.limits.is_some_and(|l| big(l.min) || big(l.max)))
         {
             return None;
         }
@@ -63,9 +63,17 @@ impl YawPitch {
         })
     }
 
-    /// A world point in the chain's frame (the fast path is `Copy`; this reads it by value).
+    /// Whether the chain's angles are of ordinary size, where the sum-of-angles form agrees with
+    /// composing rotations (the part of [`detect`](Self::detect) that changes from solve to
+    /// solve).
     #[inline]
-    pub(crate) fn into_local(self, world: Vec3) -> Vec3 {
+    pub(crate) fn angles_fit(chain: &Chain) -> bool {
+        !chain.joints.iter().any(|j| big(j.angle))
+    }
+
+    /// A world point in the chain's frame.
+    #[inline]
+    pub(crate) fn local_point(&self, world: Vec3) -> Vec3 {
         self.rotation.inverse() * (world - self.pivot)
     }
 
@@ -95,6 +103,12 @@ impl YawPitch {
         columns[0] = Vec3::new(-s0 * r, 0.0, -c0 * r);
         Vec3::new(c0 * r, s, -s0 * r)
     }
+}
+
+/// An angle too large for the fast path (see [`YawPitch::detect`]).
+#[inline]
+fn big(angle: f32) -> bool {
+    angle.abs() > 4.0 * core::f32::consts::TAU
 }
 
 /// `sin` and `cos` of an angle in `[-π, π]`, from the half-angle polynomials.
@@ -128,9 +142,9 @@ mod tests {
             arm.jacobian(&frames, effector, &mut general);
             let local = fast.evaluate(&arm, &mut closed);
             assert!(
-                (fast.into_local(effector) - local).length() < 1e-5,
+                (fast.local_point(effector) - local).length() < 1e-5,
                 "case {i}: effector {} vs {local}",
-                fast.into_local(effector)
+                fast.local_point(effector)
             );
             for k in 0..4 {
                 let expected = fast.rotation.inverse() * general[k];

@@ -240,3 +240,49 @@ fn limits_are_respected() {
     );
     assert!(report.error < report.initial_error);
 }
+
+#[test]
+fn a_solver_that_solved_a_chain_still_checks_it_after_every_change() {
+    // The solver keeps the last chain's validated shape; any change of structure must be
+    // validated again, and a NaN angle is caught whatever the shape.
+    let mut solver = Solver::new(SolverSettings::default());
+    let target = Vec3::new(1.0, 1.0, 0.5);
+    type Breakage = (fn(&mut Chain), IkError);
+    let breakages: [Breakage; 6] = [
+        (
+            |c| c.joints[1].axis = Vec3::ZERO,
+            IkError::InvalidAxis { index: 1 },
+        ),
+        (
+            |c| c.joints[2].rest = Quat::from_xyzw(0.0, 0.0, 0.0, 3.0),
+            IkError::InvalidRest { index: 2 },
+        ),
+        (
+            |c| c.joints[3].limits = Some(AngleLimits::new(1.0, -1.0)),
+            IkError::InvalidLimits { index: 3 },
+        ),
+        (
+            |c| c.joints[0].weight = -1.0,
+            IkError::InvalidWeight { index: 0 },
+        ),
+        (
+            |c| c.joints[2].angle = f32::NAN,
+            IkError::NonFiniteJoint { index: 2 },
+        ),
+        (
+            |c| c.effector = Vec3::INFINITY,
+            IkError::NonFiniteJoint { index: 3 },
+        ),
+    ];
+    for (break_it, expected) in breakages {
+        let mut arm = posed_arm();
+        assert!(solver.solve(&mut arm, target).unwrap().converged());
+        let mut broken = arm.clone();
+        break_it(&mut broken);
+        let before = broken.clone();
+        assert_eq!(solver.solve(&mut broken, target), Err(expected));
+        assert_eq!(format!("{broken:?}"), format!("{before:?}"));
+        // And the good chain solves again with the same solver.
+        assert!(solver.solve(&mut arm, target).unwrap().converged());
+    }
+}
