@@ -335,3 +335,34 @@ fn an_effector_in_the_middle_of_another_chain_is_solved_with_it() {
         );
     }
 }
+
+#[test]
+fn many_bodies_are_solved_side_by_side() {
+    // Six torsos with two arms each: six groups, solved in parallel, each converging on its own
+    // targets.
+    let mut app = create_app(Duration::from_millis(16));
+    let mut all = Vec::new();
+    for b in 0..6 {
+        let body = spawn_body(app.world_mut(), [1.0, 1.0]);
+        let t = b as f32;
+        let angles = [0.4 * t.sin(), 0.3, 0.5, 0.2 * t.cos(), 1.0, -0.6, 0.3, -1.0];
+        let goals = hands_at(&mut app, &body, &angles);
+        for (hand, goal) in body.hands.iter().zip(goals) {
+            app.world_mut()
+                .spawn((IkTarget::new(*hand), Transform::from_translation(goal)));
+        }
+        all.push((body, goals));
+    }
+    fixed_steps(&mut app, 40);
+    let world = app.world();
+    for (b, (body, goals)) in all.iter().enumerate() {
+        for (hand, goal) in body.hands.iter().zip(goals) {
+            let r = report(world, *hand);
+            let measured = world_matrix(world, *hand).w_axis.truncate().distance(*goal);
+            assert!(
+                r.converged() && measured <= 1.01e-3,
+                "body {b}: {r:?}, {measured}"
+            );
+        }
+    }
+}

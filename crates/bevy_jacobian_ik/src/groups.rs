@@ -3,6 +3,7 @@
 
 use bevy::ecs::entity::EntityHashMap;
 use bevy::prelude::*;
+use bevy::tasks::{ComputeTaskPool, ParallelSliceMut};
 use jacobian_ik::{Goal, Skeleton, SkeletonSolver};
 
 use crate::chain::ChainProblem;
@@ -29,6 +30,8 @@ struct Group {
     skeleton: Skeleton,
     goals: Vec<Goal>,
     solver: SkeletonSolver,
+    /// This step's outcome, between the parallel solve and the hand-back.
+    result: Option<Result<jacobian_ik::SkeletonReport, jacobian_ik::IkError>>,
     /// The chain parent's space of the top chain, which the skeleton lives in.
     to_world: bevy::math::Affine3A,
     uniform_scale: Option<f32>,
@@ -182,21 +185,37 @@ impl Group {
     }
 }
 
-/// Solves every group and hands the angles and reports back to its chains.
+/// Solves every group (in parallel: each touches only its own skeleton and solver), then hands
+/// the angles and reports back to its chains.
 pub(crate) fn solve_groups(
     mut chains: Query<(&IkSettings, &mut IkChain, &mut IkReport)>,
     mut groups: ResMut<IkGroups>,
 ) {
-    for group in &mut groups.groups {
-        let Some(&first) = group.effectors.first() else {
+    let groups = &mut groups.groups;
+    for group in groups.iter_mut() {
+        let settings = group
+            .effectors
+            .first()
+            .and_then(|e| chains.get(*e).ok())
+            .map(|(settings, ..)| *settings);
+        if let Some(settings) = settings {
+            group.solver.settings = settings.to_solver();
+        }
+    }
+    let solve = |group: &mut Group| {
+        group.result = Some(group.solver.solve(&mut group.skeleton, &group.goals));
+    };
+    match ComputeTaskPool::try_get() {
+        Some(pool) if groups.len() > 1 => {
+            groups.par_splat_map_mut(pool, None, |_, chunk| chunk.iter_mut().for_each(solve));
+        }
+        _ => groups.iter_mut().for_each(solve),
+    }
+    for group in groups.iter_mut() {
+        let Some(result) = group.result.take() else {
             continue;
         };
-        let Ok((settings, _, _)) = chains.get(first) else {
-            continue;
-        };
-        group.solver.settings = settings.to_solver();
-        let tolerance = settings.tolerance;
-        let result = group.solver.solve(&mut group.skeleton, &group.goals);
+        let tolerance = group.solver.settings.tolerance;
         for (k, &effector) in group.effectors.iter().enumerate() {
             let Ok((_, mut chain, mut report)) = chains.get_mut(effector) else {
                 continue;

@@ -559,3 +559,80 @@ fn bad_skeletons_and_goals_are_errors_and_change_nothing() {
         );
     }
 }
+
+#[test]
+fn random_trees_and_goals_never_go_wrong() {
+    // Any tree, any goals the solver accepts (huge, on a joint, at an effector, far out of
+    // reach, rotations, weights from 0 up, limits, frozen joints): every method ends finite,
+    // within limits, with frozen joints where they were, and no worse than it started.
+    let mut rng = Rng::new(77);
+    for case in 0..1_500 {
+        let n = 1 + (rng.next_u64() % 20) as usize;
+        let k = 1 + (rng.next_u64() % 4) as usize;
+        let mut skeleton = random_skeleton(&mut rng, n, k);
+        for joint in &mut skeleton.joints {
+            match rng.next_u64() % 4 {
+                0 => {
+                    let (a, b) = (rng.range(-3.0, 0.0), rng.range(0.0, 3.0));
+                    joint.angle = joint.angle.clamp(a, b);
+                    *joint = joint.with_limits(a, b);
+                }
+                1 => *joint = joint.with_weight(rng.range(0.0, 2.0).floor() * rng.range(0.0, 1.0)),
+                _ => {}
+            }
+        }
+        let goals: Vec<Goal> = (0..k)
+            .map(|_| {
+                let position = match rng.next_u64() % 4 {
+                    0 => rng.direction() * 1e12,
+                    1 => skeleton.root.translation,
+                    _ => rng.direction() * rng.range(0.0, 8.0),
+                };
+                let goal = if rng.next_u64().is_multiple_of(2) {
+                    Goal::pose(
+                        position,
+                        Quat::from_axis_angle(rng.direction(), rng.angle()),
+                    )
+                    .with_rotation_weight(rng.range(0.0, 3.0))
+                } else {
+                    Goal::position(position)
+                };
+                goal.with_weight(if rng.next_u64().is_multiple_of(5) {
+                    0.0
+                } else {
+                    rng.range(0.1, 5.0)
+                })
+            })
+            .collect();
+        let method = Method::ALL[case % Method::ALL.len()];
+        let mut solver = SkeletonSolver::new(SolverSettings {
+            method,
+            max_iterations: 30,
+            ..SolverSettings::default()
+        });
+        let before = skeleton.clone();
+        let report = solver.solve(&mut skeleton, &goals).unwrap();
+        assert!(
+            report.error.is_finite() && report.error <= report.initial_error * (1.0 + 1e-5),
+            "case {case} {method:?}: {report:?}"
+        );
+        for (i, (joint, was)) in skeleton.joints.iter().zip(&before.joints).enumerate() {
+            assert!(joint.angle.is_finite(), "case {case} joint {i}");
+            if let Some(l) = joint.limits {
+                assert!(l.contains(joint.angle), "case {case} {method:?} joint {i}");
+            }
+            if joint.weight == 0.0 {
+                assert_eq!(
+                    joint.angle, was.angle,
+                    "case {case} {method:?} frozen joint {i}"
+                );
+            }
+        }
+        assert!(
+            solver
+                .errors()
+                .iter()
+                .all(|e| e.position.is_finite() && e.rotation.is_finite())
+        );
+    }
+}
