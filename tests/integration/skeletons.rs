@@ -366,3 +366,26 @@ fn many_bodies_are_solved_side_by_side() {
         }
     }
 }
+
+#[test]
+fn a_hand_whose_target_is_out_of_reach_reports_it() {
+    let mut app = create_app(Duration::from_millis(16));
+    // The left hand's weight is 0: it does not pull on the torso at all, but still reports.
+    let body = spawn_body(app.world_mut(), [0.0, 1.0]);
+    let far = Vec3::new(-12.0, 1.0, 3.0);
+    let goals = hands_at(&mut app, &body, &[0.2, 0.1, 0.4, 0.3, 0.9, -0.5, 0.2, -1.0]);
+    app.world_mut().spawn((
+        IkTarget::new(body.hands[0]),
+        Transform::from_translation(far),
+    ));
+    app.world_mut().spawn((
+        IkTarget::new(body.hands[1]),
+        Transform::from_translation(goals[1]),
+    ));
+    fixed_steps(&mut app, 40);
+    let world = app.world();
+    let [left, right] = body.hands.map(|h| report(world, h));
+    assert_eq!(left.status, IkStatus::Unreachable, "{left:?}");
+    assert!(left.error.is_finite() && left.error > 10.0, "{left:?}");
+    assert!(right.converged() && right.error <= 1e-3, "{right:?}");
+}

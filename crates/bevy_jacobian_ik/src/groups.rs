@@ -235,6 +235,8 @@ pub(crate) fn solve_groups(
                             || goal.rotation_weight * error.rotation <= tolerance);
                     report.status = if met {
                         IkStatus::Converged
+                    } else if !error.reachable {
+                        IkStatus::Unreachable
                     } else if solve.converged() {
                         IkStatus::Solving
                     } else {

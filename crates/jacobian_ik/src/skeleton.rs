@@ -126,6 +126,9 @@ pub struct EffectorError {
     /// Angle between the effector's frame and the goal rotation, radians (0 for a position-only
     /// goal).
     pub rotation: f32,
+    /// Whether the goal position is within the effector's reach from the top joint of its path
+    /// (see [`Skeleton::reach`]); out of reach, the effector stretches toward it.
+    pub reachable: bool,
 }
 
 /// A tree of revolute joints with any number of effectors.
@@ -701,6 +704,7 @@ impl SkeletonSolver {
             self.errors[index] = EffectorError {
                 position: to_goal,
                 rotation,
+                reachable: task.reachable,
             };
         }
         (self.error.norm(), target_error.sqrt() as f32, met)
