@@ -134,6 +134,11 @@ fn two_arms_sharing_a_torso_both_reach_their_targets() {
             chains[1][..2],
             "both chains hang on the torso"
         );
+        assert!(
+            body.hands
+                .iter()
+                .all(|h| world.get::<IkChain>(*h).unwrap().grouped())
+        );
     }
     assert!(converged >= cases * 9 / 10, "{converged}/{cases} converged");
 }
@@ -388,4 +393,20 @@ fn a_hand_whose_target_is_out_of_reach_reports_it() {
     assert_eq!(left.status, IkStatus::Unreachable, "{left:?}");
     assert!(left.error.is_finite() && left.error > 10.0, "{left:?}");
     assert!(right.converged() && right.error <= 1e-3, "{right:?}");
+}
+
+#[test]
+fn a_plain_arm_is_solved_on_its_own() {
+    // No entity on its path branches and no other effector is on it: the group search leaves it
+    // to the single-chain solver.
+    let mut app = create_app(Duration::from_millis(16));
+    let arm = crate::common::spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
+    app.world_mut().spawn((
+        IkTarget::new(arm.effector),
+        Transform::from_xyz(1.0, 1.0, 0.5),
+    ));
+    fixed_steps(&mut app, 3);
+    let world = app.world();
+    assert!(report(world, arm.effector).converged());
+    assert!(!world.get::<IkChain>(arm.effector).unwrap().grouped());
 }

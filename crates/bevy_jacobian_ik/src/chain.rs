@@ -122,6 +122,13 @@ impl IkChain {
         self.warned
     }
 
+    /// Whether the last step solved this chain together with others that share its joints (or
+    /// for an orientation target) as one skeleton, rather than on its own.
+    #[must_use]
+    pub fn grouped(&self) -> bool {
+        self.grouped
+    }
+
     /// The effector's world position after the last step.
     #[must_use]
     pub fn effector_world(&self) -> Vec3 {
