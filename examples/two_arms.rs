@@ -1,5 +1,5 @@
-//! Two effectors on one skeleton: a torso (yaw and lean) carrying two arms, each hand reaching
-//! for its own drone. Both hands' chains reach down into the torso, so the plugin solves them
+//! Two effectors on one skeleton: a torso (yaw and lean) carrying two arms of five joints
+//! (shoulder, twist, elbow, wrist, roll), each hand reaching for its own drone. Both hands' chains reach down into the torso, so the plugin solves them
 //! together with one stacked Jacobian: the torso turns and leans to serve both hands instead of
 //! the last chain solved winning. The right hand can also match its drone's rotation.
 //!
@@ -207,6 +207,16 @@ fn setup(
             .spawn((Joint::new(Vec3::Y), Visibility::default(), ChildOf(elbow)))
             .id();
         bone_mesh(&mut commands, &fore_mesh, wrist, Vec3::X * x, 0.45);
+        // A roll about the forearm at the hand: with it each arm has five joints, enough (with
+        // the torso's two) to place a hand and turn it any way.
+        let roll = commands
+            .spawn((
+                Joint::new(Vec3::X),
+                Transform::from_xyz(0.45 * x, 0.0, 0.0),
+                Visibility::default(),
+                ChildOf(wrist),
+            ))
+            .id();
         let drone = commands
             .spawn((
                 Drone { side },
@@ -218,13 +228,13 @@ fn setup(
         let hand = commands
             .spawn((
                 Hand { side, drone },
-                // Both chains reach five joints up: through the arm into the torso.
-                IkEffector::default().with_max_joints(6),
+                // Both chains reach seven joints up: through the arm into the torso.
+                IkEffector::default().with_max_joints(7),
                 settings,
                 Mesh3d(meshes.add(Cuboid::new(0.12, 0.04, 0.12))),
                 MeshMaterial3d(materials.add(colors[side].darker(0.2))),
-                Transform::from_xyz(0.45 * x, 0.0, 0.0),
-                ChildOf(wrist),
+                Transform::from_xyz(0.08 * x, 0.0, 0.0),
+                ChildOf(roll),
             ))
             .id();
         let target = IkTarget::new(hand);

@@ -55,6 +55,9 @@ pub struct IkGizmos {
     /// For each joint with limits, the arc of angles it may take and a spoke at its angle (red
     /// while it is held at a limit).
     pub limits: bool,
+    /// For an orientation target ([`IkTarget::with_rotation`](crate::IkTarget::with_rotation)),
+    /// the axes of the target's frame and of the effector's, to see them line up.
+    pub orientation: bool,
     /// Radius of the joint spheres, world units.
     pub radius: f32,
 }
@@ -69,6 +72,7 @@ impl Default for IkGizmos {
             target: true,
             error: true,
             limits: true,
+            orientation: true,
             radius: 0.04,
         }
     }
@@ -84,8 +88,8 @@ fn draw_chains(
     let bone_color = Color::srgb(0.3, 0.8, 1.0);
     let effector_color = Color::srgb(0.2, 1.0, 0.4);
     let target_color = Color::srgb(1.0, 0.3, 0.3);
-    for (chain, effector) in &chains {
-        let effector = effector.translation();
+    for (chain, effector_global) in &chains {
+        let effector = effector_global.translation();
         let mut previous: Option<Vec3> = None;
         for &entity in chain.joints() {
             let Ok((global, joint)) = joints.get(entity) else {
@@ -133,6 +137,16 @@ fn draw_chains(
             }
             if config.error {
                 gizmos.line(effector, target, target_color);
+            }
+            if config.orientation
+                && let Some(rotation) = chain.target_rotation
+            {
+                let length = config.radius * 5.0;
+                gizmos.axes(
+                    Transform::from_translation(target).with_rotation(rotation),
+                    length,
+                );
+                gizmos.axes(*effector_global, length * 0.8);
             }
         }
     }
