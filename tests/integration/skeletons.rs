@@ -6,7 +6,7 @@ use std::time::Duration;
 use bevy::prelude::*;
 use bevy_jacobian_ik::prelude::*;
 
-use crate::common::{create_app, fixed_steps, report, world_matrix};
+use crate::common::{create_app, effector_position, fixed_steps, report, world_matrix};
 
 /// A torso (yaw and lean) with two arms (shoulder pitch and yaw, elbow), each arm's effector
 /// reaching down into the torso: 8 joints, two effectors sharing 2 of them.
@@ -61,22 +61,49 @@ fn spawn_body(world: &mut World, hand_weights: [f32; 2]) -> Body {
     Body { joints, hands }
 }
 
-/// Poses the joints at `angles`, reads where the hands are, and puts the joints back at 0.
-fn hands_at(app: &mut App, body: &Body, angles: &[f32]) -> [Vec3; 2] {
-    let world = app.world_mut();
-    for (&joint, &angle) in body.joints.iter().zip(angles) {
+/// Poses `joints` at `angles`, reads where `effectors` are, and puts the joints back at 0.
+fn effectors_at<const N: usize>(
+    world: &mut World,
+    joints: &[Entity],
+    effectors: [Entity; N],
+    angles: &[f32],
+) -> [Vec3; N] {
+    for (&joint, &angle) in joints.iter().zip(angles) {
         let mut j = world.get_mut::<Joint>(joint).unwrap();
         j.angle = angle;
         let rotation = j.rotation();
         world.get_mut::<Transform>(joint).unwrap().rotation = rotation;
     }
-    let hands = body.hands.map(|h| world_matrix(world, h).w_axis.truncate());
-    for &joint in &body.joints {
+    let positions = effectors.map(|e| effector_position(world, e));
+    for &joint in joints {
         world.get_mut::<Joint>(joint).unwrap().angle = 0.0;
         let rest = world.get::<Joint>(joint).unwrap().rest;
         world.get_mut::<Transform>(joint).unwrap().rotation = rest;
     }
-    hands
+    positions
+}
+
+/// Where the hands are with the body's joints at `angles` (the joints are left at 0).
+fn hands_at(app: &mut App, body: &Body, angles: &[f32]) -> [Vec3; 2] {
+    effectors_at(app.world_mut(), &body.joints, body.hands, angles)
+}
+
+/// A target entity at each goal for each effector.
+fn spawn_targets(world: &mut World, effectors: &[Entity], goals: &[Vec3]) {
+    for (&effector, &goal) in effectors.iter().zip(goals) {
+        world.spawn((IkTarget::new(effector), Transform::from_translation(goal)));
+    }
+}
+
+/// The effector converged and is within the plugin's tolerance (1e-3) of `goal`, measured from
+/// the `Transform`s.
+fn assert_reached(world: &World, effector: Entity, goal: Vec3, context: &str) {
+    let r = report(world, effector);
+    let measured = effector_position(world, effector).distance(goal);
+    assert!(
+        r.converged() && measured <= 1.01e-3,
+        "{context}: {r:?}, measured {measured}"
+    );
 }
 
 #[test]
@@ -100,10 +127,7 @@ fn two_arms_sharing_a_torso_both_reach_their_targets() {
             -0.9 - 0.2 * t.cos(),
         ];
         let goals = hands_at(&mut app, &body, &angles);
-        for (hand, goal) in body.hands.iter().zip(goals) {
-            app.world_mut()
-                .spawn((IkTarget::new(*hand), Transform::from_translation(goal)));
-        }
+        spawn_targets(app.world_mut(), &body.hands, &goals);
         fixed_steps(&mut app, 40);
         let world = app.world();
         let reports = body.hands.map(|h| report(world, h));
@@ -111,7 +135,7 @@ fn two_arms_sharing_a_torso_both_reach_their_targets() {
             .hands
             .iter()
             .zip(goals)
-            .map(|(h, g)| world_matrix(world, *h).w_axis.truncate().distance(g))
+            .map(|(h, g)| effector_position(world, *h).distance(g))
             .collect();
         if reports.iter().all(IkReport::converged) {
             converged += 1;
@@ -152,10 +176,7 @@ fn a_heavier_hand_wins_when_both_cannot_be_reached() {
         let mut app = create_app(Duration::from_millis(16));
         let body = spawn_body(app.world_mut(), weights);
         let goals = [Vec3::new(-1.6, 0.9, 0.6), Vec3::new(1.6, 0.9, -0.6)];
-        for (hand, goal) in body.hands.iter().zip(goals) {
-            app.world_mut()
-                .spawn((IkTarget::new(*hand), Transform::from_translation(goal)));
-        }
+        spawn_targets(app.world_mut(), &body.hands, &goals);
         fixed_steps(&mut app, 60);
         let world = app.world();
         errors.push(body.hands.map(|h| report(world, h).error));
@@ -313,31 +334,11 @@ fn an_effector_in_the_middle_of_another_chain_is_solved_with_it() {
         ))
         .id();
     // Where the two effectors are with the joints at these angles.
-    let angles = [0.6, -0.5, 0.4, 0.9, -0.3];
-    for (&joint, angle) in joints.iter().zip(angles) {
-        let mut j = world.get_mut::<Joint>(joint).unwrap();
-        j.angle = angle;
-        let rotation = j.rotation();
-        world.get_mut::<Transform>(joint).unwrap().rotation = rotation;
-    }
-    let goals = [tip, middle].map(|e| world_matrix(world, e).w_axis.truncate());
-    for &joint in &joints {
-        world.get_mut::<Joint>(joint).unwrap().angle = 0.0;
-    }
-    world.spawn((IkTarget::new(tip), Transform::from_translation(goals[0])));
-    world.spawn((IkTarget::new(middle), Transform::from_translation(goals[1])));
+    let goals = effectors_at(world, &joints, [tip, middle], &[0.6, -0.5, 0.4, 0.9, -0.3]);
+    spawn_targets(world, &[tip, middle], &goals);
     fixed_steps(&mut app, 20);
-    let world = app.world();
     for (effector, goal) in [tip, middle].into_iter().zip(goals) {
-        let r = report(world, effector);
-        let measured = world_matrix(world, effector)
-            .w_axis
-            .truncate()
-            .distance(goal);
-        assert!(
-            r.converged() && measured <= 1.01e-3,
-            "{r:?}, measured {measured}"
-        );
+        assert_reached(app.world(), effector, goal, "tip and middle");
     }
 }
 
@@ -352,22 +353,14 @@ fn many_bodies_are_solved_side_by_side() {
         let t = b as f32;
         let angles = [0.4 * t.sin(), 0.3, 0.5, 0.2 * t.cos(), 1.0, -0.6, 0.3, -1.0];
         let goals = hands_at(&mut app, &body, &angles);
-        for (hand, goal) in body.hands.iter().zip(goals) {
-            app.world_mut()
-                .spawn((IkTarget::new(*hand), Transform::from_translation(goal)));
-        }
+        spawn_targets(app.world_mut(), &body.hands, &goals);
         all.push((body, goals));
     }
     fixed_steps(&mut app, 40);
     let world = app.world();
     for (b, (body, goals)) in all.iter().enumerate() {
         for (hand, goal) in body.hands.iter().zip(goals) {
-            let r = report(world, *hand);
-            let measured = world_matrix(world, *hand).w_axis.truncate().distance(*goal);
-            assert!(
-                r.converged() && measured <= 1.01e-3,
-                "body {b}: {r:?}, {measured}"
-            );
+            assert_reached(world, *hand, *goal, &format!("body {b}"));
         }
     }
 }
@@ -379,14 +372,7 @@ fn a_hand_whose_target_is_out_of_reach_reports_it() {
     let body = spawn_body(app.world_mut(), [0.0, 1.0]);
     let far = Vec3::new(-12.0, 1.0, 3.0);
     let goals = hands_at(&mut app, &body, &[0.2, 0.1, 0.4, 0.3, 0.9, -0.5, 0.2, -1.0]);
-    app.world_mut().spawn((
-        IkTarget::new(body.hands[0]),
-        Transform::from_translation(far),
-    ));
-    app.world_mut().spawn((
-        IkTarget::new(body.hands[1]),
-        Transform::from_translation(goals[1]),
-    ));
+    spawn_targets(app.world_mut(), &body.hands, &[far, goals[1]]);
     fixed_steps(&mut app, 40);
     let world = app.world();
     let [left, right] = body.hands.map(|h| report(world, h));

@@ -18,22 +18,26 @@ pub(crate) struct IkGroups {
     leaders: Vec<usize>,
     members: Vec<Entity>,
     owner: EntityHashMap<usize>,
+    /// Per set leader, the index of its group this step.
+    slots: Vec<usize>,
 }
 
 #[derive(Default)]
 struct Group {
     /// The effectors, in the order of the skeleton's effectors and goals.
     effectors: Vec<Entity>,
-    /// Joint entities, in the skeleton's joint order.
-    joints: Vec<Entity>,
+    /// The effectors again, longest chain first: the order the joints are placed in.
+    order: Vec<Entity>,
+    /// Some effector of the group has a rotation goal.
+    rotation: bool,
+    /// Each joint entity's index in the skeleton.
     index: EntityHashMap<usize>,
     skeleton: Skeleton,
     goals: Vec<Goal>,
     solver: SkeletonSolver,
     /// This step's outcome, between the parallel solve and the hand-back.
     result: Option<Result<jacobian_ik::SkeletonReport, jacobian_ik::IkError>>,
-    /// The chain parent's space of the top chain, which the skeleton lives in.
-    to_world: bevy::math::Affine3A,
+    /// The top chain's parent scale when uniform (world distances are the skeleton's times it).
     uniform_scale: Option<f32>,
 }
 
@@ -55,6 +59,7 @@ pub(crate) fn group_chains(
         leaders,
         members,
         owner,
+        slots,
     } = &mut *groups;
     members.clear();
     owner.clear();
@@ -84,43 +89,43 @@ pub(crate) fn group_chains(
             }
         }
     }
-    // One group per set of chains that share joints, or per chain with a rotation goal.
+    // Bucket the members by their set's leader, in one pass (members stay in entity order).
+    slots.clear();
+    slots.resize(members.len(), usize::MAX);
     let mut used = 0;
-    for leader in 0..members.len() {
-        if find(leaders, leader) != leader {
-            continue;
-        }
-        let in_set = |leaders: &mut Vec<usize>, i: usize| find(leaders, i) == leader;
-        let count = (0..members.len()).filter(|&i| in_set(leaders, i)).count();
-        let rotation = (0..members.len()).any(|i| {
-            in_set(leaders, i)
-                && chains
-                    .get(members[i])
-                    .is_ok_and(|(_, _, c)| c.target_rotation.is_some())
-        });
-        if count < 2 && !rotation {
-            continue;
-        }
-        if groups.len() <= used {
-            groups.push(Group::default());
-        }
-        let group = &mut groups[used];
-        used += 1;
-        group.effectors.clear();
-        for (i, &member) in members.iter().enumerate() {
-            if in_set(leaders, i) {
-                group.effectors.push(member);
+    for (i, &member) in members.iter().enumerate() {
+        let leader = find(leaders, i);
+        if slots[leader] == usize::MAX {
+            if groups.len() <= used {
+                groups.push(Group::default());
             }
+            groups[used].effectors.clear();
+            groups[used].rotation = false;
+            slots[leader] = used;
+            used += 1;
         }
-        group.build(&mut chains);
+        let group = &mut groups[slots[leader]];
+        group.effectors.push(member);
+        group.rotation |= chains
+            .get(member)
+            .is_ok_and(|(_, _, c)| c.target_rotation.is_some());
     }
-    groups.truncate(used);
+    // A group is a set of chains that share joints, or a chain with a rotation goal; a lone
+    // position-only chain goes back to the single-chain solver.
+    let mut kept = 0;
+    for i in 0..used {
+        if groups[i].effectors.len() >= 2 || groups[i].rotation {
+            groups.swap(kept, i);
+            groups[kept].build(&mut chains);
+            kept += 1;
+        }
+    }
+    groups.truncate(kept);
 }
 
 impl Group {
     /// The skeleton and goals from the member chains (each already rebuilt this step).
     fn build(&mut self, chains: &mut Query<(Entity, &IkEffector, &mut IkChain)>) {
-        self.joints.clear();
         self.index.clear();
         self.goals.clear();
         let skeleton = &mut self.skeleton;
@@ -128,36 +133,29 @@ impl Group {
         skeleton.parents.clear();
         skeleton.effectors.clear();
         // The chains of one group nest (they are paths up one hierarchy that share a joint), so
-        // the longest reaches highest: its parent's space is the skeleton's.
-        let top = self
-            .effectors
-            .iter()
-            .copied()
-            .max_by_key(|e| chains.get(*e).map_or(0, |(_, _, c)| c.joints.len()))
-            .expect("a group has members");
-        let Ok((_, _, top_chain)) = chains.get(top) else {
-            return;
-        };
-        self.to_world = top_chain.parent_to_world;
-        self.uniform_scale = top_chain.uniform_scale;
-        let to_group = self.to_world.inverse();
-        let (_, to_group_rotation, _) = to_group.to_scale_rotation_translation();
-        // Joints parent first: walk the chains longest first, each from its top down; a joint
-        // already placed keeps its index.
-        let mut order: Vec<Entity> = self.effectors.clone();
-        order.sort_by_key(|e| {
+        // the longest reaches highest: its parent's space is the skeleton's. The joints are
+        // placed parent first by walking the chains longest first, each from its top down; a
+        // joint already placed keeps its index.
+        self.order.clone_from(&self.effectors);
+        self.order.sort_by_key(|e| {
             core::cmp::Reverse(chains.get(*e).map_or(0, |(_, _, c)| c.joints.len()))
         });
-        for &effector in &order {
+        let Ok((_, _, top_chain)) = chains.get(self.order[0]) else {
+            return;
+        };
+        self.uniform_scale = top_chain.uniform_scale;
+        let to_group = top_chain.world_to_parent;
+        let (_, to_group_rotation, _) = to_group.to_scale_rotation_translation();
+        for &effector in &self.order {
             let Ok((_, _, chain)) = chains.get(effector) else {
                 continue;
             };
             let mut parent = None;
             for (entity, joint) in chain.joints.iter().zip(&chain.chain.joints) {
-                let index = *self.index.entry(*entity).or_insert_with(|| {
-                    self.joints.push(*entity);
-                    skeleton.add_joint(parent, *joint)
-                });
+                let index = *self
+                    .index
+                    .entry(*entity)
+                    .or_insert_with(|| skeleton.add_joint(parent, *joint));
                 parent = Some(index);
             }
         }

@@ -190,10 +190,7 @@ fn measure(n: usize, contender: Contender, threads: usize, steps: usize) -> Meas
 }
 
 fn main() {
-    let steps = std::env::args()
-        .skip(1)
-        .find_map(|a| a.parse().ok())
-        .unwrap_or(200usize);
+    let steps = ik_bench::count_arg(200);
     println!(
         "\n{steps} fixed steps per row, arms tracking targets on 1.2 m loops at 0.8 rad/s; \
          tolerance {PEER_TOLERANCE} m for both (the peer's fixed one); this machine has {} cores",

@@ -93,10 +93,7 @@ fn run(method: Method, updates: usize) -> Row {
 }
 
 fn main() {
-    let updates: usize = std::env::args()
-        .skip(1)
-        .find_map(|a| a.parse().ok())
-        .unwrap_or(64 * 120);
+    let updates = ik_bench::count_arg(64 * 120);
     println!(
         "arm l = {LENGTHS:?}, {updates} updates at 64 Hz ({} s), {ITERATIONS} iterations per update, \
          tolerance 1e-3; errors beyond what the reach allows",

@@ -73,10 +73,7 @@ fn k_arm() -> SerialChain<f64> {
 }
 
 fn main() {
-    let count = std::env::args()
-        .skip(1)
-        .find_map(|a| a.parse().ok())
-        .unwrap_or(20_000usize);
+    let count = ik_bench::count_arg(20_000);
     let cases = cases(count, 11);
     let reach: f32 = LENGTHS.iter().sum();
     let tolerance = 1e-4 * reach;

@@ -79,9 +79,8 @@ impl Shape {
     }
 }
 
-/// The smallest singular value of the stacked positional Jacobian.
-fn smallest_singular_value(skeleton: &Skeleton, frames: &mut [Frame]) -> f64 {
-    skeleton.joint_frames(frames);
+/// The smallest singular value of the stacked positional Jacobian at the pose in `frames`.
+fn smallest_singular_value(skeleton: &Skeleton, frames: &[Frame]) -> f64 {
     let (n, k) = (skeleton.joints.len(), skeleton.effectors.len());
     let j = DMatrix::from_fn(3 * k, n, |row, joint| {
         f64::from(skeleton.velocity(frames, joint, row / 3).0[row % 3])
@@ -129,10 +128,10 @@ fn run(shape: Shape, method: Method, iterations: u32, updates: usize) -> Row {
         );
         times.push(start.elapsed());
         total_iterations += u64::from(report.iterations);
+        skeleton.joint_frames(&mut frames);
         for (k, (e, goal)) in solver.errors().iter().zip(&goals).enumerate() {
             // What no pose can remove: how far the target lies beyond the effector's reach.
             let (top, reach) = skeleton.reach(k);
-            skeleton.joint_frames(&mut frames);
             let floor = (goal.position.distance(frames[top].translation) - reach).max(0.0);
             total_raw += f64::from(e.position);
             let beyond = (e.position - floor).max(0.0);
@@ -140,7 +139,7 @@ fn run(shape: Shape, method: Method, iterations: u32, updates: usize) -> Row {
             max_error = max_error.max(beyond);
         }
         let turned = ik_bench::turned(&skeleton.joints, &mut previous);
-        if smallest_singular_value(&skeleton, &mut frames) < NEAR_SINGULAR {
+        if smallest_singular_value(&skeleton, &frames) < NEAR_SINGULAR {
             near += 1;
             jitter += turned;
         }
@@ -157,10 +156,7 @@ fn run(shape: Shape, method: Method, iterations: u32, updates: usize) -> Row {
 }
 
 fn main() {
-    let updates: usize = std::env::args()
-        .skip(1)
-        .find_map(|a| a.parse().ok())
-        .unwrap_or(5_000);
+    let updates = ik_bench::count_arg(5_000);
     println!(
         "Buss's shapes, {updates} updates (T += {T_STEP} per update), tolerance 1e-3; distance = an \
          effector's from its target (some targets are out of reach), error = the part of it beyond \

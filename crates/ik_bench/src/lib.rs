@@ -72,6 +72,16 @@ pub fn turned(joints: &[jacobian_ik::Joint], previous: &mut [f32]) -> f64 {
         .sum()
 }
 
+/// The first command-line argument that is a number (how many cases, updates or steps a bench
+/// program runs), or `default`. Other arguments (cargo's `--bench`) are skipped.
+#[must_use]
+pub fn count_arg(default: usize) -> usize {
+    std::env::args()
+        .skip(1)
+        .find_map(|a| a.parse().ok())
+        .unwrap_or(default)
+}
+
 /// The median of `samples` (which it sorts).
 #[must_use]
 pub fn median(samples: &mut [Duration]) -> Duration {

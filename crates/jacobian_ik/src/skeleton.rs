@@ -635,9 +635,15 @@ impl SkeletonSolver {
         self.errors.resize(k, EffectorError::default());
         self.scales.resize(n, 1.0);
         self.held.resize(n, false);
+        // One walk up each effector's path marks the joints that move it.
         self.moves.clear();
-        for e in 0..k {
-            self.moves.extend((0..n).map(|j| skeleton.moves(j, e)));
+        self.moves.resize(n * k, false);
+        for (e, effector) in skeleton.effectors.iter().enumerate() {
+            let mut node = Some(effector.joint);
+            while let Some(j) = node {
+                self.moves[e * n + j] = true;
+                node = skeleton.parents[j];
+            }
         }
         skeleton.joint_frames(&mut self.frames);
         self.tasks.clear();
