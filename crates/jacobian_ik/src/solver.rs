@@ -2,10 +2,10 @@
 
 use glam::Vec3;
 
-use crate::yaw_pitch::YawPitch;
+use crate::yaw_pitch::{Planar, YawPitch};
 use crate::{
     Chain, Frame, IkError, adaptive_damped_step, damped_least_squares_step,
-    jacobian_transpose_step, pseudo_inverse_step, selectively_damped_step,
+    jacobian_transpose_step, pseudo_inverse_step, selectively_damped_step, wrap_angle,
 };
 
 /// How each iteration turns the error into joint updates.
@@ -221,6 +221,14 @@ const NUDGE: f32 = 0.3;
 pub struct Solver {
     /// The settings every solve uses.
     pub settings: SolverSettings,
+    work: Workspace,
+    /// The last chain's validated shape.
+    shape: Shape,
+}
+
+/// The general path's buffers, reused across solves.
+#[derive(Clone, Debug, Default)]
+struct Workspace {
     frames: Vec<Frame>,
     columns: Vec<Vec3>,
     delta: Vec<f32>,
@@ -231,8 +239,21 @@ pub struct Solver {
     effective: Vec<Vec3>,
     /// Joints held at a limit for the rest of this step.
     held: Vec<bool>,
-    /// The last chain's validated shape.
-    shape: Shape,
+}
+
+impl Workspace {
+    fn reserve(&mut self, n: usize) {
+        if self.frames.len() < n {
+            self.frames.resize(n, Frame::IDENTITY);
+            self.columns.resize(n, Vec3::ZERO);
+            self.delta.resize(n, 0.0);
+            self.start.resize(n, 0.0);
+            self.best.resize(n, 0.0);
+            self.scales.resize(n, 0.0);
+            self.effective.resize(n, Vec3::ZERO);
+            self.held.resize(n, false);
+        }
+    }
 }
 
 /// What a solve works out from a chain's structure (everything but the angles), kept for the
@@ -274,13 +295,13 @@ impl Shape {
 }
 
 /// Where the solve loop stands: the error it must beat and how it adapts.
-struct Progress {
+pub(crate) struct Progress {
     best_error: f32,
     previous_error: f32,
-    lambda: f32,
-    step_scale: f32,
+    pub(crate) lambda: f32,
+    pub(crate) step_scale: f32,
     /// Solve in column-normalized joint coordinates (each column scaled to unit length).
-    scaled: bool,
+    pub(crate) scaled: bool,
     slow: u32,
     /// Iterations since the best error last improved at all.
     stagnant: u32,
@@ -290,6 +311,129 @@ struct Progress {
     seed: u32,
     /// No joint has limits or a weight other than 1: every step is the method's step as it is.
     free_chain: bool,
+}
+
+impl Progress {
+    /// A solve's start: damping `λ`, a full step, no remedies tried yet.
+    pub(crate) fn new(lambda: f32, free_chain: bool) -> Self {
+        Self {
+            best_error: f32::INFINITY,
+            previous_error: f32::INFINITY,
+            lambda,
+            step_scale: 1.0,
+            scaled: false,
+            slow: 0,
+            stagnant: 0,
+            retrying: false,
+            nudges: 0,
+            seed: 0x9E37_79B9,
+            free_chain,
+        }
+    }
+}
+
+/// What one solve aims at, in the frame its kernel evaluates in.
+struct Task {
+    /// The target, or for one out of reach the nearest point at full reach.
+    goal: Vec3,
+    target: Vec3,
+    reachable: bool,
+    /// From the chain's base to the target.
+    distance: f32,
+    reach: f32,
+    /// Longest error vector a step sees.
+    max_error: f32,
+    min_lambda: f32,
+    /// Changes of the error smaller than this are rounding, not a worse pose.
+    noise: f32,
+}
+
+/// How a solve loop ended.
+struct Outcome {
+    stop: StopReason,
+    iterations: u32,
+    initial_error: f32,
+    error: f32,
+}
+
+/// The joint-space side of a solve: where the angles live while it runs, how the effector and
+/// the Jacobian are evaluated, and how a step moves the angles. The loop in [`run`] is the same
+/// for all of them; the general kernel works on a [`Chain`] in place, the yaw-pitch kernel on a
+/// fixed-size copy of the arm's angles.
+pub(crate) trait Kernel {
+    /// The effector for the current angles (in the kernel's frame). Whatever the Jacobian needs
+    /// is kept for [`jacobian`](Self::jacobian).
+    fn evaluate(&mut self) -> Vec3;
+    /// The Jacobian at the pose last evaluated, whose effector was `effector`.
+    fn jacobian(&mut self, effector: Vec3);
+    /// [`is_stuck`] for the Jacobian last computed.
+    fn is_stuck(&self, e: Vec3, ratio: f32) -> bool;
+    /// One update of the angles toward removing `e`.
+    fn step(&mut self, e: Vec3, settings: &SolverSettings, progress: &Progress);
+    /// Remembers the current angles as the best so far.
+    fn keep_best(&mut self);
+    /// Goes back to the best angles.
+    fn restore_best(&mut self);
+    /// Goes back to the angles the solve started from.
+    fn restore_start(&mut self);
+    /// [`nudge`]s the angles.
+    fn nudge(&mut self, seed: &mut u32);
+}
+
+/// The general path: any chain, any method, limits and weights, angles moved in place.
+struct General<'a> {
+    chain: &'a mut Chain,
+    work: &'a mut Workspace,
+    /// The closed-form evaluation for a yaw-pitch chain (limited or weighted: the fixed-size
+    /// kernel takes the free ones).
+    yaw_pitch: Option<YawPitch>,
+}
+
+impl Kernel for General<'_> {
+    #[inline]
+    fn evaluate(&mut self) -> Vec3 {
+        let n = self.chain.len();
+        match &self.yaw_pitch {
+            Some(f) => f.evaluate(self.chain, &mut self.work.columns[..n]),
+            None => self.chain.joint_frames(&mut self.work.frames[..n]),
+        }
+    }
+
+    #[inline]
+    fn jacobian(&mut self, effector: Vec3) {
+        if self.yaw_pitch.is_none() {
+            let n = self.chain.len();
+            self.chain.jacobian(
+                &self.work.frames[..n],
+                effector,
+                &mut self.work.columns[..n],
+            );
+        }
+    }
+
+    fn is_stuck(&self, e: Vec3, ratio: f32) -> bool {
+        is_stuck(&self.work.columns[..self.chain.len()], e, ratio)
+    }
+
+    fn step(&mut self, e: Vec3, settings: &SolverSettings, progress: &Progress) {
+        general_step(self.chain, self.work, e, settings, progress);
+    }
+
+    fn keep_best(&mut self) {
+        self.chain.angles_into(&mut self.work.best);
+    }
+
+    fn restore_best(&mut self) {
+        self.chain.set_angles(&self.work.best);
+    }
+
+    fn restore_start(&mut self) {
+        self.chain.set_angles(&self.work.start);
+    }
+
+    fn nudge(&mut self, seed: &mut u32) {
+        nudge(&mut self.chain.joints, seed);
+    }
 }
 
 impl Solver {
@@ -363,10 +507,6 @@ impl Solver {
         }
         self.settings.validate()?;
         let settings = self.settings;
-        let n = chain.len();
-        self.reserve(n);
-        chain.angles_into(&mut self.start[..n]);
-        self.best[..n].copy_from_slice(&self.start[..n]);
 
         let (reach, base) = (self.shape.reach, self.shape.base);
         let distance = target.distance(base);
@@ -378,273 +518,307 @@ impl Solver {
         };
         // The yaw-pitch fast path works in the chain's own frame; errors and steps are the same
         // there, since both methods are invariant under a rotation of the task space.
-        let fast = self.shape.yaw_pitch.filter(|_| YawPitch::angles_fit(chain));
-        let (goal_eval, target_eval) = match &fast {
+        let yaw_pitch = self.shape.yaw_pitch.filter(|_| YawPitch::angles_fit(chain));
+        let (goal, target) = match &yaw_pitch {
             Some(f) => (f.local_point(goal), f.local_point(target)),
             None => (goal, target),
         };
-        let mut initial_error = f32::NAN;
-        let mut best_target_error = f32::INFINITY;
-        let max_error = settings
-            .max_error_step
-            .min(2.0 * reach.max(f32::MIN_POSITIVE));
-        let min_lambda = settings.damping.min(MIN_DAMPING * reach);
-        // Changes of the error smaller than this are rounding, not a worse pose.
-        let noise = 1e-7 * reach;
-
-        let mut progress = Progress {
-            best_error: f32::INFINITY,
-            previous_error: f32::INFINITY,
-            lambda: settings.damping,
-            step_scale: 1.0,
-            scaled: false,
-            slow: 0,
-            stagnant: 0,
-            retrying: false,
-            nudges: 0,
-            seed: 0x9E37_79B9,
-            free_chain: self.shape.free_chain,
+        let task = Task {
+            goal,
+            target,
+            reachable,
+            distance,
+            reach,
+            max_error: settings
+                .max_error_step
+                .min(2.0 * reach.max(f32::MIN_POSITIVE)),
+            min_lambda: settings.damping.min(MIN_DAMPING * reach),
+            noise: 1e-7 * reach,
         };
-        let mut iterations = 0;
-        let stop = loop {
-            let effector = match &fast {
-                Some(f) => f.evaluate(chain, &mut self.columns[..n]),
-                None => chain.joint_frames(&mut self.frames[..n]),
-            };
-            let e = goal_eval - effector;
-            let error = e.length();
-            let target_error = if reachable {
-                error
-            } else {
-                target_eval.distance(effector)
-            };
-            if initial_error.is_nan() {
-                initial_error = target_error;
-            }
-            let improved = error < progress.best_error * (1.0 - PROGRESS);
-            if error < progress.best_error * (1.0 - 1e-4) - noise {
-                progress.stagnant = 0;
-            } else {
-                progress.stagnant += 1;
-            }
-            if error < progress.best_error {
-                progress.best_error = error;
-                best_target_error = target_error;
-                chain.angles_into(&mut self.best[..n]);
-            }
-            // Out of reach, the best any pose can do is `distance - reach` from the target;
-            // within tolerance of that is as converged as such a target gets (waiting for the
-            // goal itself would spend every iteration creeping along the singular, fully
-            // stretched pose).
-            if error <= settings.tolerance
-                || (!reachable && target_error <= distance - reach + settings.tolerance)
-            {
-                break if reachable {
-                    StopReason::Converged
-                } else {
-                    StopReason::Unreachable
+        let mut progress = Progress::new(settings.damping, self.shape.free_chain);
+        // A free arm solved by damped least squares or the transpose runs on fixed-size arrays
+        // (the assignment's arm is the 4-joint case); everything else on the general path.
+        let fixed = progress.free_chain
+            && matches!(
+                settings.method,
+                Method::DampedLeastSquares | Method::JacobianTranspose
+            );
+        let planar = yaw_pitch.filter(|_| fixed);
+        let outcome = match (planar, chain.len()) {
+            (Some(f), 4) => run_planar::<4>(&f, chain, &settings, &task, &mut progress),
+            (Some(f), 2) => run_planar::<2>(&f, chain, &settings, &task, &mut progress),
+            (Some(f), 3) => run_planar::<3>(&f, chain, &settings, &task, &mut progress),
+            (Some(f), 5) => run_planar::<5>(&f, chain, &settings, &task, &mut progress),
+            _ => {
+                let n = chain.len();
+                self.work.reserve(n);
+                chain.angles_into(&mut self.work.start[..n]);
+                self.work.best[..n].copy_from_slice(&self.work.start[..n]);
+                let mut kernel = General {
+                    chain,
+                    work: &mut self.work,
+                    yaw_pitch,
                 };
+                run(&mut kernel, &settings, &task, &mut progress)
             }
-            if iterations >= settings.max_iterations {
-                break StopReason::IterationBudget;
-            }
-            iterations += 1;
-            if error > progress.previous_error * (1.0 + 1e-4) + noise {
-                // The linearisation overshot: undo, and retry a shorter step from the best pose
-                // (a backtracking line search).
-                progress.step_scale *= 0.5;
-                chain.set_angles(&self.best[..n]);
-                progress.previous_error = progress.best_error;
-                progress.retrying = true;
-                continue;
-            }
-            if progress.retrying {
-                // Back at the best pose after an overshoot: not a sign of a stall.
-                progress.retrying = false;
-            } else {
-                // The last step was accepted: let the next one be longer again.
-                progress.step_scale = (progress.step_scale * 2.0).min(1.0);
-                progress.slow = if improved { 0 } else { progress.slow + 1 };
-            }
-            progress.previous_error = error;
-
-            if fast.is_none() {
-                chain.jacobian(&self.frames[..n], effector, &mut self.columns[..n]);
-            }
-            // Out of reach, the closest pose is where no joint can bring the effector nearer
-            // the target to first order: every column's share along the error, relative to the
-            // columns' size, below `tolerance / reach`. (A first-order test is loose along soft
-            // directions such as an arm bent into a shallow Z, hence the square of the ratio,
-            // not the ratio: bends left behind are then far below the tolerance.) Unlike the
-            // test above, it holds whether or not the reach bound is tight.
-            if !reachable
-                && is_stuck(
-                    &self.columns[..n],
-                    target_eval - effector,
-                    (settings.tolerance / reach).powi(2),
-                )
-            {
-                break StopReason::Unreachable;
-            }
-            let e = clamp_length(e, error, max_error);
-            if progress.slow >= STALL_ITERATIONS {
-                progress.slow = 0;
-                if settings.method.is_damped() && progress.lambda > min_lambda {
-                    progress.lambda = (progress.lambda * 0.1).max(min_lambda);
-                } else if !progress.scaled {
-                    progress.scaled = true;
-                } else if is_stuck(&self.columns[..n], e, 1e-4)
-                    || progress.stagnant >= STAGNANT_ITERATIONS
-                {
-                    if progress.nudges == MAX_NUDGES {
-                        break StopReason::Stalled;
-                    }
-                    progress.nudges += 1;
-                    nudge(&mut chain.joints, &mut progress.seed);
-                    progress.lambda = settings.damping;
-                    progress.scaled = false;
-                    progress.step_scale = 1.0;
-                    progress.previous_error = f32::INFINITY;
-                    continue;
-                }
-            }
-            self.step(chain, e, &progress);
         };
-        chain.set_angles(&self.best[..n]);
-        let mut error = best_target_error;
-        if error > initial_error {
-            // Only possible out of reach, where the best pose for the goal can be a hair farther
-            // from the target itself than the start was.
-            chain.set_angles(&self.start[..n]);
-            error = initial_error;
-        }
         Ok(SolveReport {
-            iterations,
-            initial_error,
-            error,
-            stop,
+            iterations: outcome.iterations,
+            initial_error: outcome.initial_error,
+            error: outcome.error,
+            stop: outcome.stop,
         })
     }
+}
 
-    /// One update of the angles from the Jacobian in `self.columns` and the error `e`.
-    ///
-    /// Joint limits act inside the step: a joint whose update would cross a limit is moved to
-    /// the limit and held there, the error is reduced by what that move does to first order, and
-    /// the update is recomputed for the joints still free (at most once per joint). Weights scale
-    /// the columns (`√w`) and the update (`√w`), the weighted least-norm step; a weight of 0
-    /// freezes the joint.
-    fn step(&mut self, chain: &mut Chain, e: Vec3, progress: &Progress) {
-        let n = chain.len();
-        let settings = self.settings;
-        if !progress.scaled && progress.free_chain {
-            // Nothing to hold, weigh or rescale: the step on the columns as they are.
-            let delta = &mut self.delta[..n];
-            method_step(&settings, &self.columns[..n], e, progress.lambda, delta);
-            let scale = step_scale(delta, progress.step_scale, settings.max_angle_step);
-            for (joint, d) in chain.joints.iter_mut().zip(delta.iter()) {
-                joint.angle = joint.admissible_angle(joint.angle + d * scale);
-            }
-            return;
+/// A free yaw-pitch chain of `N` joints solved on fixed-size arrays, its angles written back.
+fn run_planar<const N: usize>(
+    shape: &YawPitch,
+    chain: &mut Chain,
+    settings: &SolverSettings,
+    task: &Task,
+    progress: &mut Progress,
+) -> Outcome {
+    let mut kernel = Planar::<N>::new(shape, chain, settings.method == Method::DampedLeastSquares);
+    let outcome = run(&mut kernel, settings, task, progress);
+    kernel.write(chain);
+    outcome
+}
+
+/// The solve loop (see [`Solver::solve`]): error, stop tests, line search, the remedies for a
+/// slow solve, the step; the kernel ends in the best pose seen.
+#[inline]
+fn run<K: Kernel>(
+    kernel: &mut K,
+    settings: &SolverSettings,
+    task: &Task,
+    progress: &mut Progress,
+) -> Outcome {
+    let mut initial_error = f32::NAN;
+    let mut best_target_error = f32::INFINITY;
+    let mut iterations = 0;
+    let stop = loop {
+        let effector = kernel.evaluate();
+        let e = task.goal - effector;
+        let error = e.length();
+        let target_error = if task.reachable {
+            error
+        } else {
+            task.target.distance(effector)
+        };
+        if initial_error.is_nan() {
+            initial_error = target_error;
         }
-        let columns = &self.columns[..n];
-        let scales = &mut self.scales[..n];
-        let effective = &mut self.effective[..n];
-        let held = &mut self.held[..n];
-        let delta = &mut self.delta[..n];
-        for ((s, c), joint) in scales.iter_mut().zip(columns).zip(&chain.joints) {
-            let normalize = if progress.scaled {
-                let length = c.length();
-                if length > f32::MIN_POSITIVE {
-                    1.0 / length
-                } else {
-                    0.0
-                }
+        let improved = error < progress.best_error * (1.0 - PROGRESS);
+        if error < progress.best_error * (1.0 - 1e-4) - task.noise {
+            progress.stagnant = 0;
+        } else {
+            progress.stagnant += 1;
+        }
+        if error < progress.best_error {
+            progress.best_error = error;
+            best_target_error = target_error;
+            kernel.keep_best();
+        }
+        // Out of reach, the best any pose can do is `distance - reach` from the target;
+        // within tolerance of that is as converged as such a target gets (waiting for the
+        // goal itself would spend every iteration creeping along the singular, fully
+        // stretched pose).
+        if error <= settings.tolerance
+            || (!task.reachable && target_error <= task.distance - task.reach + settings.tolerance)
+        {
+            break if task.reachable {
+                StopReason::Converged
             } else {
-                1.0
+                StopReason::Unreachable
             };
-            *s = joint.weight.sqrt() * normalize;
         }
-        held.fill(false);
-        let mut remaining = e;
-        for _ in 0..=n {
-            for (((out, c), s), h) in effective.iter_mut().zip(columns).zip(&*scales).zip(&*held) {
-                *out = if *h { Vec3::ZERO } else { *c * *s };
+        if iterations >= settings.max_iterations {
+            break StopReason::IterationBudget;
+        }
+        iterations += 1;
+        if error > progress.previous_error * (1.0 + 1e-4) + task.noise {
+            // The linearisation overshot: undo, and retry a shorter step from the best pose
+            // (a backtracking line search).
+            progress.step_scale *= 0.5;
+            kernel.restore_best();
+            progress.previous_error = progress.best_error;
+            progress.retrying = true;
+            continue;
+        }
+        if progress.retrying {
+            // Back at the best pose after an overshoot: not a sign of a stall.
+            progress.retrying = false;
+        } else {
+            // The last step was accepted: let the next one be longer again.
+            progress.step_scale = (progress.step_scale * 2.0).min(1.0);
+            progress.slow = if improved { 0 } else { progress.slow + 1 };
+        }
+        progress.previous_error = error;
+
+        kernel.jacobian(effector);
+        // Out of reach, the closest pose is where no joint can bring the effector nearer
+        // the target to first order: every column's share along the error, relative to the
+        // columns' size, below `tolerance / reach`. (A first-order test is loose along soft
+        // directions such as an arm bent into a shallow Z, hence the square of the ratio,
+        // not the ratio: bends left behind are then far below the tolerance.) Unlike the
+        // test above, it holds whether or not the reach bound is tight.
+        if !task.reachable
+            && kernel.is_stuck(
+                task.target - effector,
+                (settings.tolerance / task.reach).powi(2),
+            )
+        {
+            break StopReason::Unreachable;
+        }
+        let e = clamp_length(e, error, task.max_error);
+        if progress.slow >= STALL_ITERATIONS {
+            progress.slow = 0;
+            if settings.method.is_damped() && progress.lambda > task.min_lambda {
+                progress.lambda = (progress.lambda * 0.1).max(task.min_lambda);
+            } else if !progress.scaled {
+                progress.scaled = true;
+            } else if kernel.is_stuck(e, 1e-4) || progress.stagnant >= STAGNANT_ITERATIONS {
+                if progress.nudges == MAX_NUDGES {
+                    break StopReason::Stalled;
+                }
+                progress.nudges += 1;
+                kernel.nudge(&mut progress.seed);
+                progress.lambda = settings.damping;
+                progress.scaled = false;
+                progress.step_scale = 1.0;
+                progress.previous_error = f32::INFINITY;
+                continue;
             }
-            method_step(&settings, effective, remaining, progress.lambda, delta);
-            delta.iter_mut().zip(&*scales).for_each(|(d, s)| *d *= s);
-            let scale = step_scale(delta, progress.step_scale, settings.max_angle_step);
-            let mut crossed = false;
+        }
+        kernel.step(e, settings, progress);
+    };
+    kernel.restore_best();
+    let mut error = best_target_error;
+    if error > initial_error {
+        // Only possible out of reach, where the best pose for the goal can be a hair farther
+        // from the target itself than the start was.
+        kernel.restore_start();
+        error = initial_error;
+    }
+    Outcome {
+        stop,
+        iterations,
+        initial_error,
+        error,
+    }
+}
+
+/// One update of the angles from the Jacobian in `work.columns` and the error `e`.
+///
+/// Joint limits act inside the step: a joint whose update would cross a limit is moved to
+/// the limit and held there, the error is reduced by what that move does to first order, and
+/// the update is recomputed for the joints still free (at most once per joint). Weights scale
+/// the columns (`√w`) and the update (`√w`), the weighted least-norm step; a weight of 0
+/// freezes the joint.
+fn general_step(
+    chain: &mut Chain,
+    work: &mut Workspace,
+    e: Vec3,
+    settings: &SolverSettings,
+    progress: &Progress,
+) {
+    let n = chain.len();
+    if !progress.scaled && progress.free_chain {
+        // Nothing to hold, weigh or rescale: the step on the columns as they are.
+        let delta = &mut work.delta[..n];
+        method_step(settings, &work.columns[..n], e, progress.lambda, delta);
+        let scale = step_scale(delta, progress.step_scale, settings.max_angle_step);
+        for (joint, d) in chain.joints.iter_mut().zip(delta.iter()) {
+            joint.angle = joint.admissible_angle(joint.angle + d * scale);
+        }
+        return;
+    }
+    let columns = &work.columns[..n];
+    let scales = &mut work.scales[..n];
+    let effective = &mut work.effective[..n];
+    let held = &mut work.held[..n];
+    let delta = &mut work.delta[..n];
+    for ((s, c), joint) in scales.iter_mut().zip(columns).zip(&chain.joints) {
+        let normalize = if progress.scaled {
+            let length = c.length();
+            if length > f32::MIN_POSITIVE {
+                1.0 / length
+            } else {
+                0.0
+            }
+        } else {
+            1.0
+        };
+        *s = joint.weight.sqrt() * normalize;
+    }
+    held.fill(false);
+    let mut remaining = e;
+    for _ in 0..=n {
+        for (((out, c), s), h) in effective.iter_mut().zip(columns).zip(&*scales).zip(&*held) {
+            *out = if *h { Vec3::ZERO } else { *c * *s };
+        }
+        method_step(settings, effective, remaining, progress.lambda, delta);
+        delta.iter_mut().zip(&*scales).for_each(|(d, s)| *d *= s);
+        let scale = step_scale(delta, progress.step_scale, settings.max_angle_step);
+        let mut crossed = false;
+        for (((joint, d), h), c) in chain
+            .joints
+            .iter_mut()
+            .zip(delta.iter())
+            .zip(held.iter_mut())
+            .zip(columns)
+        {
+            let Some(limits) = joint.limits else { continue };
+            if *h {
+                continue;
+            }
+            let wanted = joint.angle + d * scale;
+            if !limits.contains(wanted) {
+                let at_limit = limits.clamp(wanted);
+                remaining -= *c * (at_limit - joint.angle);
+                joint.angle = at_limit;
+                *h = true;
+                crossed = true;
+            }
+        }
+        if !crossed {
+            let mut residual = remaining;
             for (((joint, d), h), c) in chain
                 .joints
                 .iter_mut()
                 .zip(delta.iter())
-                .zip(held.iter_mut())
+                .zip(&*held)
                 .zip(columns)
             {
+                if !*h {
+                    let before = joint.angle;
+                    joint.angle = joint.admissible_angle(joint.angle + d * scale);
+                    residual -= *c * (joint.angle - before);
+                }
+            }
+            // A joint held because the coupled step pushed it out may still be able to
+            // help by moving in: the error left points inward for it. Then it takes its own
+            // one-joint damped step inward (otherwise the solve could settle where the held
+            // joint should have moved, short of a constrained minimum).
+            let lambda2 = progress.lambda * progress.lambda;
+            for ((joint, h), c) in chain.joints.iter_mut().zip(&*held).zip(columns) {
                 let Some(limits) = joint.limits else { continue };
-                if *h {
+                if !*h || joint.weight == 0.0 {
                     continue;
                 }
-                let wanted = joint.angle + d * scale;
-                if !limits.contains(wanted) {
-                    let at_limit = limits.clamp(wanted);
-                    remaining -= *c * (at_limit - joint.angle);
-                    joint.angle = at_limit;
-                    *h = true;
-                    crossed = true;
+                let d = c.dot(residual) / (c.length_squared() + lambda2).max(f32::MIN_POSITIVE);
+                let d = d.clamp(-settings.max_angle_step, settings.max_angle_step)
+                    * progress.step_scale;
+                let inward = (joint.angle >= limits.max && d < 0.0)
+                    || (joint.angle <= limits.min && d > 0.0);
+                if inward && d.is_finite() {
+                    let before = joint.angle;
+                    joint.angle = limits.clamp(joint.angle + d);
+                    residual -= *c * (joint.angle - before);
                 }
             }
-            if !crossed {
-                let mut residual = remaining;
-                for (((joint, d), h), c) in chain
-                    .joints
-                    .iter_mut()
-                    .zip(delta.iter())
-                    .zip(&*held)
-                    .zip(columns)
-                {
-                    if !*h {
-                        let before = joint.angle;
-                        joint.angle = joint.admissible_angle(joint.angle + d * scale);
-                        residual -= *c * (joint.angle - before);
-                    }
-                }
-                // A joint held because the coupled step pushed it out may still be able to
-                // help by moving in: the error left points inward for it. Then it takes its own
-                // one-joint damped step inward (otherwise the solve could settle where the held
-                // joint should have moved, short of a constrained minimum).
-                let lambda2 = progress.lambda * progress.lambda;
-                for ((joint, h), c) in chain.joints.iter_mut().zip(&*held).zip(columns) {
-                    let Some(limits) = joint.limits else { continue };
-                    if !*h || joint.weight == 0.0 {
-                        continue;
-                    }
-                    let d = c.dot(residual) / (c.length_squared() + lambda2).max(f32::MIN_POSITIVE);
-                    let d = d.clamp(-settings.max_angle_step, settings.max_angle_step)
-                        * progress.step_scale;
-                    let inward = (joint.angle >= limits.max && d < 0.0)
-                        || (joint.angle <= limits.min && d > 0.0);
-                    if inward && d.is_finite() {
-                        let before = joint.angle;
-                        joint.angle = limits.clamp(joint.angle + d);
-                        residual -= *c * (joint.angle - before);
-                    }
-                }
-                return;
-            }
-        }
-    }
-
-    fn reserve(&mut self, n: usize) {
-        if self.frames.len() < n {
-            self.frames.resize(n, Frame::IDENTITY);
-            self.columns.resize(n, Vec3::ZERO);
-            self.delta.resize(n, 0.0);
-            self.start.resize(n, 0.0);
-            self.best.resize(n, 0.0);
-            self.scales.resize(n, 0.0);
-            self.effective.resize(n, Vec3::ZERO);
-            self.held.resize(n, false);
+            return;
         }
     }
 }
@@ -673,7 +847,7 @@ fn method_step(
 /// The factor that applies the line search's `step_scale` and keeps every joint's turn within
 /// `max_angle`.
 #[inline]
-fn step_scale(delta: &[f32], step_scale: f32, max_angle: f32) -> f32 {
+pub(crate) fn step_scale(delta: &[f32], step_scale: f32, max_angle: f32) -> f32 {
     let largest = delta.iter().fold(0.0f32, |m, d| m.max(d.abs()));
     if largest > max_angle {
         step_scale * max_angle / largest
@@ -691,7 +865,7 @@ pub(crate) fn clamp_length(e: Vec3, length: f32, max: f32) -> Vec3 {
 /// Whether no joint can move the effector along `e` to first order: `|Jᵀe|²` is at most
 /// `ratio · |J|² |e|²` (a saddle or minimum of the error, as at a stretched or folded singular
 /// pose; `ratio` is the squared sine of the misalignment allowed).
-fn is_stuck(columns: &[Vec3], e: Vec3, ratio: f32) -> bool {
+pub(crate) fn is_stuck(columns: &[Vec3], e: Vec3, ratio: f32) -> bool {
     let (gradient, norm) = columns.iter().fold((0.0f32, 0.0f32), |(g, n), c| {
         let d = c.dot(e);
         (g + d * d, n + c.length_squared())
@@ -703,14 +877,27 @@ fn is_stuck(columns: &[Vec3], e: Vec3, ratio: f32) -> bool {
 /// weight when that is below 1; frozen joints stay put).
 pub(crate) fn nudge(joints: &mut [crate::Joint], seed: &mut u32) {
     for joint in joints {
-        // xorshift32: reproducible, no dependency, plenty for a nudge.
-        *seed ^= *seed << 13;
-        *seed ^= *seed >> 17;
-        *seed ^= *seed << 5;
-        let unit = (*seed as f32 / u32::MAX as f32) * 2.0 - 1.0;
+        let unit = nudge_unit(seed);
         if joint.weight > 0.0 {
             let turn = unit * NUDGE * joint.weight.min(1.0);
             joint.angle = joint.admissible_angle(joint.angle + turn);
         }
     }
+}
+
+/// [`nudge`] for free joints (no limits, weight 1) given as their angles.
+pub(crate) fn nudge_free(angles: &mut [f32], seed: &mut u32) {
+    for angle in angles {
+        *angle = wrap_angle(*angle + nudge_unit(seed) * NUDGE);
+    }
+}
+
+/// The next pseudo-random number in `[-1, 1]`: xorshift32, reproducible, no dependency, plenty
+/// for a nudge.
+#[inline]
+fn nudge_unit(seed: &mut u32) -> f32 {
+    *seed ^= *seed << 13;
+    *seed ^= *seed >> 17;
+    *seed ^= *seed << 5;
+    (*seed as f32 / u32::MAX as f32) * 2.0 - 1.0
 }

@@ -6,7 +6,8 @@
 use glam::{Quat, Vec3};
 
 use crate::chain::half_angle_sin_cos;
-use crate::{Chain, wrap_angle};
+use crate::solver::{Kernel, Progress, nudge_free, step_scale};
+use crate::{Chain, DAMPING_FLOOR, SolverSettings, wrap_angle};
 
 /// Most pitch joints the fast path handles (the arm has three).
 const MAX_PITCH: usize = 15;
@@ -81,27 +82,302 @@ impl YawPitch {
     #[inline]
     pub(crate) fn evaluate(&self, chain: &Chain, columns: &mut [Vec3]) -> Vec3 {
         let n = self.pitches;
-        let (s0, c0) = sin_cos(chain.joints[0].angle);
-        let mut sines = [0.0f32; MAX_PITCH];
-        let mut cosines = [0.0f32; MAX_PITCH];
-        let mut phi = 0.0;
+        let mut angles = [0.0f32; MAX_PITCH + 1];
+        chain.angles_into(&mut angles[..=n]);
+        let (mut dr, mut ds) = ([0.0f32; MAX_PITCH], [0.0f32; MAX_PITCH]);
+        let arm = planar(
+            &self.lengths[..n],
+            &angles[..=n],
+            &mut dr[..n],
+            &mut ds[..n],
+        );
         for k in 0..n {
-            phi = wrap_angle(phi + chain.joints[k + 1].angle);
-            let (s, c) = sin_cos(phi);
-            sines[k] = self.lengths[k] * s;
-            cosines[k] = self.lengths[k] * c;
+            columns[k + 1] = arm.radial(dr[k]) + Vec3::Y * ds[k];
         }
-        // Suffix sums: joint k moves every bone from k on.
-        let (mut dr, mut ds) = (0.0, 0.0);
-        for k in (0..n).rev() {
-            dr -= sines[k];
-            ds += cosines[k];
-            columns[k + 1] = Vec3::new(c0 * dr, ds, -s0 * dr);
+        columns[0] = arm.yaw_column();
+        arm.effector()
+    }
+}
+
+/// A yaw-pitch pose in closed form: the yaw's sine and cosine, and the effector's radial
+/// distance `R` from the yaw axis and height `S` above the pivot, in the chain's frame.
+#[derive(Clone, Copy, Debug, Default)]
+struct Plane {
+    sin: f32,
+    cos: f32,
+    r: f32,
+    s: f32,
+}
+
+impl Plane {
+    /// The effector, `(cos θ0·R, S, −sin θ0·R)`.
+    #[inline]
+    fn effector(&self) -> Vec3 {
+        Vec3::new(self.cos * self.r, self.s, -self.sin * self.r)
+    }
+
+    /// A distance along the arm's plane, away from the yaw axis, as a vector.
+    #[inline]
+    fn radial(&self, length: f32) -> Vec3 {
+        Vec3::new(self.cos * length, 0.0, -self.sin * length)
+    }
+
+    /// The yaw's Jacobian column: `R` along the tangent `(−sin θ0, 0, −cos θ0)`.
+    #[inline]
+    fn yaw_column(&self) -> Vec3 {
+        Vec3::new(-self.sin * self.r, 0.0, -self.cos * self.r)
+    }
+
+    /// `e` in the arm's plane basis: (radial, vertical, tangential).
+    #[inline]
+    fn split(&self, e: Vec3) -> (f32, f32, f32) {
+        (
+            self.cos * e.x - self.sin * e.z,
+            e.y,
+            -self.sin * e.x - self.cos * e.z,
+        )
+    }
+}
+
+/// Forward kinematics and the Jacobian of a yaw-pitch chain from its angles (`angles[0]` the yaw,
+/// then one per bone in `lengths`): the pose, and in `dr[k]`, `ds[k]` pitch joint `k`'s column
+/// in the arm's plane (radial and vertical parts; joint `k` moves every bone from `k` on, so these
+/// are suffix sums over cumulative pitch angles).
+#[inline(always)]
+fn planar(lengths: &[f32], angles: &[f32], dr: &mut [f32], ds: &mut [f32]) -> Plane {
+    let n = lengths.len();
+    let (sin, cos) = sin_cos(angles[0]);
+    let mut phi = 0.0;
+    for k in 0..n {
+        phi = wrap_angle(phi + angles[k + 1]);
+        let (s, c) = sin_cos(phi);
+        dr[k] = lengths[k] * s;
+        ds[k] = lengths[k] * c;
+    }
+    let (mut r, mut s) = (0.0, 0.0);
+    for k in (0..n).rev() {
+        s += dr[k];
+        r += ds[k];
+        dr[k] = -s;
+        ds[k] = r;
+    }
+    Plane { sin, cos, r, s }
+}
+
+/// A free yaw-pitch chain of `N` joints (no limits, unit weights) as the solve loop's kernel: its
+/// angles in fixed-size arrays, the Jacobian in the arm's plane, and the damped least-squares or
+/// transpose step in closed form. In the plane basis (radial, vertical, tangential) the yaw's
+/// column is purely tangential and every pitch column lies in the plane, so `JJᵀ` is a 2×2 block
+/// and a scalar: the 3×3 solve of the general path becomes a 2×2 one and a division, with the same
+/// result up to rounding.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Planar<const N: usize> {
+    /// Bone lengths after each pitch joint (the first `N − 1` are used).
+    lengths: [f32; N],
+    angles: [f32; N],
+    best: [f32; N],
+    start: [f32; N],
+    /// Damped least squares, else the Jacobian transpose.
+    dls: bool,
+    plane: Plane,
+    /// Pitch joint `k`'s column: radial `dr[k]`, vertical `ds[k]` (the first `N − 1` are used).
+    dr: [f32; N],
+    ds: [f32; N],
+}
+
+impl<const N: usize> Planar<N> {
+    /// The kernel for `chain`, whose fast path is `shape` (with `N − 1` pitch joints).
+    pub(crate) fn new(shape: &YawPitch, chain: &Chain, dls: bool) -> Self {
+        debug_assert_eq!(shape.pitches + 1, N);
+        let mut lengths = [0.0; N];
+        lengths[..N - 1].copy_from_slice(&shape.lengths[..N - 1]);
+        let mut angles = [0.0; N];
+        chain.angles_into(&mut angles);
+        Self {
+            lengths,
+            angles,
+            best: angles,
+            start: angles,
+            dls,
+            plane: Plane::default(),
+            dr: [0.0; N],
+            ds: [0.0; N],
         }
-        // After the loop, -dr = S and ds = R over all bones.
-        let (r, s) = (ds, -dr);
-        columns[0] = Vec3::new(-s0 * r, 0.0, -c0 * r);
-        Vec3::new(c0 * r, s, -s0 * r)
+    }
+
+    /// Writes the kernel's angles into `chain`.
+    pub(crate) fn write(&self, chain: &mut Chain) {
+        chain.set_angles(&self.angles);
+    }
+}
+
+impl<const N: usize> Kernel for Planar<N> {
+    #[inline(always)]
+    fn evaluate(&mut self) -> Vec3 {
+        self.plane = planar(
+            &self.lengths[..N - 1],
+            &self.angles,
+            &mut self.dr[..N - 1],
+            &mut self.ds[..N - 1],
+        );
+        self.plane.effector()
+    }
+
+    #[inline(always)]
+    fn jacobian(&mut self, _effector: Vec3) {}
+
+    fn is_stuck(&self, e: Vec3, ratio: f32) -> bool {
+        let (er, ey, et) = self.plane.split(e);
+        let r = self.plane.r;
+        let (mut gradient, mut norm) = ((r * et) * (r * et), r * r);
+        for k in 0..N - 1 {
+            let d = self.dr[k] * er + self.ds[k] * ey;
+            gradient += d * d;
+            norm += self.dr[k] * self.dr[k] + self.ds[k] * self.ds[k];
+        }
+        gradient <= ratio * norm * e.length_squared()
+    }
+
+    #[inline(always)]
+    fn step(&mut self, e: Vec3, settings: &SolverSettings, progress: &Progress) {
+        let (er, ey, et) = self.plane.split(e);
+        // Column scales (1, or 1/|column| once the solve normalizes columns), then the scaled
+        // columns: the yaw's tangential length `t`, each pitch's `(dr, ds)`.
+        let mut scales = [1.0f32; N];
+        if progress.scaled {
+            let inverse = |length: f32| {
+                if length > f32::MIN_POSITIVE {
+                    1.0 / length
+                } else {
+                    0.0
+                }
+            };
+            scales[0] = inverse(self.plane.r.abs());
+            for k in 0..N - 1 {
+                scales[k + 1] = inverse(self.dr[k].hypot(self.ds[k]));
+            }
+        }
+        let t = self.plane.r * scales[0];
+        let mut dr = [0.0f32; N];
+        let mut ds = [0.0f32; N];
+        for k in 0..N - 1 {
+            dr[k] = self.dr[k] * scales[k + 1];
+            ds[k] = self.ds[k] * scales[k + 1];
+        }
+        let mut delta = [0.0f32; N];
+        if self.dls {
+            dls_step(
+                t,
+                &dr[..N - 1],
+                &ds[..N - 1],
+                (er, ey, et),
+                progress.lambda,
+                &mut delta,
+            );
+        } else {
+            jt_step(t, &dr[..N - 1], &ds[..N - 1], (er, ey, et), &mut delta);
+        }
+        for (d, s) in delta.iter_mut().zip(scales) {
+            *d *= s;
+        }
+        let scale = step_scale(&delta, progress.step_scale, settings.max_angle_step);
+        for (angle, d) in self.angles.iter_mut().zip(delta) {
+            *angle = wrap_angle(*angle + d * scale);
+        }
+    }
+
+    #[inline(always)]
+    fn keep_best(&mut self) {
+        self.best = self.angles;
+    }
+
+    #[inline(always)]
+    fn restore_best(&mut self) {
+        self.angles = self.best;
+    }
+
+    fn restore_start(&mut self) {
+        self.angles = self.start;
+    }
+
+    fn nudge(&mut self, seed: &mut u32) {
+        nudge_free(&mut self.angles, seed);
+    }
+}
+
+/// [`damped_least_squares_step`](crate::damped_least_squares_step) for columns in the plane
+/// basis: the yaw's tangential `t`, the pitches' `(dr, ds)`; `e` as (radial, vertical,
+/// tangential). The same floor on `λ²` and the same zero step where the solve breaks down.
+#[inline(always)]
+fn dls_step(t: f32, dr: &[f32], ds: &[f32], e: (f32, f32, f32), damping: f32, delta: &mut [f32]) {
+    let (er, ey, et) = e;
+    let (mut a, mut b, mut d) = (0.0f32, 0.0f32, 0.0f32);
+    for (r, s) in dr.iter().zip(ds) {
+        a += r * r;
+        b += r * s;
+        d += s * s;
+    }
+    let tt = t * t;
+    let trace = a + d + tt;
+    let lambda2 = (damping * damping).max(DAMPING_FLOOR * trace / 3.0);
+    // det(JJᵀ + λ²I) of the 2×2 block as `det(JJᵀ) + λ² tr(JJᵀ) + λ⁴`, with `det(JJᵀ)` from
+    // Cauchy–Binet (the sum of the squared 2×2 minors): `ad − b²` would cancel catastrophically
+    // where the pitch columns are nearly parallel (a nearly straight arm: there it was hundreds
+    // of times the rounding of the general path's 3×3 cofactors).
+    let mut minors = 0.0f32;
+    for i in 0..dr.len() {
+        for j in i + 1..dr.len() {
+            let m = dr[i] * ds[j] - dr[j] * ds[i];
+            minors += m * m;
+        }
+    }
+    let det2 = minors + lambda2 * (a + d) + lambda2 * lambda2;
+    let (a, d, tt) = (a + lambda2, d + lambda2, tt + lambda2);
+    let det = det2 * tt;
+    if !(trace > f32::MIN_POSITIVE
+        && trace.is_finite()
+        && det > f32::MIN_POSITIVE
+        && det.is_finite())
+    {
+        delta.fill(0.0);
+        return;
+    }
+    let ur = (d * er - b * ey) / det2;
+    let uy = (a * ey - b * er) / det2;
+    let ut = et / tt;
+    if !(ur.is_finite() && uy.is_finite() && ut.is_finite()) {
+        delta.fill(0.0);
+        return;
+    }
+    delta[0] = t * ut;
+    for ((out, r), s) in delta[1..].iter_mut().zip(dr).zip(ds) {
+        *out = r * ur + s * uy;
+    }
+}
+
+/// [`jacobian_transpose_step`](crate::jacobian_transpose_step) in the plane basis (see
+/// [`dls_step`]).
+#[inline(always)]
+fn jt_step(t: f32, dr: &[f32], ds: &[f32], e: (f32, f32, f32), delta: &mut [f32]) {
+    let (er, ey, et) = e;
+    // g = Jᵀe, and JJᵀe = Σ cᵢ gᵢ.
+    delta[0] = t * et;
+    let jt = t * delta[0];
+    let (mut jr, mut jy) = (0.0f32, 0.0f32);
+    for ((out, r), s) in delta[1..].iter_mut().zip(dr).zip(ds) {
+        *out = r * er + s * ey;
+        jr += r * *out;
+        jy += s * *out;
+    }
+    let numerator = er * jr + ey * jy + et * jt;
+    let denominator = jr * jr + jy * jy + jt * jt;
+    let alpha = if denominator > f32::MIN_POSITIVE && denominator.is_finite() {
+        numerator / denominator
+    } else {
+        0.0
+    };
+    for out in delta.iter_mut() {
+        *out *= alpha;
     }
 }
 
@@ -153,6 +429,109 @@ mod tests {
                     "case {i}, column {k}"
                 );
             }
+        }
+    }
+
+    /// The fixed-size kernel's closed-form steps against the general ones (the 3×3 solve on the
+    /// 3-D columns), for both methods, plain and column-normalized, and its stuck test.
+    #[test]
+    fn planar_steps_match_the_general_steps() {
+        use crate::solver::{Kernel, Progress, is_stuck};
+        use crate::{damped_least_squares_step, jacobian_transpose_step};
+
+        let mut arm = Chain::arm([1.0, 0.8, 0.6]);
+        let shape = YawPitch::detect(&arm).expect("the arm has the yaw-pitch shape");
+        let settings = SolverSettings {
+            max_angle_step: f32::INFINITY,
+            ..SolverSettings::default()
+        };
+        let mut seed = 7u32;
+        let mut random = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+        };
+        let mut columns = [Vec3::ZERO; 4];
+        for case in 0..2_000 {
+            let angles = [0; 4].map(|_| random() * 3.1);
+            let e = Vec3::new(random(), random(), random()) * 0.5;
+            let lambda = [0.0, 0.01, 0.1, 1.0][case % 4];
+            arm.set_angles(&angles);
+            for (dls, scaled) in [(true, false), (true, true), (false, false), (false, true)] {
+                let mut planar = Planar::<4>::new(&shape, &arm, dls);
+                let effector = planar.evaluate();
+                let general_effector = shape.evaluate(&arm, &mut columns);
+                assert!((effector - general_effector).length() < 1e-6, "case {case}");
+                let mut progress = Progress::new(lambda, true);
+                progress.scaled = scaled;
+                planar.step(e, &settings, &progress);
+                // The general step on the same columns, normalized when `scaled`.
+                let scales = columns.map(|c| if scaled { 1.0 / c.length() } else { 1.0 });
+                let effective: Vec<Vec3> =
+                    columns.iter().zip(scales).map(|(c, s)| *c * s).collect();
+                let mut delta = [0.0; 4];
+                if dls {
+                    damped_least_squares_step(&effective, e, lambda, &mut delta);
+                } else {
+                    jacobian_transpose_step(&effective, e, &mut delta);
+                }
+                // The same step in f64: the general f32 step is itself rounded, badly so near a
+                // singular pose, so both are held to the exact one.
+                let exact = exact_step(&effective, e, lambda, dls);
+                for k in 0..4 {
+                    let turn = exact[k] * f64::from(scales[k]);
+                    let exact = f64::from(angles[k]) + turn;
+                    let gap = |angle: f32| {
+                        let d = (f64::from(angle) - exact).rem_euclid(std::f64::consts::TAU);
+                        d.min(std::f64::consts::TAU - d)
+                    };
+                    let general = gap(wrap_angle(angles[k] + delta[k] * scales[k]));
+                    let got = gap(planar.angles[k]);
+                    assert!(
+                        got <= 2.0 * general + 1e-5 * (1.0 + turn.abs()),
+                        "case {case}, dls {dls}, scaled {scaled}, joint {k}: off by {got:e}, \
+                         the general step by {general:e}, the turn {turn}"
+                    );
+                }
+                for ratio in [1e-4, 1e-2, 0.5] {
+                    let planar = Planar::<4>::new(&shape, &arm, dls);
+                    let mut planar = planar;
+                    planar.evaluate();
+                    let general = is_stuck(&columns, e, ratio);
+                    // Equal but where the test sits on its boundary (to rounding).
+                    let (g, n) = columns.iter().fold((0.0f32, 0.0f32), |(g, n), c| {
+                        (g + c.dot(e).powi(2), n + c.length_squared())
+                    });
+                    let margin = (g - ratio * n * e.length_squared()).abs();
+                    if margin > 1e-4 * g.max(1e-12) {
+                        assert_eq!(planar.is_stuck(e, ratio), general, "case {case}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// DLS (with the step's floor on `λ²`) or the transpose step, in f64.
+    fn exact_step(columns: &[Vec3], e: Vec3, lambda: f32, dls: bool) -> Vec<f64> {
+        use nalgebra::{Matrix3, Vector3};
+        let c: Vec<Vector3<f64>> = columns
+            .iter()
+            .map(|c| Vector3::new(c.x, c.y, c.z).cast())
+            .collect();
+        let e = Vector3::new(e.x, e.y, e.z).cast::<f64>();
+        let jjt: Matrix3<f64> = c.iter().map(|c| c * c.transpose()).sum();
+        if dls {
+            let floor = f64::from(crate::DAMPING_FLOOR) * jjt.trace() / 3.0;
+            let lambda2 = f64::from(lambda * lambda).max(floor);
+            let y = (jjt + Matrix3::identity() * lambda2)
+                .try_inverse()
+                .expect("damped, so invertible")
+                * e;
+            c.iter().map(|c| c.dot(&y)).collect()
+        } else {
+            let g: Vec<f64> = c.iter().map(|c| c.dot(&e)).collect();
+            let jjte = jjt * e;
+            let alpha = e.dot(&jjte) / jjte.norm_squared();
+            g.iter().map(|g| g * alpha).collect()
         }
     }
 
