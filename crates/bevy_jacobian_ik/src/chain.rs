@@ -218,6 +218,7 @@ impl IkChain {
         // The hand frame, composed from the rotations (entities on a chain have unit scale).
         let mut tip_rotation = transform.rotation;
         let mut depth = 0;
+        // Each entity is looked up once: the walk hands the first joint's row to the loop below.
         let mut node = loop {
             depth += 1;
             if depth > MAX_DEPTH {
@@ -226,11 +227,12 @@ impl IkChain {
             let Some(current) = parent.map(ChildOf::parent) else {
                 return Err(ChainProblem::NoJoints(effector));
             };
-            let Ok((transform, next, joint, children, is_effector)) = hierarchy.get(current) else {
+            let Ok(row) = hierarchy.get(current) else {
                 return Err(ChainProblem::NoJoints(effector));
             };
+            let (transform, next, joint, children, is_effector) = row;
             if joint.is_some() {
-                break Some(current);
+                break Some((current, row));
             }
             self.may_share |= may_join(children, is_effector);
             tip = transform.compute_affine() * tip;
@@ -247,12 +249,13 @@ impl IkChain {
 
         // The joints, collected tip first.
         let limit = max_joints.map_or(usize::MAX, |m| m as usize);
-        while let Some(current) = node {
-            if self.joints.len() >= limit {
-                break;
-            }
-            let Ok((transform, next, Some(joint), children, is_effector)) = hierarchy.get(current)
-            else {
+        // The chain's parent: the entity above the top joint (already looked up, when the walk
+        // ended on an entity without a joint), or none.
+        let mut above = None;
+        while let Some((current, row)) = node {
+            let (transform, next, joint, children, is_effector) = row;
+            let Some(joint) = joint.filter(|_| self.joints.len() < limit) else {
+                above = Some((current, row));
                 break;
             };
             self.may_share |= may_join(children, is_effector);
@@ -263,13 +266,20 @@ impl IkChain {
             self.chain
                 .joints
                 .push(joint.to_solver(transform.translation));
-            node = next.map(ChildOf::parent);
+            node = match next.map(ChildOf::parent) {
+                // An ancestor without a transform (or a dangling parent) ends the chain.
+                Some(parent) => hierarchy.get(parent).ok().map(|row| (parent, row)),
+                None => None,
+            };
         }
         self.joints.reverse();
         self.chain.joints.reverse();
 
-        let parent_to_world = match node {
-            Some(parent) => world_affine(hierarchy, parent)?,
+        let parent_to_world = match above {
+            Some((_, (transform, next, ..))) => match next.map(ChildOf::parent) {
+                Some(up) => world_affine(hierarchy, up)? * transform.compute_affine(),
+                None => transform.compute_affine(),
+            },
             None => Affine3A::IDENTITY,
         };
         if !self.parent_cached || parent_to_world != self.parent_to_world {

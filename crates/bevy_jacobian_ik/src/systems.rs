@@ -1,6 +1,7 @@
 //! The solver systems: gather the chains and targets, solve, write the joints back.
 
 use bevy::ecs::entity::EntityHashMap;
+use bevy::math::Affine3A;
 use bevy::prelude::*;
 
 use crate::chain::{ChainProblem, Hierarchy, world_affine};
@@ -9,10 +10,20 @@ use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint
 /// Which target each effector reaches for this step, and how many name it.
 #[derive(Default)]
 pub(crate) struct TargetClaims {
-    /// Per effector: the target used (the lowest entity), its rotation weight, how many name it.
-    claims: EntityHashMap<(Entity, f32, u32)>,
+    /// Per effector: the target used (the lowest entity), how many name it.
+    claims: EntityHashMap<(Claim, u32)>,
     /// Targets already warned about for naming an entity that is not an effector.
     warned_dangling: EntityHashMap<Entity>,
+}
+
+/// A target as read in the pass over all targets (in storage order, so its `Transform` is read
+/// there rather than looked up again per chain).
+#[derive(Clone, Copy)]
+struct Claim {
+    target: Entity,
+    rotation_weight: f32,
+    local: Affine3A,
+    parent: Option<Entity>,
 }
 
 /// Gathers each chain from the hierarchy and its target's position, all from fresh `Transform`s.
@@ -24,7 +35,7 @@ pub(crate) fn prepare_chains(
         &mut IkChain,
         &mut IkReport,
     )>,
-    targets: Query<(Entity, &IkTarget)>,
+    targets: Query<(Entity, &IkTarget, &Transform, Option<&ChildOf>)>,
     hierarchy: Hierarchy,
     mut claims: Local<TargetClaims>,
 ) {
@@ -33,8 +44,8 @@ pub(crate) fn prepare_chains(
         warned_dangling,
     } = &mut *claims;
     claims.clear();
-    for (target, claim) in &targets {
-        let (effector, rotation_weight) = (&claim.effector, claim.rotation_weight);
+    for (target, named, transform, parent) in &targets {
+        let effector = &named.effector;
         if !effectors.contains(*effector) {
             if warned_dangling.insert(target, *effector) != Some(*effector) {
                 warn!(
@@ -45,16 +56,21 @@ pub(crate) fn prepare_chains(
             continue;
         }
         warned_dangling.remove(&target);
+        let claim = Claim {
+            target,
+            rotation_weight: named.rotation_weight,
+            local: transform.compute_affine(),
+            parent: parent.map(ChildOf::parent),
+        };
         claims
             .entry(*effector)
-            .and_modify(|(used, weight, count)| {
-                if target < *used {
-                    *used = target;
-                    *weight = rotation_weight;
+            .and_modify(|(used, count)| {
+                if target < used.target {
+                    *used = claim;
                 }
                 *count += 1;
             })
-            .or_insert((target, rotation_weight, 1));
+            .or_insert((claim, 1));
     }
     // Forget targets that are gone, so churn leaves nothing behind.
     if !warned_dangling.is_empty() {
@@ -77,12 +93,16 @@ pub(crate) fn prepare_chains(
                 .rebuild(&hierarchy, effector, settings.max_joints)
                 .and_then(|()| {
                     report.joints = chain.joints.len() as u32;
-                    let Some(&(target, rotation_weight, count)) = claims.get(&effector) else {
+                    let Some(&(claim, count)) = claims.get(&effector) else {
                         return Ok(None);
                     };
-                    let world = world_affine(&hierarchy, target)?;
+                    let world = match claim.parent {
+                        Some(parent) => world_affine(&hierarchy, parent)? * claim.local,
+                        None => claim.local,
+                    };
+                    let target = claim.target;
                     let target_world = Vec3::from(world.translation);
-                    chain.rotation_weight = rotation_weight;
+                    chain.rotation_weight = claim.rotation_weight;
                     if chain.rotation_weight != 0.0 {
                         let (_, rotation, _) = world.to_scale_rotation_translation();
                         chain.target_rotation = Some(rotation);
@@ -154,7 +174,10 @@ pub(crate) fn solve_chains(
             chain.solver.settings = settings.to_solver();
             match chain.solver.solve(&mut chain.chain, target) {
                 Ok(solve) => {
-                    chain.solved = true;
+                    // A solve that took no iteration left the angles as they were read: there
+                    // is nothing to write back (most steps of a tracking arm at a loose
+                    // tolerance).
+                    chain.solved = solve.iterations > 0;
                     report.status = solve.stop.into();
                     report.iterations = solve.iterations;
                     report.rotation_error = f32::NAN;

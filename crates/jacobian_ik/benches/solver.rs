@@ -116,14 +116,22 @@ fn bench_chain(c: &mut Criterion, name: &str, chain: Chain, rng: &mut Lcg) {
     }
     // One iteration as the solver runs it (with its fast path for yaw-pitch chains such as the
     // arm): a solve capped at one iteration, from a start far from the target.
-    group.bench_function("dls_solver_iteration", |b| {
-        let mut working = chain.clone();
-        let mut one = Solver::new(SolverSettings::damped_least_squares(0.1).with_max_iterations(1));
-        b.iter(|| {
-            working.set_angles(&cases[0].0);
-            black_box(one.solve(&mut working, black_box(cases[0].1)).ok())
-        })
-    });
+    // The same capped at five: (five − one) / 4 is what one more iteration costs inside the
+    // solver, its per-solve set-up taken out. Tolerance 0, so neither stops early.
+    for (label, iterations) in [("dls_solver_iteration", 1), ("dls_solver_5_iterations", 5)] {
+        group.bench_function(label, |b| {
+            let mut working = chain.clone();
+            let mut capped = Solver::new(
+                SolverSettings::damped_least_squares(0.1)
+                    .with_tolerance(0.0)
+                    .with_max_iterations(iterations),
+            );
+            b.iter(|| {
+                working.set_angles(&cases[0].0);
+                black_box(capped.solve(&mut working, black_box(cases[0].1)).ok())
+            })
+        });
+    }
     let reach = chain.reach();
     let mut solver = Solver::new(
         SolverSettings::damped_least_squares(0.1)
