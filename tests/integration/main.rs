@@ -6,6 +6,7 @@
 mod bad_input;
 mod common;
 mod fixed_schedule;
+mod kept_chains;
 mod model;
 mod reaching;
 mod render;

@@ -29,8 +29,8 @@ fn may_join(children: Option<&Children>, effector: bool) -> bool {
     effector || children.is_some_and(|c| c.len() >= 2)
 }
 
-/// The solver's view of one chain, rebuilt from the hierarchy every step; on every
-/// [`IkEffector`](crate::IkEffector).
+/// The solver's view of one chain, built from the hierarchy and rebuilt whenever something it
+/// is built from changes; on every [`IkEffector`](crate::IkEffector).
 ///
 /// It is public so that games and tools can read what the solver saw: the joint entities, the
 /// [`Chain`] in the space of the chain's parent, and the frame that maps that space to the world.
@@ -85,6 +85,27 @@ pub struct IkChain {
     /// Some entity on the path could be where another chain joins this one (see `rebuild`).
     #[reflect(ignore)]
     pub(crate) may_share: bool,
+    /// The structure generation the chain was last built in, if that build succeeded (see
+    /// `structure`): while it is current, the chain is not rebuilt.
+    #[reflect(ignore)]
+    pub(crate) built: Option<u64>,
+    /// The effector's `Transform` at that build.
+    #[reflect(ignore)]
+    pub(crate) tip_seen: Transform,
+    /// The effector hangs directly on the last joint (nothing in between whose `Transform`
+    /// could change unseen); only such chains are kept between steps.
+    #[reflect(ignore)]
+    pub(crate) direct: bool,
+    /// The entity above the top joint, whose world transform places the chain.
+    #[reflect(ignore)]
+    pub(crate) above: Option<Entity>,
+    /// Where the last solve left the effector (chain parent space), while the chain is kept and
+    /// its angles are the ones that solve wrote.
+    #[reflect(ignore)]
+    pub(crate) effector_local: Option<Vec3>,
+    /// The chain's base and reach ([`Chain::base`], [`Chain::reach`]) at its last build.
+    #[reflect(ignore)]
+    pub(crate) base_reach: (Vec3, f32),
 }
 
 impl IkChain {
@@ -194,6 +215,18 @@ pub(crate) fn world_affine(
     Err(ChainProblem::Cycle(entity))
 }
 
+/// The world transform of the entity above a chain's top joint, from its `Transform` and parent.
+fn above_to_world(
+    hierarchy: &Hierarchy,
+    transform: &Transform,
+    parent: Option<&ChildOf>,
+) -> Result<Affine3A, ChainProblem> {
+    Ok(match parent.map(ChildOf::parent) {
+        Some(up) => world_affine(hierarchy, up)? * transform.compute_affine(),
+        None => transform.compute_affine(),
+    })
+}
+
 impl IkChain {
     /// Rebuilds the chain ending at `effector` from the hierarchy, reusing this chain's buffers.
     pub(crate) fn rebuild(
@@ -218,6 +251,7 @@ impl IkChain {
         // The hand frame, composed from the rotations (entities on a chain have unit scale).
         let mut tip_rotation = transform.rotation;
         let mut depth = 0;
+        self.direct = true;
         // Each entity is looked up once: the walk hands the first joint's row to the loop below.
         let mut node = loop {
             depth += 1;
@@ -235,6 +269,7 @@ impl IkChain {
                 break Some((current, row));
             }
             self.may_share |= may_join(children, is_effector);
+            self.direct = false;
             tip = transform.compute_affine() * tip;
             tip_rotation = transform.rotation * tip_rotation;
             parent = next;
@@ -274,14 +309,32 @@ impl IkChain {
         }
         self.joints.reverse();
         self.chain.joints.reverse();
+        self.effector_local = None;
+        self.base_reach = (self.chain.base(), self.chain.reach());
 
+        self.above = above.map(|(entity, _)| entity);
         let parent_to_world = match above {
-            Some((_, (transform, next, ..))) => match next.map(ChildOf::parent) {
-                Some(up) => world_affine(hierarchy, up)? * transform.compute_affine(),
-                None => transform.compute_affine(),
-            },
+            Some((_, (transform, next, ..))) => above_to_world(hierarchy, transform, next)?,
             None => Affine3A::IDENTITY,
         };
+        self.set_parent_to_world(parent_to_world);
+        Ok(())
+    }
+
+    /// For a chain kept from an earlier step: only the world transform above it, composed fresh
+    /// (the same way as in [`rebuild`](Self::rebuild), to the bit).
+    pub(crate) fn refresh_parent(&mut self, hierarchy: &Hierarchy) -> Result<(), ChainProblem> {
+        let parent_to_world = match self.above.map(|above| hierarchy.get(above)) {
+            Some(Ok((transform, next, ..))) => above_to_world(hierarchy, transform, next)?,
+            // Gone since (a despawn also removes the top joint's `ChildOf`, which rebuilds the
+            // chain next step).
+            Some(Err(_)) | None => Affine3A::IDENTITY,
+        };
+        self.set_parent_to_world(parent_to_world);
+        Ok(())
+    }
+
+    fn set_parent_to_world(&mut self, parent_to_world: Affine3A) {
         if !self.parent_cached || parent_to_world != self.parent_to_world {
             // The parent moved (or this is the first step): its inverse and scale anew. Most
             // chains stand still in the world, so this is skipped on most steps.
@@ -294,6 +347,5 @@ impl IkChain {
             self.uniform_scale = uniform.then_some(scales[0]);
             self.parent_cached = true;
         }
-        Ok(())
     }
 }

@@ -32,7 +32,7 @@ use crate::IkChain;
 /// ```
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq)]
-#[require(Transform, JointPose)]
+#[require(Transform, JointPose, crate::structure::JointSeen)]
 #[component(on_add = capture_rest_pose)]
 pub struct Joint {
     /// Unit rotation axis in the bone's rest frame.
@@ -173,8 +173,9 @@ impl Default for JointPose {
 /// [`max_joints`](Self::max_joints). Entities without a `Joint` between the effector and the
 /// first joint are part of the last bone; one between two joints ends the chain.
 ///
-/// The chain is rebuilt from the hierarchy every step, so bones can be re-parented, lengthened or
-/// removed at run time.
+/// The chain follows the hierarchy: bones can be re-parented, lengthened or removed, joints added
+/// or changed at run time. The plugin notices such edits and rebuilds the chain in the next step;
+/// a chain nothing touched is kept from the step before (its angles are the ones it wrote).
 ///
 /// **Several effectors on one skeleton**: when the chains of effectors that have targets share
 /// joints (two arms on one torso, with `max_joints` reaching down into the torso), they are solved

@@ -225,6 +225,7 @@ pub(crate) fn solve_groups(
                         joint.angle = group.skeleton.joints[group.index[entity]].angle;
                     }
                     chain.solved = true;
+                    chain.effector_local = None;
                     chain.warned = None;
                     let error = group.solver.errors()[k];
                     let goal = &group.goals[k];

@@ -11,6 +11,7 @@ mod interpolation;
 mod rig;
 #[cfg(feature = "gltf")]
 mod skinning;
+mod structure;
 mod systems;
 
 use bevy::app::RunFixedMainLoopSystems;
@@ -117,6 +118,7 @@ impl Plugin for IkPlugin {
             .register_type::<IkInterpolation>()
             .init_resource::<IkInterpolation>()
             .init_resource::<groups::IkGroups>()
+            .add_plugins(structure::build)
             .configure_sets(
                 self.schedule,
                 (
@@ -132,7 +134,11 @@ impl Plugin for IkPlugin {
             .add_systems(
                 self.schedule,
                 (
-                    (systems::prepare_chains, groups::group_chains)
+                    (
+                        structure::watch_joints,
+                        systems::prepare_chains,
+                        groups::group_chains,
+                    )
                         .chain()
                         .in_set(IkSystems::Prepare),
                     (systems::solve_chains, groups::solve_groups)

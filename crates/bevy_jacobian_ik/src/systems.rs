@@ -4,7 +4,10 @@ use bevy::ecs::entity::EntityHashMap;
 use bevy::math::Affine3A;
 use bevy::prelude::*;
 
+use bevy::ecs::system::SystemChangeTick;
+
 use crate::chain::{ChainProblem, Hierarchy, world_affine};
+use crate::structure::IkStructure;
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointPose};
 
 /// Which target each effector reaches for this step, and how many name it.
@@ -26,19 +29,27 @@ struct Claim {
     parent: Option<Entity>,
 }
 
-/// Gathers each chain from the hierarchy and its target's position, all from fresh `Transform`s.
+/// What `prepare_chains` reads and writes on each effector.
+type Effectors = (
+    Entity,
+    Ref<'static, IkEffector>,
+    &'static Transform,
+    &'static IkSettings,
+    &'static mut IkChain,
+    &'static mut IkReport,
+);
+
+/// Gathers each chain (rebuilt from the hierarchy's `Transform`s when something it is built from
+/// changed, else kept from the last step; see `structure`) and its target's position, the world
+/// above the chain and the target composed fresh from `Transform`s.
 pub(crate) fn prepare_chains(
-    mut effectors: Query<(
-        Entity,
-        &IkEffector,
-        &IkSettings,
-        &mut IkChain,
-        &mut IkReport,
-    )>,
+    mut effectors: Query<Effectors>,
     targets: Query<(Entity, &IkTarget, &Transform, Option<&ChildOf>)>,
     hierarchy: Hierarchy,
+    structure: Res<IkStructure>,
     mut claims: Local<TargetClaims>,
 ) {
+    let generation = structure.generation;
     let TargetClaims {
         claims,
         warned_dangling,
@@ -78,9 +89,8 @@ pub(crate) fn prepare_chains(
     }
 
     let claims = &*claims;
-    effectors
-        .par_iter_mut()
-        .for_each(|(effector, settings, config, mut chain, mut report)| {
+    effectors.par_iter_mut().for_each(
+        |(effector, settings, tip, config, mut chain, mut report)| {
             let chain = &mut *chain;
             chain.target_local = None;
             chain.target_world = None;
@@ -89,32 +99,47 @@ pub(crate) fn prepare_chains(
             chain.solved = false;
             report.steps += 1;
             // `Ok(Some(used))`: several targets name this effector, `used` is the one taken.
-            let result = chain
-                .rebuild(&hierarchy, effector, settings.max_joints)
-                .and_then(|()| {
-                    report.joints = chain.joints.len() as u32;
-                    let Some(&(claim, count)) = claims.get(&effector) else {
-                        return Ok(None);
-                    };
-                    let world = match claim.parent {
-                        Some(parent) => world_affine(&hierarchy, parent)? * claim.local,
-                        None => claim.local,
-                    };
-                    let target = claim.target;
-                    let target_world = Vec3::from(world.translation);
-                    chain.rotation_weight = claim.rotation_weight;
-                    if chain.rotation_weight != 0.0 {
-                        let (_, rotation, _) = world.to_scale_rotation_translation();
-                        chain.target_rotation = Some(rotation);
-                    }
-                    let inverse = chain.world_to_parent;
-                    if !inverse.is_finite() {
-                        return Err(ChainProblem::SingularParent(effector));
-                    }
-                    chain.target_world = Some(target_world);
-                    chain.target_local = Some(inverse.transform_point3(target_world));
-                    Ok((count > 1).then_some(target))
-                });
+            // Unchanged since the last build (see `structure`): the chain as it was, its angles
+            // those last solved and written; only the world above it is read again.
+            let kept = chain.built == Some(generation)
+                && chain.direct
+                && !settings.is_changed()
+                && chain.tip_seen == *tip;
+            let built = if kept {
+                chain.refresh_parent(&hierarchy)
+            } else {
+                chain.built = None;
+                chain
+                    .rebuild(&hierarchy, effector, settings.max_joints)
+                    .map(|()| {
+                        chain.built = Some(generation);
+                        chain.tip_seen = *tip;
+                    })
+            };
+            let result = built.and_then(|()| {
+                report.joints = chain.joints.len() as u32;
+                let Some(&(claim, count)) = claims.get(&effector) else {
+                    return Ok(None);
+                };
+                let world = match claim.parent {
+                    Some(parent) => world_affine(&hierarchy, parent)? * claim.local,
+                    None => claim.local,
+                };
+                let target = claim.target;
+                let target_world = Vec3::from(world.translation);
+                chain.rotation_weight = claim.rotation_weight;
+                if chain.rotation_weight != 0.0 {
+                    let (_, rotation, _) = world.to_scale_rotation_translation();
+                    chain.target_rotation = Some(rotation);
+                }
+                let inverse = chain.world_to_parent;
+                if !inverse.is_finite() {
+                    return Err(ChainProblem::SingularParent(effector));
+                }
+                chain.target_world = Some(target_world);
+                chain.target_local = Some(inverse.transform_point3(target_world));
+                Ok((count > 1).then_some(target))
+            });
             match result {
                 Err(problem) => {
                     warn_once(chain, problem);
@@ -146,7 +171,8 @@ pub(crate) fn prepare_chains(
             } else if chain.target_local.is_none() {
                 report.status = IkStatus::NoTarget;
             }
-        });
+        },
+    );
 }
 
 pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
@@ -171,9 +197,27 @@ pub(crate) fn solve_chains(
                 // Solved with the chains it shares joints with (`solve_groups`).
                 return;
             }
+            if let Some(effector) = chain.effector_local {
+                // Kept since a solve that left the effector here: if the target is still within
+                // tolerance of it (and within reach, where the solver would call it converged),
+                // a solve would end at once, Converged, having changed nothing.
+                let distance = effector.distance(target);
+                let (base, reach) = chain.base_reach;
+                if distance <= settings.tolerance && target.distance(base) <= reach {
+                    chain.solved = false;
+                    report.status = IkStatus::Converged;
+                    report.iterations = 0;
+                    report.rotation_error = f32::NAN;
+                    report.error = world_error(chain, distance);
+                    chain.warned = None;
+                    return;
+                }
+            }
             chain.solver.settings = settings.to_solver();
+            chain.effector_local = None;
             match chain.solver.solve(&mut chain.chain, target) {
                 Ok(solve) => {
+                    chain.effector_local = Some(solve.effector);
                     // A solve that took no iteration left the angles as they were read: there
                     // is nothing to write back (most steps of a tracking arm at a loose
                     // tolerance).
@@ -181,14 +225,7 @@ pub(crate) fn solve_chains(
                     report.status = solve.stop.into();
                     report.iterations = solve.iterations;
                     report.rotation_error = f32::NAN;
-                    // In world units: the chain's parent may be scaled. A uniform scale just
-                    // scales the distance; anything else needs the effector in the world.
-                    report.error = match chain.uniform_scale {
-                        Some(scale) => scale * solve.error,
-                        None => chain
-                            .target_world
-                            .map_or(f32::NAN, |t| chain.effector_world().distance(t)),
-                    };
+                    report.error = world_error(chain, solve.error);
                     chain.warned = None;
                 }
                 Err(error) => {
@@ -200,8 +237,25 @@ pub(crate) fn solve_chains(
         });
 }
 
+/// A solve's error (chain parent space) in world units: the chain's parent may be scaled. A
+/// uniform scale just scales the distance; anything else needs the effector in the world.
+fn world_error(chain: &IkChain, error: f32) -> f32 {
+    match chain.uniform_scale {
+        Some(scale) => scale * error,
+        None => chain
+            .target_world
+            .map_or(f32::NAN, |t| chain.effector_world().distance(t)),
+    }
+}
+
 /// Copies solved angles into the chains' [`Joint`]s.
-pub(crate) fn write_joint_angles(effectors: Query<&IkChain>, mut joints: Query<&mut Joint>) {
+pub(crate) fn write_joint_angles(
+    effectors: Query<&IkChain>,
+    mut joints: Query<&mut Joint>,
+    ticks: SystemChangeTick,
+    mut structure: ResMut<IkStructure>,
+) {
+    structure.note_angles_written(&ticks);
     for chain in &effectors {
         if !chain.solved {
             continue;

@@ -6,7 +6,9 @@
 
 use std::time::{Duration, Instant};
 
-use bevy::app::{ScheduleRunnerPlugin, TaskPoolOptions, TaskPoolPlugin};
+use bevy::app::{
+    ScheduleRunnerPlugin, TaskPoolOptions, TaskPoolPlugin, TaskPoolThreadAssignmentPolicy,
+};
 use bevy::ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use bevy::prelude::*;
 use bevy_jacobian_ik::prelude::*;
@@ -118,6 +120,27 @@ fn spawn_arms(world: &mut World, n: usize, contender: Contender) -> Vec<(Entity,
         .collect()
 }
 
+/// Task pools with `threads` compute threads. (`TaskPoolOptions::with_num_threads(2)` gives the
+/// IO and async-compute pools one thread each first and leaves compute a single one, so on two
+/// cores "two threads" would have run the parallel queries on one.) Nothing here uses the IO
+/// and async-compute pools, so they get no threads.
+fn compute_threads(threads: usize) -> TaskPoolOptions {
+    let pool = |n: usize| TaskPoolThreadAssignmentPolicy {
+        min_threads: n,
+        max_threads: n,
+        percent: 0.0,
+        on_thread_spawn: None,
+        on_thread_destroy: None,
+    };
+    TaskPoolOptions {
+        min_total_threads: threads,
+        max_total_threads: threads,
+        io: pool(0),
+        async_compute: pool(0),
+        compute: pool(threads),
+    }
+}
+
 #[derive(Clone, Copy)]
 struct Measurement {
     median: Duration,
@@ -129,7 +152,7 @@ fn measure(n: usize, contender: Contender, threads: usize, steps: usize) -> Meas
     app.add_plugins((
         MinimalPlugins
             .set(TaskPoolPlugin {
-                task_pool_options: TaskPoolOptions::with_num_threads(threads),
+                task_pool_options: compute_threads(threads),
             })
             .set(ScheduleRunnerPlugin::run_once()),
         TransformPlugin,

@@ -171,6 +171,10 @@ pub struct SolveReport {
     pub error: f32,
     /// Why it stopped.
     pub stop: StopReason,
+    /// Where the effector ended (world space, like the target): the position in the pose the
+    /// chain was left in, as the solve computed it, so a caller need not run forward
+    /// kinematics again.
+    pub effector: Vec3,
 }
 
 impl SolveReport {
@@ -354,6 +358,8 @@ struct Outcome {
     iterations: u32,
     initial_error: f32,
     error: f32,
+    /// The effector in the pose the kernel ended in (its frame).
+    effector: Vec3,
 }
 
 /// The joint-space side of a solve: where the angles live while it runs, how the effector and
@@ -567,6 +573,10 @@ impl Solver {
             initial_error: outcome.initial_error,
             error: outcome.error,
             stop: outcome.stop,
+            effector: match &yaw_pitch {
+                Some(f) => f.world_point(outcome.effector),
+                None => outcome.effector,
+            },
         })
     }
 }
@@ -596,6 +606,7 @@ fn run<K: Kernel>(
 ) -> Outcome {
     let mut initial_error = f32::NAN;
     let mut best_target_error = f32::INFINITY;
+    let (mut initial_effector, mut best_effector) = (Vec3::NAN, Vec3::NAN);
     let mut iterations = 0;
     let stop = loop {
         let effector = kernel.evaluate();
@@ -608,6 +619,7 @@ fn run<K: Kernel>(
         };
         if initial_error.is_nan() {
             initial_error = target_error;
+            initial_effector = effector;
         }
         let improved = error < progress.best_error * (1.0 - PROGRESS);
         if error < progress.best_error * (1.0 - 1e-4) - task.noise {
@@ -618,6 +630,7 @@ fn run<K: Kernel>(
         if error < progress.best_error {
             progress.best_error = error;
             best_target_error = target_error;
+            best_effector = effector;
             kernel.keep_best();
         }
         // Out of reach, the best any pose can do is `distance - reach` from the target;
@@ -694,18 +707,19 @@ fn run<K: Kernel>(
         kernel.step(e, settings, progress);
     };
     kernel.restore_best();
-    let mut error = best_target_error;
+    let (mut error, mut effector) = (best_target_error, best_effector);
     if error > initial_error {
         // Only possible out of reach, where the best pose for the goal can be a hair farther
         // from the target itself than the start was.
         kernel.restore_start();
-        error = initial_error;
+        (error, effector) = (initial_error, initial_effector);
     }
     Outcome {
         stop,
         iterations,
         initial_error,
         error,
+        effector,
     }
 }
 

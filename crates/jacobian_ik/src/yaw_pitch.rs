@@ -72,6 +72,12 @@ impl YawPitch {
         !chain.joints.iter().any(|j| big(j.angle))
     }
 
+    /// A point in the chain's frame in the world.
+    #[inline]
+    pub(crate) fn world_point(&self, local: Vec3) -> Vec3 {
+        self.rotation * local + self.pivot
+    }
+
     /// A world point in the chain's frame.
     #[inline]
     pub(crate) fn local_point(&self, world: Vec3) -> Vec3 {

@@ -43,11 +43,17 @@ fn run(method: Method, cases: usize, seed: u64) -> Stats {
         let start = rng.angles::<4>();
         arm.set_angles(&start);
         let report = solver.solve(&mut arm, target).expect("finite input");
-        let distance = arm.effector_position().distance(target);
+        let effector = arm.effector_position();
+        let distance = effector.distance(target);
         assert!(
             (distance - report.error).abs() <= 1e-5,
             "case {case}: the report says {} but the pose is {distance} away",
             report.error
+        );
+        assert!(
+            report.effector.distance(effector) <= 1e-5,
+            "case {case}: the report puts the effector at {}, the pose at {effector}",
+            report.effector
         );
         if report.converged() {
             stats.converged += 1;
@@ -130,6 +136,7 @@ fn unreachable_target_ends_stretched_toward_it() {
         );
         let effector = arm.effector_position();
         assert!(effector.is_finite());
+        assert!(report.effector.distance(effector) <= 1e-5, "{report:?}");
         // Stretched: the effector is a full reach from the base, on the line to the target.
         assert!(
             (effector.length() - 2.4).abs() < 1e-3,

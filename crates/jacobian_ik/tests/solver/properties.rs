@@ -137,7 +137,7 @@ fn cases() -> u32 {
 }
 
 /// Checks one solve's outcome: finite, within limits, never worse than the start, and a report
-/// that matches the pose.
+/// (error and effector) that matches the pose.
 fn check(
     chain: &Chain,
     target: Vec3,
@@ -168,6 +168,13 @@ fn check(
         (distance - report.error).abs() <= 1e-4 * (1.0 + distance),
         "report {} but the pose is {distance} away",
         report.error
+    );
+    // The reported effector is the pose's (to rounding of the chain's size and position).
+    let scale = 1.0 + effector.abs().max_element() + chain.reach();
+    prop_assert!(
+        report.effector.distance(effector) <= 1e-4 * scale,
+        "reported effector {} but the pose has it at {effector}",
+        report.effector
     );
     if report.stop == StopReason::Converged {
         prop_assert!(report.error <= settings.tolerance);

@@ -1,0 +1,126 @@
+//! Knowing when a chain's structure may have changed, so that unchanged chains are not rebuilt
+//! from the hierarchy every step.
+//!
+//! A chain is built from its joints (their [`Joint`] components and `Transform` translations),
+//! its effector (its `Transform`, its [`IkEffector`]) and the `ChildOf` links between them. The
+//! plugin itself writes joint angles and joint rotations every step; anything else that touches
+//! those, it must notice:
+//! - hierarchy edits: observers on `ChildOf` links made or removed where a joint or an effector
+//!   is involved, on [`Joint`]s removed and on [`IkEffector`]s inserted or removed (despawns
+//!   included);
+//! - a [`Joint`] changed, or inserted again, by anyone but the plugin: its change tick against
+//!   the tick at which the plugin last wrote angles (a new joint is seen below: it has not been
+//!   looked at yet);
+//! - a joint's translation (its bone) changed: compared by value with the one seen last step
+//!   (ticks cannot tell, since the plugin writes the rotation of the same `Transform`);
+//! - the effector's own `Transform` and `IkEffector`: checked per chain, where they are read
+//!   anyway.
+//!
+//! Any of the first three bumps [`IkStructure::generation`], and every chain is rebuilt that step
+//! (a cheap, conservative rule: such edits are rare next to the steps in between). The world
+//! transform above a chain is not part of its structure: it is composed fresh every step.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use bevy::ecs::change_detection::Tick;
+use bevy::ecs::system::SystemChangeTick;
+use bevy::prelude::*;
+
+use crate::{IkEffector, Joint};
+
+/// Counts the edits after which every chain is rebuilt (see the module docs).
+#[derive(Resource, Default, Debug)]
+pub(crate) struct IkStructure {
+    pub(crate) generation: u64,
+    /// The tick of the plugin's last write of joint angles.
+    angles_written: Tick,
+}
+
+impl IkStructure {
+    /// Notes the tick of this step's angle write-back (the writing system's own tick, which is
+    /// what the joints it changed carry; see [`watch_joints`]).
+    pub(crate) fn note_angles_written(&mut self, ticks: &SystemChangeTick) {
+        self.angles_written = ticks.this_run();
+    }
+}
+
+/// A joint's translation as the plugin last saw it (on every [`Joint`]).
+#[derive(Component, Debug, Clone, Copy)]
+pub(crate) struct JointSeen {
+    offset: Vec3,
+}
+
+impl Default for JointSeen {
+    fn default() -> Self {
+        // Never equal to a translation: the first look counts as a change.
+        Self { offset: Vec3::NAN }
+    }
+}
+
+/// Bumps the generation when a joint was changed by someone else or its bone changed length.
+pub(crate) fn watch_joints(
+    // A translation can only change with the `Transform`'s tick: joints whose `Joint` and
+    // `Transform` are both untouched are skipped on their ticks alone.
+    mut joints: Query<(Ref<Joint>, &Transform, &mut JointSeen), Touched>,
+    mut structure: ResMut<IkStructure>,
+) {
+    let written = structure.angles_written;
+    let changed = AtomicBool::new(false);
+    joints
+        .par_iter_mut()
+        .for_each(|(joint, transform, mut seen)| {
+            let foreign = joint.is_changed() && joint.last_changed() != written;
+            // (A NaN never equals itself: a broken translation counts as a change whenever it
+            // is looked at; the solver then reports it.)
+            let moved = seen.offset != transform.translation;
+            if moved {
+                seen.offset = transform.translation;
+            }
+            if foreign || moved {
+                changed.store(true, Ordering::Relaxed);
+            }
+        });
+    if changed.into_inner() {
+        structure.generation += 1;
+    }
+}
+
+/// Joints whose `Joint` or `Transform` changed since the last look.
+type Touched = Or<(Changed<Joint>, Changed<Transform>)>;
+
+/// Whether `entity` is a joint or an effector.
+type Marked<'w, 's> = Query<'w, 's, (), Or<(With<Joint>, With<IkEffector>)>>;
+
+/// A `ChildOf` link was made ([`Insert`]) or is about to go ([`Remove`], the component still
+/// there to read): it matters when it involves a joint or an effector, as child or parent.
+pub(crate) fn on_link<E: EntityEvent>(
+    event: On<E, ChildOf>,
+    links: Query<&ChildOf>,
+    marked: Marked,
+    mut structure: ResMut<IkStructure>,
+) {
+    let entity = event.event_target();
+    let parent = links.get(entity).ok().map(ChildOf::parent);
+    if marked.contains(entity) || parent.is_some_and(|p| marked.contains(p)) {
+        structure.generation += 1;
+    }
+}
+
+/// A joint is about to be removed, or an effector inserted or removed (`E` is [`Insert`] or
+/// [`Remove`], `C` is [`Joint`] or [`IkEffector`]).
+pub(crate) fn on_marker<E: EntityEvent, C: Component>(
+    _event: On<E, C>,
+    mut structure: ResMut<IkStructure>,
+) {
+    structure.generation += 1;
+}
+
+/// Registers the resource and the observers.
+pub(crate) fn build(app: &mut App) {
+    app.init_resource::<IkStructure>()
+        .add_observer(on_link::<Insert>)
+        .add_observer(on_link::<Remove>)
+        .add_observer(on_marker::<Remove, Joint>)
+        .add_observer(on_marker::<Insert, IkEffector>)
+        .add_observer(on_marker::<Remove, IkEffector>);
+}
