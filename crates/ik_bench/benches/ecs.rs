@@ -220,14 +220,14 @@ fn main() {
         std::thread::available_parallelism().map_or(1, usize::from)
     );
     println!(
-        "\n| arms | solver | threads | median per fixed step | arms within tolerance | time vs ours (2 threads) |\n|---|---|---|---|---|---|"
+        "\n| arms | solver | threads | median per fixed step | arms within tolerance | time vs the peer |\n|---|---|---|---|---|---|"
     );
     for n in [1_000, 10_000] {
-        let ours_multi = measure(n, Contender::Ours, 2, steps);
+        let peer = measure(n, Contender::Peer, 1, steps);
         for (contender, threads, m) in [
             (Contender::Ours, 1, measure(n, Contender::Ours, 1, steps)),
-            (Contender::Ours, 2, ours_multi),
-            (Contender::Peer, 1, measure(n, Contender::Peer, 1, steps)),
+            (Contender::Ours, 2, measure(n, Contender::Ours, 2, steps)),
+            (Contender::Peer, 1, peer),
         ] {
             let name = match contender {
                 Contender::Ours => "bevy_jacobian_ik (DLS, 10 it/step)",
@@ -237,7 +237,7 @@ fn main() {
                 "| {n} | {name} | {threads} | {} | {:.1} % | {:.2}× |",
                 pretty(m.median),
                 100.0 * m.within_tolerance,
-                m.median.as_secs_f64() / ours_multi.median.as_secs_f64()
+                m.median.as_secs_f64() / peer.median.as_secs_f64()
             );
         }
     }
