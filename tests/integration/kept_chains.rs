@@ -262,3 +262,46 @@ fn a_target_just_out_of_reach_is_unreachable_even_next_to_the_effector() {
     }
     assert!(checked > 0, "no case was stretched close enough to test");
 }
+
+#[test]
+fn a_target_pointed_at_another_effector_is_followed_by_that_one() {
+    let target = Vec3::new(0.9, 1.1, 0.6);
+    let (mut app, first, goal) = converged_arm(target);
+    let settings = IkSettings {
+        tolerance: TOLERANCE,
+        ..default()
+    };
+    let second = spawn_arm(app.world_mut(), Vec3::new(0.5, 0.0, 0.0), settings);
+    fixed_steps(&mut app, 3);
+    assert_eq!(
+        report(app.world(), second.effector).status,
+        IkStatus::NoTarget
+    );
+    // Point the existing target at the second arm (a change of `IkTarget`, not a new one).
+    app.world_mut().get_mut::<IkTarget>(goal).unwrap().effector = second.effector;
+    fixed_steps(&mut app, 8);
+    assert_eq!(
+        report(app.world(), first.effector).status,
+        IkStatus::NoTarget
+    );
+    assert_reached(&app, &second, target, "the second arm");
+}
+
+#[test]
+fn a_target_component_removed_from_its_entity_stops_the_chain() {
+    let (mut app, arm, goal) = converged_arm(Vec3::new(0.9, 1.1, 0.6));
+    // The entity stays (and moves on), but it is no longer a target.
+    app.world_mut().entity_mut(goal).remove::<IkTarget>();
+    app.world_mut()
+        .get_mut::<Transform>(goal)
+        .unwrap()
+        .translation = Vec3::new(-1.0, 0.5, 0.5);
+    let angles = crate::common::angles(app.world(), &arm);
+    fixed_steps(&mut app, 3);
+    assert_eq!(report(app.world(), arm.effector).status, IkStatus::NoTarget);
+    assert_eq!(
+        crate::common::angles(app.world(), &arm),
+        angles,
+        "the arm followed"
+    );
+}

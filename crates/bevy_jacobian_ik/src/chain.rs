@@ -106,6 +106,9 @@ pub struct IkChain {
     /// The chain's base and reach ([`Chain::base`], [`Chain::reach`]) at its last build.
     #[reflect(ignore)]
     pub(crate) base_reach: (Vec3, f32),
+    /// The target this effector reaches for, as last worked out (see `TargetClaims`).
+    #[reflect(ignore)]
+    pub(crate) claim: Option<crate::systems::Claim>,
 }
 
 impl IkChain {
@@ -215,8 +218,9 @@ pub(crate) fn world_affine(
     Err(ChainProblem::Cycle(entity))
 }
 
-/// The world transform of the entity above a chain's top joint, from its `Transform` and parent.
-fn above_to_world(
+/// The world transform of an entity (the one above a chain's top joint, a target), from its
+/// `Transform` and parent.
+pub(crate) fn placed_in_world(
     hierarchy: &Hierarchy,
     transform: &Transform,
     parent: Option<&ChildOf>,
@@ -314,7 +318,7 @@ impl IkChain {
 
         self.above = above.map(|(entity, _)| entity);
         let parent_to_world = match above {
-            Some((_, (transform, next, ..))) => above_to_world(hierarchy, transform, next)?,
+            Some((_, (transform, next, ..))) => placed_in_world(hierarchy, transform, next)?,
             None => Affine3A::IDENTITY,
         };
         self.set_parent_to_world(parent_to_world);
@@ -325,7 +329,7 @@ impl IkChain {
     /// (the same way as in [`rebuild`](Self::rebuild), to the bit).
     pub(crate) fn refresh_parent(&mut self, hierarchy: &Hierarchy) -> Result<(), ChainProblem> {
         let parent_to_world = match self.above.map(|above| hierarchy.get(above)) {
-            Some(Ok((transform, next, ..))) => above_to_world(hierarchy, transform, next)?,
+            Some(Ok((transform, next, ..))) => placed_in_world(hierarchy, transform, next)?,
             // Gone since (a despawn also removes the top joint's `ChildOf`, which rebuilds the
             // chain next step).
             Some(Err(_)) | None => Affine3A::IDENTITY,

@@ -26,12 +26,14 @@ use bevy::ecs::change_detection::Tick;
 use bevy::ecs::system::SystemChangeTick;
 use bevy::prelude::*;
 
-use crate::{IkEffector, Joint};
+use crate::{IkEffector, IkTarget, Joint};
 
 /// Counts the edits after which every chain is rebuilt (see the module docs).
 #[derive(Resource, Default, Debug)]
 pub(crate) struct IkStructure {
     pub(crate) generation: u64,
+    /// Bumped when an [`IkTarget`] is removed (a new or changed one is seen by its tick).
+    pub(crate) targets: u64,
     /// The tick of the plugin's last write of joint angles.
     angles_written: Tick,
 }
@@ -115,6 +117,13 @@ pub(crate) fn on_marker<E: EntityEvent, C: Component>(
     structure.generation += 1;
 }
 
+/// A target is about to go. (A new or changed one is seen by its tick; a despawned one would
+/// also be seen by its entity being gone, but an `IkTarget` removed from a live entity only
+/// here.)
+pub(crate) fn on_target_removed(_event: On<Remove, IkTarget>, mut structure: ResMut<IkStructure>) {
+    structure.targets += 1;
+}
+
 /// Registers the resource and the observers.
 pub(crate) fn build(app: &mut App) {
     app.init_resource::<IkStructure>()
@@ -122,5 +131,6 @@ pub(crate) fn build(app: &mut App) {
         .add_observer(on_link::<Remove>)
         .add_observer(on_marker::<Remove, Joint>)
         .add_observer(on_marker::<Insert, IkEffector>)
-        .add_observer(on_marker::<Remove, IkEffector>);
+        .add_observer(on_marker::<Remove, IkEffector>)
+        .add_observer(on_target_removed);
 }

@@ -1,33 +1,29 @@
 //! The solver systems: gather the chains and targets, solve, write the joints back.
 
 use bevy::ecs::entity::EntityHashMap;
-use bevy::math::Affine3A;
 use bevy::prelude::*;
 
 use bevy::ecs::system::SystemChangeTick;
 
-use crate::chain::{ChainProblem, Hierarchy, world_affine};
+use crate::chain::{ChainProblem, Hierarchy, placed_in_world};
 use crate::structure::IkStructure;
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointPose};
 
-/// Which target each effector reaches for this step, and how many name it.
+/// Which target each effector reaches, and how many name it: worked out again only when a target
+/// or an effector came, went or changed (see `structure`), and handed to each chain then.
 #[derive(Default)]
 pub(crate) struct TargetClaims {
-    /// Per effector: the target used (the lowest entity), how many name it.
-    claims: EntityHashMap<(Claim, u32)>,
+    /// Per effector: the target used (the lowest entity), its rotation weight, how many name it.
+    claims: EntityHashMap<Claim>,
     /// Targets already warned about for naming an entity that is not an effector.
     warned_dangling: EntityHashMap<Entity>,
+    /// The structure and target generations the claims were worked out for.
+    seen: Option<(u64, u64)>,
 }
 
-/// A target as read in the pass over all targets (in storage order, so its `Transform` is read
-/// there rather than looked up again per chain).
-#[derive(Clone, Copy)]
-struct Claim {
-    target: Entity,
-    rotation_weight: f32,
-    local: Affine3A,
-    parent: Option<Entity>,
-}
+/// The target an effector uses (the lowest entity naming it), its rotation weight, and how many
+/// targets name the effector.
+pub(crate) type Claim = (Entity, f32, u32);
 
 /// What `prepare_chains` reads and writes on each effector.
 type Effectors = (
@@ -44,7 +40,8 @@ type Effectors = (
 /// above the chain and the target composed fresh from `Transform`s.
 pub(crate) fn prepare_chains(
     mut effectors: Query<Effectors>,
-    targets: Query<(Entity, &IkTarget, &Transform, Option<&ChildOf>)>,
+    targets: Query<(Entity, &IkTarget)>,
+    changed_targets: Query<(), Changed<IkTarget>>,
     hierarchy: Hierarchy,
     structure: Res<IkStructure>,
     mut claims: Local<TargetClaims>,
@@ -53,39 +50,40 @@ pub(crate) fn prepare_chains(
     let TargetClaims {
         claims,
         warned_dangling,
+        seen,
     } = &mut *claims;
-    claims.clear();
-    for (target, named, transform, parent) in &targets {
-        let effector = &named.effector;
-        if !effectors.contains(*effector) {
-            if warned_dangling.insert(target, *effector) != Some(*effector) {
-                warn!(
-                    "IkTarget on {target} names {effector}, which is not an IkEffector (or was despawned); \
-                     to fix this, point it at an entity with IkEffector"
-                );
-            }
-            continue;
-        }
-        warned_dangling.remove(&target);
-        let claim = Claim {
-            target,
-            rotation_weight: named.rotation_weight,
-            local: transform.compute_affine(),
-            parent: parent.map(ChildOf::parent),
-        };
-        claims
-            .entry(*effector)
-            .and_modify(|(used, count)| {
-                if target < used.target {
-                    *used = claim;
+    let stale = *seen != Some((generation, structure.targets)) || !changed_targets.is_empty();
+    if stale {
+        *seen = Some((generation, structure.targets));
+        claims.clear();
+        for (target, named) in &targets {
+            let effector = &named.effector;
+            if !effectors.contains(*effector) {
+                if warned_dangling.insert(target, *effector) != Some(*effector) {
+                    warn!(
+                        "IkTarget on {target} names {effector}, which is not an IkEffector (or was despawned); \
+                         to fix this, point it at an entity with IkEffector"
+                    );
                 }
-                *count += 1;
-            })
-            .or_insert((claim, 1));
-    }
-    // Forget targets that are gone, so churn leaves nothing behind.
-    if !warned_dangling.is_empty() {
-        warned_dangling.retain(|target, _| targets.contains(*target));
+                continue;
+            }
+            warned_dangling.remove(&target);
+            let rotation_weight = named.rotation_weight;
+            claims
+                .entry(*effector)
+                .and_modify(|(used, weight, count)| {
+                    if target < *used {
+                        *used = target;
+                        *weight = rotation_weight;
+                    }
+                    *count += 1;
+                })
+                .or_insert((target, rotation_weight, 1));
+        }
+        // Forget targets that are gone, so churn leaves nothing behind.
+        if !warned_dangling.is_empty() {
+            warned_dangling.retain(|target, _| targets.contains(*target));
+        }
     }
 
     let claims = &*claims;
@@ -118,16 +116,19 @@ pub(crate) fn prepare_chains(
             };
             let result = built.and_then(|()| {
                 report.joints = chain.joints.len() as u32;
-                let Some(&(claim, count)) = claims.get(&effector) else {
+                if stale {
+                    chain.claim = claims.get(&effector).copied();
+                }
+                let Some((target, rotation_weight, count)) = chain.claim else {
                     return Ok(None);
                 };
-                let world = match claim.parent {
-                    Some(parent) => world_affine(&hierarchy, parent)? * claim.local,
-                    None => claim.local,
+                // The target's world transform, composed fresh (it moves every step).
+                let Ok((transform, parent, ..)) = hierarchy.get(target) else {
+                    return Ok(None);
                 };
-                let target = claim.target;
+                let world = placed_in_world(&hierarchy, transform, parent)?;
                 let target_world = Vec3::from(world.translation);
-                chain.rotation_weight = claim.rotation_weight;
+                chain.rotation_weight = rotation_weight;
                 if chain.rotation_weight != 0.0 {
                     let (_, rotation, _) = world.to_scale_rotation_translation();
                     chain.target_rotation = Some(rotation);
