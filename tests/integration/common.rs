@@ -62,6 +62,29 @@ pub fn spawn_arm(world: &mut World, origin: Vec3, settings: IkSettings) -> Arm {
     }
 }
 
+/// A serial chain of joints under `parent`, each `(axis, offset)` one below the last (its offset
+/// from the joint above); returns them top first.
+pub fn spawn_joints(
+    world: &mut World,
+    parent: Entity,
+    joints: impl IntoIterator<Item = (Vec3, Vec3)>,
+) -> Vec<Entity> {
+    let mut above = parent;
+    joints
+        .into_iter()
+        .map(|(axis, offset)| {
+            above = world
+                .spawn((
+                    Joint::new(axis),
+                    Transform::from_translation(offset),
+                    ChildOf(above),
+                ))
+                .id();
+            above
+        })
+        .collect()
+}
+
 /// Runs the fixed schedule `n` times directly (no frames, no propagation).
 pub fn fixed_steps(app: &mut App, n: usize) {
     for _ in 0..n {

@@ -6,7 +6,9 @@ use std::time::Duration;
 use bevy::prelude::*;
 use bevy_jacobian_ik::prelude::*;
 
-use crate::common::{create_app, effector_position, fixed_steps, report, world_matrix};
+use crate::common::{
+    create_app, effector_position, fixed_steps, report, spawn_joints, world_matrix,
+};
 
 /// A torso (yaw and lean) with two arms (shoulder pitch and yaw, elbow), each arm's effector
 /// reaching down into the torso: 8 joints, two effectors sharing 2 of them.
@@ -196,23 +198,19 @@ fn an_orientation_target_turns_the_hand() {
     let world = app.world_mut();
     // A 6-joint arm: yaw, two pitches, a roll, a pitch and a roll at the wrist.
     let root = world.spawn(Transform::default()).id();
-    let mut parent = root;
-    for (axis, offset) in [
-        (Vec3::Y, Vec3::ZERO),
-        (Vec3::Z, Vec3::new(0.0, 0.3, 0.0)),
-        (Vec3::Z, Vec3::new(1.0, 0.0, 0.0)),
-        (Vec3::X, Vec3::new(0.4, 0.0, 0.0)),
-        (Vec3::Z, Vec3::new(0.4, 0.0, 0.0)),
-        (Vec3::X, Vec3::new(0.2, 0.0, 0.0)),
-    ] {
-        parent = world
-            .spawn((
-                Joint::new(axis),
-                Transform::from_translation(offset),
-                ChildOf(parent),
-            ))
-            .id();
-    }
+    let joints = spawn_joints(
+        world,
+        root,
+        [
+            (Vec3::Y, Vec3::ZERO),
+            (Vec3::Z, Vec3::new(0.0, 0.3, 0.0)),
+            (Vec3::Z, Vec3::new(1.0, 0.0, 0.0)),
+            (Vec3::X, Vec3::new(0.4, 0.0, 0.0)),
+            (Vec3::Z, Vec3::new(0.4, 0.0, 0.0)),
+            (Vec3::X, Vec3::new(0.2, 0.0, 0.0)),
+        ],
+    );
+    let parent = joints[5];
     let hand = world
         .spawn((
             IkEffector::default(),
@@ -293,26 +291,20 @@ fn an_effector_in_the_middle_of_another_chain_is_solved_with_it() {
     // if the shared joints serve both.
     let mut app = create_app(Duration::from_millis(16));
     let world = app.world_mut();
-    let mut parent = world.spawn(Transform::default()).id();
-    let mut joints = Vec::new();
-    for (i, axis) in [Vec3::Y, Vec3::Z, Vec3::X, Vec3::Z, Vec3::Y]
-        .into_iter()
-        .enumerate()
-    {
-        let offset = if i == 0 {
-            Vec3::ZERO
-        } else {
-            Vec3::new(0.5, 0.0, 0.0)
-        };
-        parent = world
-            .spawn((
-                Joint::new(axis),
-                Transform::from_translation(offset),
-                ChildOf(parent),
-            ))
-            .id();
-        joints.push(parent);
-    }
+    let root = world.spawn(Transform::default()).id();
+    let bone = Vec3::new(0.5, 0.0, 0.0);
+    let joints = spawn_joints(
+        world,
+        root,
+        [
+            (Vec3::Y, Vec3::ZERO),
+            (Vec3::Z, bone),
+            (Vec3::X, bone),
+            (Vec3::Z, bone),
+            (Vec3::Y, bone),
+        ],
+    );
+    let parent = joints[4];
     let settings = IkSettings {
         iterations: 30,
         ..default()
