@@ -70,7 +70,10 @@ pub struct SolverSettings {
     /// `f32::INFINITY` turns it off. Whatever the setting, the error is also clamped to twice the
     /// chain's reach, which no reachable target exceeds.
     pub max_error_step: f32,
-    /// Scale each update so that no joint turns more than this (radians) in one iteration.
+    /// Scale each update so that no joint turns more than this (radians) in one iteration. One
+    /// exception: a free yaw-pitch arm solved by damped least squares turns its yaw onto a goal
+    /// more than this far round the axis in one step (see [`Solver::solve`]), since that turn is
+    /// exact, not a linearisation.
     pub max_angle_step: f32,
     /// `ε` of [`Method::AdaptiveDampedLeastSquares`]: below this smallest singular value of the
     /// Jacobian (chain length units), damping sets in.
@@ -384,6 +387,20 @@ pub(crate) trait Kernel {
     fn restore_start(&mut self);
     /// [`nudge`]s the angles.
     fn nudge(&mut self, seed: &mut u32);
+    /// Instead of a step: turns the chain's yaw onto the goal, `e` away from the effector (not
+    /// clamped), if the kernel has a free base yaw and the goal is far round it, and steps the
+    /// rest of the joints with an error at most `max_error` long (see [`Planar`]). Whether it
+    /// did.
+    #[inline(always)]
+    fn turn_yaw(
+        &mut self,
+        _e: Vec3,
+        _max_error: f32,
+        _settings: &SolverSettings,
+        _progress: &Progress,
+    ) -> bool {
+        false
+    }
 }
 
 /// The general path: any chain, any method, limits and weights, angles moved in place.
@@ -483,7 +500,14 @@ impl Solver {
     ///
     /// Chains shaped like the assignment's arm (a yaw about +Y, then pitch joints about +Z on
     /// bones along +X, no rest rotations) take a closed-form path for forward kinematics and the
-    /// Jacobian; other chains take the general one. Both give the same steps up to rounding.
+    /// Jacobian; other chains take the general one. Both give the same steps up to rounding,
+    /// but for one: on such an arm with no limits and unit weights, a damped least-squares step
+    /// whose goal is more than [`SolverSettings::max_angle_step`] round the yaw axis from the
+    /// effector (seen from the side of the axis the effector is on; as from a random start, not
+    /// in tracking) turns the yaw exactly onto it, the best any yaw does for that goal, and
+    /// moves the pitches by the damped step toward the goal as it then lies in the arm's plane.
+    /// The linearised step would spend several clamped iterations on that turn (from random
+    /// starts this takes the mean from 8.5 iterations to 6.0).
     ///
     /// # Errors
     /// [`IkError`] if the target, the chain or the settings are unusable (non-finite values,
@@ -526,6 +550,10 @@ impl Solver {
         // there, since both methods are invariant under a rotation of the task space.
         let yaw_pitch = self.shape.yaw_pitch.filter(|_| YawPitch::angles_fit(chain));
         let (goal, target) = match &yaw_pitch {
+            Some(f) if reachable => {
+                let local = f.local_point(target);
+                (local, local)
+            }
             Some(f) => (f.local_point(goal), f.local_point(target)),
             None => (goal, target),
         };
@@ -589,7 +617,7 @@ fn run_planar<const N: usize>(
     task: &Task,
     progress: &mut Progress,
 ) -> Outcome {
-    let mut kernel = Planar::<N>::new(shape, chain, settings.method == Method::DampedLeastSquares);
+    let mut kernel = Planar::<N>::new(shape, chain, settings);
     let outcome = run(&mut kernel, settings, task, progress);
     kernel.write(chain);
     outcome
@@ -704,7 +732,9 @@ fn run<K: Kernel>(
                 continue;
             }
         }
-        kernel.step(e, settings, progress);
+        if !kernel.turn_yaw(task.goal - effector, task.max_error, settings, progress) {
+            kernel.step(e, settings, progress);
+        }
     };
     kernel.restore_best();
     let (mut error, mut effector) = (best_target_error, best_effector);

@@ -3,11 +3,11 @@
 //! over cumulative pitch angles, `f = P + (cos θ0·R, S, −sin θ0·R)`, instead of a quaternion
 //! product per joint; the solver uses it whenever a chain has exactly this shape.
 
-use glam::{Quat, Vec3};
+use glam::{Mat3, Quat, Vec3};
 
 use crate::chain::half_angle_sin_cos;
 use crate::solver::{Kernel, Progress, nudge_free, step_scale};
-use crate::{Chain, DAMPING_FLOOR, SolverSettings, wrap_angle};
+use crate::{Chain, DAMPING_FLOOR, Method, SolverSettings, wrap_angle};
 
 /// Most pitch joints the fast path handles (the arm has three).
 const MAX_PITCH: usize = 15;
@@ -15,8 +15,10 @@ const MAX_PITCH: usize = 15;
 /// A yaw-pitch chain in its own frame: origin at joint 0's pivot, axes of the root.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct YawPitch {
-    /// World rotation of the root; the chain's frame turns with it.
-    rotation: Quat,
+    /// World rotation of the root as a matrix (the chain's frame turns with it), and its
+    /// inverse, its transpose: a point is mapped with fewer operations than by the quaternion.
+    to_world: Mat3,
+    to_local: Mat3,
     /// World position of joint 0's pivot.
     pivot: Vec3,
     /// Bone length after each pitch joint (to the next joint, the last one to the effector).
@@ -56,8 +58,10 @@ impl YawPitch {
             let next = joints.get(k + 2).map_or(chain.effector, |j| j.offset);
             *length = along_x(next)?;
         }
+        let to_world = Mat3::from_quat(chain.root.rotation);
         Some(Self {
-            rotation: chain.root.rotation,
+            to_world,
+            to_local: to_world.transpose(),
             pivot: chain.root.transform_point(joints[0].offset),
             lengths,
             pitches,
@@ -75,13 +79,13 @@ impl YawPitch {
     /// A point in the chain's frame in the world.
     #[inline]
     pub(crate) fn world_point(&self, local: Vec3) -> Vec3 {
-        self.rotation * local + self.pivot
+        self.to_world * local + self.pivot
     }
 
     /// A world point in the chain's frame.
     #[inline]
     pub(crate) fn local_point(&self, world: Vec3) -> Vec3 {
-        self.rotation.inverse() * (world - self.pivot)
+        self.to_local * (world - self.pivot)
     }
 
     /// The effector in the chain's frame, and the Jacobian's columns in that frame.
@@ -185,6 +189,9 @@ pub(crate) struct Planar<const N: usize> {
     start: [f32; N],
     /// Damped least squares, else the Jacobian transpose.
     dls: bool,
+    /// The settings' `max_angle_step`: a step is a turn of the yaw onto the goal when the goal is
+    /// farther round the axis than that.
+    max_angle_step: f32,
     plane: Plane,
     /// Pitch joint `k`'s column: radial `dr[k]`, vertical `ds[k]` (the first `N − 1` are used).
     dr: [f32; N],
@@ -193,7 +200,7 @@ pub(crate) struct Planar<const N: usize> {
 
 impl<const N: usize> Planar<N> {
     /// The kernel for `chain`, whose fast path is `shape` (with `N − 1` pitch joints).
-    pub(crate) fn new(shape: &YawPitch, chain: &Chain, dls: bool) -> Self {
+    pub(crate) fn new(shape: &YawPitch, chain: &Chain, settings: &SolverSettings) -> Self {
         debug_assert_eq!(shape.pitches + 1, N);
         let mut lengths = [0.0; N];
         lengths[..N - 1].copy_from_slice(&shape.lengths[..N - 1]);
@@ -204,7 +211,8 @@ impl<const N: usize> Planar<N> {
             angles,
             best: angles,
             start: angles,
-            dls,
+            dls: settings.method == Method::DampedLeastSquares,
+            max_angle_step: settings.max_angle_step,
             plane: Plane::default(),
             dr: [0.0; N],
             ds: [0.0; N],
@@ -214,6 +222,73 @@ impl<const N: usize> Planar<N> {
     /// Writes the kernel's angles into `chain`.
     pub(crate) fn write(&self, chain: &mut Chain) {
         chain.set_angles(&self.angles);
+    }
+
+    /// [`Kernel::step`] for the error in the plane basis (radial, vertical, tangential).
+    #[inline(always)]
+    fn step_in_plane(
+        &mut self,
+        e: (f32, f32, f32),
+        settings: &SolverSettings,
+        progress: &Progress,
+    ) {
+        let mut delta = [0.0f32; N];
+        if progress.scaled {
+            // Each column scaled to unit length (a zero column stays zero), the step solved for
+            // the scaled joints, then turned back into angles.
+            let inverse = |length: f32| {
+                if length > f32::MIN_POSITIVE {
+                    1.0 / length
+                } else {
+                    0.0
+                }
+            };
+            let mut scales = [0.0f32; N];
+            scales[0] = inverse(self.plane.r.abs());
+            let (mut dr, mut ds) = ([0.0f32; N], [0.0f32; N]);
+            for k in 0..N - 1 {
+                scales[k + 1] = inverse(self.dr[k].hypot(self.ds[k]));
+                dr[k] = self.dr[k] * scales[k + 1];
+                ds[k] = self.ds[k] * scales[k + 1];
+            }
+            let t = self.plane.r * scales[0];
+            self.method_step(
+                t,
+                &dr[..N - 1],
+                &ds[..N - 1],
+                e,
+                progress.lambda,
+                &mut delta,
+            );
+            for (d, s) in delta.iter_mut().zip(scales) {
+                *d *= s;
+            }
+        } else {
+            let (dr, ds) = (&self.dr[..N - 1], &self.ds[..N - 1]);
+            self.method_step(self.plane.r, dr, ds, e, progress.lambda, &mut delta);
+        }
+        let scale = step_scale(&delta, progress.step_scale, settings.max_angle_step);
+        for (angle, d) in self.angles.iter_mut().zip(delta) {
+            *angle = wrap_angle(*angle + d * scale);
+        }
+    }
+
+    /// The method's step on the columns `t` (the yaw's), `dr`, `ds` (the pitches').
+    #[inline(always)]
+    fn method_step(
+        &self,
+        t: f32,
+        dr: &[f32],
+        ds: &[f32],
+        e: (f32, f32, f32),
+        lambda: f32,
+        delta: &mut [f32],
+    ) {
+        if self.dls {
+            dls_step(t, dr, ds, e, lambda, delta);
+        } else {
+            jt_step(t, dr, ds, e, delta);
+        }
     }
 }
 
@@ -246,50 +321,7 @@ impl<const N: usize> Kernel for Planar<N> {
 
     #[inline(always)]
     fn step(&mut self, e: Vec3, settings: &SolverSettings, progress: &Progress) {
-        let (er, ey, et) = self.plane.split(e);
-        // Column scales (1, or 1/|column| once the solve normalizes columns), then the scaled
-        // columns: the yaw's tangential length `t`, each pitch's `(dr, ds)`.
-        let mut scales = [1.0f32; N];
-        if progress.scaled {
-            let inverse = |length: f32| {
-                if length > f32::MIN_POSITIVE {
-                    1.0 / length
-                } else {
-                    0.0
-                }
-            };
-            scales[0] = inverse(self.plane.r.abs());
-            for k in 0..N - 1 {
-                scales[k + 1] = inverse(self.dr[k].hypot(self.ds[k]));
-            }
-        }
-        let t = self.plane.r * scales[0];
-        let mut dr = [0.0f32; N];
-        let mut ds = [0.0f32; N];
-        for k in 0..N - 1 {
-            dr[k] = self.dr[k] * scales[k + 1];
-            ds[k] = self.ds[k] * scales[k + 1];
-        }
-        let mut delta = [0.0f32; N];
-        if self.dls {
-            dls_step(
-                t,
-                &dr[..N - 1],
-                &ds[..N - 1],
-                (er, ey, et),
-                progress.lambda,
-                &mut delta,
-            );
-        } else {
-            jt_step(t, &dr[..N - 1], &ds[..N - 1], (er, ey, et), &mut delta);
-        }
-        for (d, s) in delta.iter_mut().zip(scales) {
-            *d *= s;
-        }
-        let scale = step_scale(&delta, progress.step_scale, settings.max_angle_step);
-        for (angle, d) in self.angles.iter_mut().zip(delta) {
-            *angle = wrap_angle(*angle + d * scale);
-        }
+        self.step_in_plane(self.plane.split(e), settings, progress);
     }
 
     #[inline(always)]
@@ -308,6 +340,51 @@ impl<const N: usize> Kernel for Planar<N> {
 
     fn nudge(&mut self, seed: &mut u32) {
         nudge_free(&mut self.angles, seed);
+    }
+
+    /// The damped least-squares step, with the yaw's part done in closed form when the goal is
+    /// more than `max_angle_step` round the yaw axis from the effector (as from a random start):
+    /// the linearised yaw step would take several clamped iterations to get there, while
+    /// turning the yaw exactly onto the goal's side of the arm's plane is the best any yaw does
+    /// for the error (the distance to the goal falls with the angle between them), so it
+    /// happens in one. The pitches take the damped step toward the goal as it lies in the turned
+    /// plane. Smaller gaps, as in tracking, take the plain step.
+    #[inline(always)]
+    fn turn_yaw(
+        &mut self,
+        e: Vec3,
+        max_error: f32,
+        settings: &SolverSettings,
+        progress: &Progress,
+    ) -> bool {
+        if !self.dls {
+            return false;
+        }
+        let (er, ey, et) = self.plane.split(e);
+        // The goal in the plane basis, seen from the side of the axis the effector is on.
+        let side = if self.plane.r < 0.0 { -1.0 } else { 1.0 };
+        let (along, across) = (side * (self.plane.r + er), side * et);
+        // Most steps (all but the first few from afar) are settled without the arctangent:
+        // `tan² gap ≤ max²` means `gap ≤ atan(max) ≤ max`.
+        let max = self.max_angle_step;
+        if along > 0.0 && across * across <= max * max * along * along {
+            return false;
+        }
+        let gap = across.atan2(along);
+        if !(gap.abs() > self.max_angle_step && gap.is_finite()) {
+            return false;
+        }
+        // The error left once the goal lies in the plane, clamped like any step's.
+        let in_plane = side * along.hypot(across) - self.plane.r;
+        let length = in_plane.hypot(ey);
+        let clamp = if length > max_error {
+            max_error / length
+        } else {
+            1.0
+        };
+        self.step_in_plane((in_plane * clamp, ey * clamp, 0.0), settings, progress);
+        self.angles[0] = wrap_angle(self.angles[0] + gap);
+        true
     }
 }
 
@@ -429,7 +506,7 @@ mod tests {
                 fast.local_point(effector)
             );
             for k in 0..4 {
-                let expected = fast.rotation.inverse() * general[k];
+                let expected = fast.to_local * general[k];
                 assert!(
                     (expected - closed[k]).length() < 1e-5,
                     "case {i}, column {k}"
@@ -463,7 +540,13 @@ mod tests {
             let lambda = [0.0, 0.01, 0.1, 1.0][case % 4];
             arm.set_angles(&angles);
             for (dls, scaled) in [(true, false), (true, true), (false, false), (false, true)] {
-                let mut planar = Planar::<4>::new(&shape, &arm, dls);
+                let method = if dls {
+                    Method::DampedLeastSquares
+                } else {
+                    Method::JacobianTranspose
+                };
+                let mut planar =
+                    Planar::<4>::new(&shape, &arm, &SolverSettings { method, ..settings });
                 let effector = planar.evaluate();
                 let general_effector = shape.evaluate(&arm, &mut columns);
                 assert!((effector - general_effector).length() < 1e-6, "case {case}");
@@ -499,7 +582,13 @@ mod tests {
                     );
                 }
                 for ratio in [1e-4, 1e-2, 0.5] {
-                    let planar = Planar::<4>::new(&shape, &arm, dls);
+                    let method = if dls {
+                        Method::DampedLeastSquares
+                    } else {
+                        Method::JacobianTranspose
+                    };
+                    let planar =
+                        Planar::<4>::new(&shape, &arm, &SolverSettings { method, ..settings });
                     let mut planar = planar;
                     planar.evaluate();
                     let general = is_stuck(&columns, e, ratio);
@@ -539,6 +628,90 @@ mod tests {
             let alpha = e.dot(&jjte) / jjte.norm_squared();
             g.iter().map(|g| g * alpha).collect()
         }
+    }
+
+    /// A goal far round the yaw axis: the step turns the yaw to the best angle any yaw has for
+    /// it (checked against a scan of the general path's forward kinematics over yaw angles),
+    /// with the pitches stepping as the plain step does once the goal lies in the turned plane;
+    /// a goal close round the axis, or the transpose, take the plain step.
+    #[test]
+    fn a_goal_far_round_the_axis_turns_the_yaw_onto_it() {
+        use crate::solver::{Kernel, Progress};
+
+        let mut arm = Chain::arm([1.0, 0.8, 0.6]);
+        let shape = YawPitch::detect(&arm).expect("the arm has the yaw-pitch shape");
+        let settings = SolverSettings::default();
+        let mut seed = 11u32;
+        let mut random = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+        };
+        let (mut turned, mut plain) = (0, 0);
+        for case in 0..500 {
+            let start = [0; 4].map(|_| random() * 3.1);
+            arm.set_angles(&[0; 4].map(|_| random() * 3.1));
+            let goal = arm.effector_position();
+            arm.set_angles(&start);
+            let progress = Progress::new(0.1, true);
+            let mut planar = Planar::<4>::new(&shape, &arm, &settings);
+            let e = goal - planar.evaluate();
+            if !planar.turn_yaw(e, f32::INFINITY, &settings, &progress) {
+                plain += 1;
+                assert_eq!(
+                    planar.angles, start,
+                    "case {case}: a plain step is the caller's"
+                );
+                // The goal is then within `max_angle_step` round the axis from the effector.
+                let effector = arm.effector_position();
+                let azimuth = |p: Vec3| (-p.z).atan2(p.x);
+                let gap = wrap_angle(azimuth(goal) - azimuth(effector)).abs();
+                assert!(
+                    gap <= settings.max_angle_step + 1e-4,
+                    "case {case}: gap {gap}"
+                );
+                continue;
+            }
+            turned += 1;
+            // The yaw alone: no yaw of a 3,600-step scan is nearer the goal.
+            let yaw = planar.angles[0];
+            let mut distance = |yaw: f32| {
+                arm.set_angles(&[yaw, start[1], start[2], start[3]]);
+                arm.effector_position().distance(goal)
+            };
+            let best = (0..3_600)
+                .map(|i| distance(i as f32 * (core::f32::consts::TAU / 3_600.0)))
+                .fold(f32::INFINITY, f32::min);
+            assert!(
+                distance(yaw) <= best + 1e-5,
+                "case {case}: {} vs {best}",
+                distance(yaw)
+            );
+            // The pitches: the plain step from the turned pose, where the goal lies in the
+            // arm's plane.
+            arm.set_angles(&[yaw, start[1], start[2], start[3]]);
+            let mut after = Planar::<4>::new(&shape, &arm, &settings);
+            let e = goal - after.evaluate();
+            assert!(
+                after.plane.split(e).2.abs() < 1e-5,
+                "case {case}: the goal is in the plane"
+            );
+            after.step(e, &settings, &progress);
+            for k in 1..4 {
+                assert!(
+                    (wrap_angle(after.angles[k] - planar.angles[k])).abs() < 1e-4,
+                    "case {case}, joint {k}: {} vs {}",
+                    planar.angles[k],
+                    after.angles[k]
+                );
+            }
+        }
+        assert!(turned > 100 && plain > 50, "{turned} turned, {plain} plain");
+        // The transpose never turns.
+        let transpose = SolverSettings::jacobian_transpose();
+        arm.set_angles(&[0.0; 4]);
+        let mut planar = Planar::<4>::new(&shape, &arm, &transpose);
+        let e = Vec3::new(-2.0, 0.0, 0.0) - planar.evaluate();
+        assert!(!planar.turn_yaw(e, f32::INFINITY, &transpose, &Progress::new(0.1, true)));
     }
 
     #[test]
