@@ -507,7 +507,9 @@ impl Solver {
     /// in tracking) turns the yaw exactly onto it, the best any yaw does for that goal, and
     /// moves the pitches by the damped step toward the goal as it then lies in the arm's plane.
     /// The linearised step would spend several clamped iterations on that turn (from random
-    /// starts this takes the mean from 8.5 iterations to 6.0).
+    /// starts this takes the mean from 8.5 iterations to 6.2). Where the goal or the effector is
+    /// within `λ` of the yaw axis the damped step is taken as it is: a target passing over the
+    /// base is followed by bending the arm over it, not by spinning the base round.
     ///
     /// # Errors
     /// [`IkError`] if the target, the chain or the settings are unusable (non-finite values,

@@ -9,6 +9,10 @@ use crate::chain::half_angle_sin_cos;
 use crate::solver::{Kernel, Progress, nudge_free, step_scale};
 use crate::{Chain, DAMPING_FLOOR, Method, SolverSettings, wrap_angle};
 
+/// How far (in units of the damping `λ`) the effector and the goal must be from the yaw axis for
+/// a step to turn the yaw onto the goal in closed form (see [`Planar`]'s `turn_yaw`).
+const AXIS_CLEARANCE: f32 = 1.0;
+
 /// Most pitch joints the fast path handles (the arm has three).
 const MAX_PITCH: usize = 15;
 
@@ -370,12 +374,20 @@ impl<const N: usize> Kernel for Planar<N> {
         if along > 0.0 && across * across <= max * max * along * along {
             return false;
         }
+        // Near the axis the damping decides: a goal passing over the base is followed by bending
+        // the arm over it, not by spinning the base round (and the effector's side of the axis
+        // is not well defined there).
+        let distance = (along * along + across * across).sqrt();
+        let near = AXIS_CLEARANCE * progress.lambda;
+        if distance <= near || self.plane.r.abs() <= near {
+            return false;
+        }
         let gap = across.atan2(along);
         if !(gap.abs() > self.max_angle_step && gap.is_finite()) {
             return false;
         }
         // The error left once the goal lies in the plane, clamped like any step's.
-        let in_plane = side * along.hypot(across) - self.plane.r;
+        let in_plane = side * distance - self.plane.r;
         let length = in_plane.hypot(ey);
         let clamp = if length > max_error {
             max_error / length
@@ -665,8 +677,11 @@ mod tests {
                 let effector = arm.effector_position();
                 let azimuth = |p: Vec3| (-p.z).atan2(p.x);
                 let gap = wrap_angle(azimuth(goal) - azimuth(effector)).abs();
+                // (or one of them is within `λ` of the axis, where the damping decides)
+                let off_axis = |p: Vec3| p.x.hypot(p.z);
+                let near = off_axis(goal).min(off_axis(effector)) <= 0.1 + 1e-4;
                 assert!(
-                    gap <= settings.max_angle_step + 1e-4,
+                    gap <= settings.max_angle_step + 1e-4 || near,
                     "case {case}: gap {gap}"
                 );
                 continue;
@@ -706,6 +721,30 @@ mod tests {
             }
         }
         assert!(turned > 100 && plain > 50, "{turned} turned, {plain} plain");
+        // Near the yaw axis the damped step decides: a goal behind the arm but within `λ` of the
+        // axis, or an effector that close to it, is no reason to spin the base round.
+        let lambda = 0.1;
+        let near = |arm: &mut Chain, angles: [f32; 4], goal: Vec3| {
+            arm.set_angles(&angles);
+            let mut planar = Planar::<4>::new(&shape, arm, &settings);
+            let e = goal - planar.evaluate();
+            planar.turn_yaw(e, f32::INFINITY, &settings, &Progress::new(lambda, true))
+        };
+        let bent = [0.0, 0.3, 0.4, 0.2];
+        assert!(
+            near(&mut arm, bent, Vec3::new(-1.0, 0.5, 0.0)),
+            "a goal behind, far from the axis"
+        );
+        assert!(
+            !near(&mut arm, bent, Vec3::new(-0.05, 0.5, 0.0)),
+            "a goal behind, near the axis"
+        );
+        // Straight up: the effector on the axis (the goal a quarter turn round it).
+        let up = [0.0, core::f32::consts::FRAC_PI_2, 0.0, 0.0];
+        assert!(
+            !near(&mut arm, up, Vec3::new(0.0, 0.5, 1.0)),
+            "the effector on the axis"
+        );
         // The transpose never turns.
         let transpose = SolverSettings::jacobian_transpose();
         arm.set_angles(&[0.0; 4]);
