@@ -409,7 +409,7 @@ struct General<'a> {
     work: &'a mut Workspace,
     /// The closed-form evaluation for a yaw-pitch chain (limited or weighted: the fixed-size
     /// kernel takes the free ones).
-    yaw_pitch: Option<YawPitch>,
+    yaw_pitch: Option<&'a YawPitch>,
 }
 
 impl Kernel for General<'_> {
@@ -550,8 +550,12 @@ impl Solver {
         };
         // The yaw-pitch fast path works in the chain's own frame; errors and steps are the same
         // there, since both methods are invariant under a rotation of the task space.
-        let yaw_pitch = self.shape.yaw_pitch.filter(|_| YawPitch::angles_fit(chain));
-        let (goal, target) = match &yaw_pitch {
+        let yaw_pitch = self
+            .shape
+            .yaw_pitch
+            .as_ref()
+            .filter(|_| YawPitch::angles_fit(chain));
+        let (goal, target) = match yaw_pitch {
             Some(f) if reachable => {
                 let local = f.local_point(target);
                 (local, local)
@@ -581,10 +585,10 @@ impl Solver {
             );
         let planar = yaw_pitch.filter(|_| fixed);
         let outcome = match (planar, chain.len()) {
-            (Some(f), 4) => run_planar::<4>(&f, chain, &settings, &task, &mut progress),
-            (Some(f), 2) => run_planar::<2>(&f, chain, &settings, &task, &mut progress),
-            (Some(f), 3) => run_planar::<3>(&f, chain, &settings, &task, &mut progress),
-            (Some(f), 5) => run_planar::<5>(&f, chain, &settings, &task, &mut progress),
+            (Some(f), 4) => run_planar::<4>(f, chain, &settings, &task, &mut progress),
+            (Some(f), 2) => run_planar::<2>(f, chain, &settings, &task, &mut progress),
+            (Some(f), 3) => run_planar::<3>(f, chain, &settings, &task, &mut progress),
+            (Some(f), 5) => run_planar::<5>(f, chain, &settings, &task, &mut progress),
             _ => {
                 let n = chain.len();
                 self.work.reserve(n);
@@ -603,7 +607,7 @@ impl Solver {
             initial_error: outcome.initial_error,
             error: outcome.error,
             stop: outcome.stop,
-            effector: match &yaw_pitch {
+            effector: match yaw_pitch {
                 Some(f) => f.world_point(outcome.effector),
                 None => outcome.effector,
             },
