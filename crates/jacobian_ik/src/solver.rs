@@ -623,7 +623,7 @@ fn run_planar<const N: usize>(
     task: &Task,
     progress: &mut Progress,
 ) -> Outcome {
-    let mut kernel = Planar::<N>::new(shape, chain, settings);
+    let mut kernel = Planar::<N>::new(shape, chain);
     let outcome = run(&mut kernel, settings, task, progress);
     kernel.write(chain);
     outcome

@@ -3,10 +3,10 @@
 //! over cumulative pitch angles, `f = P + (cos θ0·R, S, −sin θ0·R)`, instead of a quaternion
 //! product per joint; the solver uses it whenever a chain has exactly this shape.
 
-use glam::{Mat3, Quat, Vec3};
+use glam::{Mat3, Quat, Vec2, Vec3};
 
 use crate::chain::half_angle_sin_cos;
-use crate::solver::{Kernel, Progress, nudge_free, step_scale};
+use crate::solver::{Kernel, Progress, clamp_length, nudge_free, step_scale};
 use crate::{Chain, DAMPING_FLOOR, Method, SolverSettings, wrap_angle};
 
 /// How far (in units of the damping `λ`) the effector and the goal must be from the yaw axis for
@@ -191,11 +191,6 @@ pub(crate) struct Planar<const N: usize> {
     angles: [f32; N],
     best: [f32; N],
     start: [f32; N],
-    /// Damped least squares, else the Jacobian transpose.
-    dls: bool,
-    /// The settings' `max_angle_step`: a step is a turn of the yaw onto the goal when the goal is
-    /// farther round the axis than that.
-    max_angle_step: f32,
     plane: Plane,
     /// Pitch joint `k`'s column: radial `dr[k]`, vertical `ds[k]` (the first `N − 1` are used).
     dr: [f32; N],
@@ -204,7 +199,7 @@ pub(crate) struct Planar<const N: usize> {
 
 impl<const N: usize> Planar<N> {
     /// The kernel for `chain`, whose fast path is `shape` (with `N − 1` pitch joints).
-    pub(crate) fn new(shape: &YawPitch, chain: &Chain, settings: &SolverSettings) -> Self {
+    pub(crate) fn new(shape: &YawPitch, chain: &Chain) -> Self {
         debug_assert_eq!(shape.pitches + 1, N);
         let mut lengths = [0.0; N];
         lengths[..N - 1].copy_from_slice(&shape.lengths[..N - 1]);
@@ -215,8 +210,6 @@ impl<const N: usize> Planar<N> {
             angles,
             best: angles,
             start: angles,
-            dls: settings.method == Method::DampedLeastSquares,
-            max_angle_step: settings.max_angle_step,
             plane: Plane::default(),
             dr: [0.0; N],
             ds: [0.0; N],
@@ -256,7 +249,8 @@ impl<const N: usize> Planar<N> {
                 ds[k] = self.ds[k] * scales[k + 1];
             }
             let t = self.plane.r * scales[0];
-            self.method_step(
+            method_step(
+                settings,
                 t,
                 &dr[..N - 1],
                 &ds[..N - 1],
@@ -269,30 +263,39 @@ impl<const N: usize> Planar<N> {
             }
         } else {
             let (dr, ds) = (&self.dr[..N - 1], &self.ds[..N - 1]);
-            self.method_step(self.plane.r, dr, ds, e, progress.lambda, &mut delta);
+            method_step(
+                settings,
+                self.plane.r,
+                dr,
+                ds,
+                e,
+                progress.lambda,
+                &mut delta,
+            );
         }
         let scale = step_scale(&delta, progress.step_scale, settings.max_angle_step);
         for (angle, d) in self.angles.iter_mut().zip(delta) {
             *angle = wrap_angle(*angle + d * scale);
         }
     }
+}
 
-    /// The method's step on the columns `t` (the yaw's), `dr`, `ds` (the pitches').
-    #[inline(always)]
-    fn method_step(
-        &self,
-        t: f32,
-        dr: &[f32],
-        ds: &[f32],
-        e: (f32, f32, f32),
-        lambda: f32,
-        delta: &mut [f32],
-    ) {
-        if self.dls {
-            dls_step(t, dr, ds, e, lambda, delta);
-        } else {
-            jt_step(t, dr, ds, e, delta);
-        }
+/// The settings' method (damped least squares, else the Jacobian transpose: the kernel takes
+/// only those) on the columns `t` (the yaw's), `dr`, `ds` (the pitches').
+#[inline(always)]
+fn method_step(
+    settings: &SolverSettings,
+    t: f32,
+    dr: &[f32],
+    ds: &[f32],
+    e: (f32, f32, f32),
+    lambda: f32,
+    delta: &mut [f32],
+) {
+    if settings.method == Method::DampedLeastSquares {
+        dls_step(t, dr, ds, e, lambda, delta);
+    } else {
+        jt_step(t, dr, ds, e, delta);
     }
 }
 
@@ -361,7 +364,7 @@ impl<const N: usize> Kernel for Planar<N> {
         settings: &SolverSettings,
         progress: &Progress,
     ) -> bool {
-        if !self.dls {
+        if settings.method != Method::DampedLeastSquares {
             return false;
         }
         let (er, ey, et) = self.plane.split(e);
@@ -370,7 +373,7 @@ impl<const N: usize> Kernel for Planar<N> {
         let (along, across) = (side * (self.plane.r + er), side * et);
         // Most steps (all but the first few from afar) are settled without the arctangent:
         // `tan² gap ≤ max²` means `gap ≤ atan(max) ≤ max`.
-        let max = self.max_angle_step;
+        let max = settings.max_angle_step;
         if along > 0.0 && across * across <= max * max * along * along {
             return false;
         }
@@ -383,18 +386,13 @@ impl<const N: usize> Kernel for Planar<N> {
             return false;
         }
         let gap = across.atan2(along);
-        if !(gap.abs() > self.max_angle_step && gap.is_finite()) {
+        if !(gap.abs() > max && gap.is_finite()) {
             return false;
         }
         // The error left once the goal lies in the plane, clamped like any step's.
-        let in_plane = side * distance - self.plane.r;
-        let length = in_plane.hypot(ey);
-        let clamp = if length > max_error {
-            max_error / length
-        } else {
-            1.0
-        };
-        self.step_in_plane((in_plane * clamp, ey * clamp, 0.0), settings, progress);
+        let in_plane = Vec2::new(side * distance - self.plane.r, ey);
+        let in_plane = clamp_length(in_plane.extend(0.0), in_plane.length(), max_error);
+        self.step_in_plane((in_plane.x, in_plane.y, 0.0), settings, progress);
         self.angles[0] = wrap_angle(self.angles[0] + gap);
         true
     }
@@ -557,14 +555,13 @@ mod tests {
                 } else {
                     Method::JacobianTranspose
                 };
-                let mut planar =
-                    Planar::<4>::new(&shape, &arm, &SolverSettings { method, ..settings });
+                let mut planar = Planar::<4>::new(&shape, &arm);
                 let effector = planar.evaluate();
                 let general_effector = shape.evaluate(&arm, &mut columns);
                 assert!((effector - general_effector).length() < 1e-6, "case {case}");
                 let mut progress = Progress::new(lambda, true);
                 progress.scaled = scaled;
-                planar.step(e, &settings, &progress);
+                planar.step(e, &SolverSettings { method, ..settings }, &progress);
                 // The general step on the same columns, normalized when `scaled`.
                 let scales = columns.map(|c| if scaled { 1.0 / c.length() } else { 1.0 });
                 let effective: Vec<Vec3> =
@@ -594,14 +591,7 @@ mod tests {
                     );
                 }
                 for ratio in [1e-4, 1e-2, 0.5] {
-                    let method = if dls {
-                        Method::DampedLeastSquares
-                    } else {
-                        Method::JacobianTranspose
-                    };
-                    let planar =
-                        Planar::<4>::new(&shape, &arm, &SolverSettings { method, ..settings });
-                    let mut planar = planar;
+                    let mut planar = Planar::<4>::new(&shape, &arm);
                     planar.evaluate();
                     let general = is_stuck(&columns, e, ratio);
                     // Equal but where the test sits on its boundary (to rounding).
@@ -665,7 +655,7 @@ mod tests {
             let goal = arm.effector_position();
             arm.set_angles(&start);
             let progress = Progress::new(0.1, true);
-            let mut planar = Planar::<4>::new(&shape, &arm, &settings);
+            let mut planar = Planar::<4>::new(&shape, &arm);
             let e = goal - planar.evaluate();
             if !planar.turn_yaw(e, f32::INFINITY, &settings, &progress) {
                 plain += 1;
@@ -704,7 +694,7 @@ mod tests {
             // The pitches: the plain step from the turned pose, where the goal lies in the
             // arm's plane.
             arm.set_angles(&[yaw, start[1], start[2], start[3]]);
-            let mut after = Planar::<4>::new(&shape, &arm, &settings);
+            let mut after = Planar::<4>::new(&shape, &arm);
             let e = goal - after.evaluate();
             assert!(
                 after.plane.split(e).2.abs() < 1e-5,
@@ -726,7 +716,7 @@ mod tests {
         let lambda = 0.1;
         let near = |arm: &mut Chain, angles: [f32; 4], goal: Vec3| {
             arm.set_angles(&angles);
-            let mut planar = Planar::<4>::new(&shape, arm, &settings);
+            let mut planar = Planar::<4>::new(&shape, arm);
             let e = goal - planar.evaluate();
             planar.turn_yaw(e, f32::INFINITY, &settings, &Progress::new(lambda, true))
         };
@@ -748,7 +738,7 @@ mod tests {
         // The transpose never turns.
         let transpose = SolverSettings::jacobian_transpose();
         arm.set_angles(&[0.0; 4]);
-        let mut planar = Planar::<4>::new(&shape, &arm, &transpose);
+        let mut planar = Planar::<4>::new(&shape, &arm);
         let e = Vec3::new(-2.0, 0.0, 0.0) - planar.evaluate();
         assert!(!planar.turn_yaw(e, f32::INFINITY, &transpose, &Progress::new(0.1, true)));
     }
