@@ -718,14 +718,14 @@ fn run<K: Kernel>(
         {
             break StopReason::Unreachable;
         }
-        let e = clamp_length(e, error, task.max_error);
+        let clamped = clamp_length(e, error, task.max_error);
         if progress.slow >= STALL_ITERATIONS {
             progress.slow = 0;
             if settings.method.is_damped() && progress.lambda > task.min_lambda {
                 progress.lambda = (progress.lambda * 0.1).max(task.min_lambda);
             } else if !progress.scaled {
                 progress.scaled = true;
-            } else if kernel.is_stuck(e, 1e-4) || progress.stagnant >= STAGNANT_ITERATIONS {
+            } else if kernel.is_stuck(clamped, 1e-4) || progress.stagnant >= STAGNANT_ITERATIONS {
                 if progress.nudges == MAX_NUDGES {
                     break StopReason::Stalled;
                 }
@@ -738,8 +738,8 @@ fn run<K: Kernel>(
                 continue;
             }
         }
-        if !kernel.turn_yaw(task.goal - effector, task.max_error, settings, progress) {
-            kernel.step(e, settings, progress);
+        if !kernel.turn_yaw(e, task.max_error, settings, progress) {
+            kernel.step(clamped, settings, progress);
         }
     };
     kernel.restore_best();
