@@ -1,6 +1,7 @@
 //! Serial chains of revolute joints: their description, forward kinematics and Jacobian.
 
 use core::f32::consts::PI;
+use core::ops::{Add, Div, Mul, Sub};
 
 use glam::{Quat, Vec3};
 
@@ -177,6 +178,17 @@ pub fn half_angle_sin_cos(angle: f32) -> (f32, f32) {
     if x.abs() > core::f32::consts::FRAC_PI_2 {
         return x.sin_cos();
     }
+    half_angle_polynomials(x)
+}
+
+/// The polynomials of [`half_angle_sin_cos`] for `|x| ≤ π/2`, on `f32` or on `Vec4` lanes
+/// (`solve_many`), which agree to the bit because they are this one function.
+#[inline(always)]
+pub(crate) fn half_angle_polynomials<T>(x: T) -> (T, T)
+where
+    T: Copy + Mul<Output = T> + Div<f32, Output = T>,
+    f32: Add<T, Output = T> + Sub<T, Output = T>,
+{
     let x2 = x * x;
     // sin: odd polynomial to x⁹; cos: even polynomial to x¹⁰ (Taylor coefficients, whose
     // truncation error below π/2 is under 4e-8 for sin and 5e-9 for cos).

@@ -2,6 +2,7 @@
 
 use glam::Vec3;
 
+use crate::batch::LaneJob;
 use crate::yaw_pitch::{Planar, YawPitch};
 use crate::{
     Chain, Frame, IkError, adaptive_damped_step, damped_least_squares_step,
@@ -460,6 +461,53 @@ impl Kernel for General<'_> {
 }
 
 impl Solver {
+    /// Validates a solve's input (the shape only when it differs from the last chain's, which
+    /// it then keeps): the checks [`solve`](Self::solve) makes before it touches anything.
+    #[inline]
+    pub(crate) fn check(&mut self, chain: &Chain, target: Vec3) -> Result<(), IkError> {
+        if !target.is_finite() || target.abs().max_element() > MAX_COORDINATE {
+            return Err(IkError::NonFiniteTarget);
+        }
+        if self.shape.matches(chain) {
+            // The structure was validated last time; only the angles are new.
+            if let Some(index) = chain.joints.iter().position(|j| !j.angle.is_finite()) {
+                return Err(IkError::NonFiniteJoint { index });
+            }
+        } else {
+            chain.validate()?;
+            // Field by field: `Chain`'s derived `clone_from` would allocate a new `Vec`.
+            self.shape.chain.root = chain.root;
+            self.shape.chain.effector = chain.effector;
+            self.shape.chain.joints.clone_from(&chain.joints);
+            self.shape.reach = chain.reach();
+            self.shape.base = chain.base();
+            self.shape.yaw_pitch = YawPitch::detect(chain);
+            self.shape.free_chain = chain
+                .joints
+                .iter()
+                .all(|j| j.limits.is_none() && j.weight == 1.0);
+        }
+        self.settings.validate()
+    }
+
+    /// What a lane of [`solve_many`](Self::solve_many) needs of this solve, if one can take it:
+    /// damped least squares on a free yaw-pitch chain of 2 to 5 joints whose angles are within
+    /// `[-π, π]`, a reachable target, a step clamp of at most π. Call after [`check`](Self::check).
+    pub(crate) fn lane_job(&self, chain: &Chain, target: Vec3) -> Option<LaneJob> {
+        let settings = &self.settings;
+        let shape = self.shape.yaw_pitch.as_ref()?;
+        let fits = settings.method == Method::DampedLeastSquares
+            && self.shape.free_chain
+            && (2..=5).contains(&chain.len())
+            && settings.max_angle_step <= core::f32::consts::PI
+            && chain
+                .joints
+                .iter()
+                .all(|j| (-core::f32::consts::PI..=core::f32::consts::PI).contains(&j.angle))
+            && target.distance(self.shape.base) <= self.shape.reach;
+        fits.then(|| LaneJob::new(shape, chain, target, self.shape.reach))
+    }
+
     /// A solver with these settings and an empty workspace.
     #[must_use]
     pub fn new(settings: SolverSettings) -> Self {
@@ -515,29 +563,7 @@ impl Solver {
     /// [`IkError`] if the target, the chain or the settings are unusable (non-finite values,
     /// no joints, bad axes or limits); the chain is then not touched.
     pub fn solve(&mut self, chain: &mut Chain, target: Vec3) -> Result<SolveReport, IkError> {
-        if !target.is_finite() || target.abs().max_element() > MAX_COORDINATE {
-            return Err(IkError::NonFiniteTarget);
-        }
-        if self.shape.matches(chain) {
-            // The structure was validated last time; only the angles are new.
-            if let Some(index) = chain.joints.iter().position(|j| !j.angle.is_finite()) {
-                return Err(IkError::NonFiniteJoint { index });
-            }
-        } else {
-            chain.validate()?;
-            // Field by field: `Chain`'s derived `clone_from` would allocate a new `Vec`.
-            self.shape.chain.root = chain.root;
-            self.shape.chain.effector = chain.effector;
-            self.shape.chain.joints.clone_from(&chain.joints);
-            self.shape.reach = chain.reach();
-            self.shape.base = chain.base();
-            self.shape.yaw_pitch = YawPitch::detect(chain);
-            self.shape.free_chain = chain
-                .joints
-                .iter()
-                .all(|j| j.limits.is_none() && j.weight == 1.0);
-        }
-        self.settings.validate()?;
+        self.check(chain, target)?;
         let settings = self.settings;
 
         let (reach, base) = (self.shape.reach, self.shape.base);

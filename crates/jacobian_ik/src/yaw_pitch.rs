@@ -11,7 +11,7 @@ use crate::{Chain, DAMPING_FLOOR, Method, SolverSettings, wrap_angle};
 
 /// How far (in units of the damping `λ`) the effector and the goal must be from the yaw axis for
 /// a step to turn the yaw onto the goal in closed form (see [`Planar`]'s `turn_yaw`).
-const AXIS_CLEARANCE: f32 = 1.0;
+pub(crate) const AXIS_CLEARANCE: f32 = 1.0;
 
 /// Most pitch joints the fast path handles (the arm has three).
 const MAX_PITCH: usize = 15;
@@ -21,13 +21,13 @@ const MAX_PITCH: usize = 15;
 pub(crate) struct YawPitch {
     /// World rotation of the root as a matrix (the chain's frame turns with it), and its
     /// inverse, its transpose: a point is mapped with fewer operations than by the quaternion.
-    to_world: Mat3,
+    pub(crate) to_world: Mat3,
     to_local: Mat3,
     /// World position of joint 0's pivot.
-    pivot: Vec3,
+    pub(crate) pivot: Vec3,
     /// Bone length after each pitch joint (to the next joint, the last one to the effector).
-    lengths: [f32; MAX_PITCH],
-    pitches: usize,
+    pub(crate) lengths: [f32; MAX_PITCH],
+    pub(crate) pitches: usize,
 }
 
 impl YawPitch {

@@ -4,6 +4,7 @@
 
 mod arm_formula;
 mod bad_input;
+mod batch;
 mod convergence;
 mod finite_differences;
 mod limits_and_weights;

@@ -76,6 +76,43 @@ fn steady_state_solves_do_not_allocate() {
 }
 
 #[test]
+fn warm_batches_do_not_allocate() {
+    let mut rng = Rng::new(32);
+    let mut chains: Vec<Chain> = (0..12)
+        .map(|i| random_chain(&mut rng, 1 + i % 16))
+        .collect();
+    chains.extend((0..60).map(|_| {
+        let mut arm = Chain::arm([1.0, 0.8, 0.6]);
+        arm.set_angles(&rng.angles::<4>());
+        arm
+    }));
+    let targets: Vec<Vec3> = (0..chains.len())
+        .map(|_| rng.direction() * rng.range(0.0, 3.0))
+        .collect();
+    let mut solver = Solver::new(SolverSettings::damped_least_squares(0.1));
+    let mut solved = 0;
+    let mut batch = |solver: &mut Solver, chains: &mut [Chain]| {
+        solver.solve_many(
+            chains.iter_mut().zip(targets.iter().copied()),
+            |_, report| {
+                solved += usize::from(report.is_ok());
+            },
+        );
+    };
+    batch(&mut solver, &mut chains);
+    let before = allocations();
+    batch(&mut solver, &mut chains);
+    let during = allocations() - before;
+    assert_eq!(
+        during,
+        0,
+        "{during} allocations in a warm batch of {}",
+        chains.len()
+    );
+    assert_eq!(solved, 2 * chains.len());
+}
+
+#[test]
 fn steady_state_skeleton_solves_do_not_allocate_with_dls_or_jt() {
     use jacobian_ik::glam::Quat;
     use jacobian_ik::{Goal, Skeleton, SkeletonSolver};
