@@ -1,6 +1,7 @@
 //! The 4-DOF arm solved by `jacobian_ik` and by the `k` crate's `JacobianIkSolver`, on the same
 //! random starts and reachable targets, to the same tolerance, in one process. Prints a table:
-//! median time per solve, success rate, mean final error, and the ratio to ours.
+//! median time per solve, success rate, mean final error, and the ratio to ours. The batched
+//! row solves the same cases 256 at a time with `Solver::solve_many`.
 //!
 //! `cargo bench -p ik_bench --bench peers [-- CASES]`
 
@@ -18,6 +19,19 @@ struct Row {
     solved: usize,
     cases: usize,
     mean_error: f64,
+}
+
+impl Row {
+    /// A row from one time per case, how many were solved and their summed final errors.
+    fn new(name: &str, times: &mut [Duration], solved: usize, total_error: f64) -> Self {
+        Self {
+            name: name.to_owned(),
+            median: median(times),
+            solved,
+            cases: times.len(),
+            mean_error: total_error / times.len() as f64,
+        }
+    }
 }
 
 /// Times each solve on its own; the timer's own cost is measured and reported separately.
@@ -38,14 +52,42 @@ fn run(name: &str, cases: &[Case], tolerance: f32, mut solve: impl FnMut(&Case) 
             solved += 1;
         }
     }
-    Row {
-        name: name.to_owned(),
-        median: median(&mut times),
-        solved,
-        cases: cases.len(),
-        mean_error: total_error / cases.len() as f64,
-    }
+    Row::new(name, &mut times, solved, total_error)
 }
+
+/// Arms solved together by `Solver::solve_many`, [`BATCH`] at a time; each batch is timed as a
+/// whole (setting the starts included, as for single solves) and its time split evenly among its
+/// arms, so the median is per solve within a batch, not of solves on their own.
+fn run_many(name: &str, cases: &[Case], tolerance: f32, mut solver: Solver) -> Row {
+    let mut arms = vec![Chain::arm(LENGTHS); BATCH];
+    let mut errors = vec![f32::INFINITY; BATCH];
+    let mut solve = |batch: &[Case], errors: &mut [f32]| {
+        for (arm, case) in arms.iter_mut().zip(batch) {
+            arm.set_angles(&case.start);
+        }
+        let jobs = arms.iter_mut().zip(batch.iter().map(|case| case.target));
+        solver.solve_many(jobs, |index, report| {
+            errors[index] = report.map_or(f32::INFINITY, |r| r.error);
+        });
+    };
+    solve(&cases[..BATCH.min(cases.len())], &mut errors);
+    let mut times = Vec::with_capacity(cases.len());
+    let (mut solved, mut total_error) = (0, 0.0f64);
+    for batch in cases.chunks(BATCH) {
+        let start = Instant::now();
+        solve(black_box(batch), &mut errors);
+        let each = start.elapsed() / batch.len() as u32;
+        times.extend(std::iter::repeat_n(each, batch.len()));
+        for &error in &errors[..batch.len()] {
+            total_error += f64::from(error);
+            solved += usize::from(error <= tolerance);
+        }
+    }
+    Row::new(name, &mut times, solved, total_error)
+}
+
+/// Arms per `solve_many` call in the batched row.
+const BATCH: usize = 256;
 
 /// The arm in `k`: yaw about +Y, pitch about +Z, bones along +X, a fixed tip link.
 fn k_arm() -> SerialChain<f64> {
@@ -113,6 +155,13 @@ fn main() {
             }
         }));
     }
+
+    rows.push(run_many(
+        "jacobian_ik DLS, solve_many (4 lanes)",
+        &cases,
+        tolerance,
+        Solver::new(SolverSettings::damped_least_squares(0.1).with_tolerance(tolerance)),
+    ));
 
     let arm = k_arm();
     let solver = k::JacobianIkSolver::new(f64::from(tolerance), 1.0, 1.0, 100);

@@ -148,6 +148,31 @@ fn bench_chain(c: &mut Criterion, name: &str, chain: Chain, rng: &mut Lcg) {
             black_box(solver.solve(&mut working, *target).ok())
         })
     });
+    if name == "arm" {
+        // The same solves 256 at a time (`solve_many`; the arm takes its SIMD lanes): time per
+        // call, so per solve it is a 256th of it.
+        let mut arms = vec![chain.clone(); 256];
+        let mut k = 0;
+        group.bench_function(
+            BenchmarkId::new("dls_solve_many", "256 random reachable"),
+            |b| {
+                b.iter(|| {
+                    for arm in &mut arms {
+                        arm.set_angles(&cases[k % cases.len()].0);
+                        k += 1;
+                    }
+                    let first = k - arms.len();
+                    let jobs = arms
+                        .iter_mut()
+                        .enumerate()
+                        .map(|(i, arm)| (arm, cases[(first + i) % cases.len()].1));
+                    solver.solve_many(jobs, |_, report| {
+                        black_box(report.ok());
+                    });
+                })
+            },
+        );
+    }
     group.finish();
 }
 
