@@ -149,6 +149,30 @@ fn bench_chain(c: &mut Criterion, name: &str, chain: Chain, rng: &mut Lcg) {
         })
     });
     if name == "arm" {
+        // Capped solves of 256 arms from random starts in `solve_many`'s lanes, as for single
+        // solves above: (five − one) / 4 / 256 is what one more iteration of one arm costs there.
+        for (label, iterations) in [
+            ("dls_solve_many_1_iteration", 1),
+            ("dls_solve_many_5_iterations", 5),
+        ] {
+            let mut capped = Solver::new(
+                SolverSettings::damped_least_squares(0.1)
+                    .with_tolerance(0.0)
+                    .with_max_iterations(iterations),
+            );
+            let mut arms = vec![chain.clone(); 256];
+            group.bench_function(BenchmarkId::new(label, "256 random"), |b| {
+                b.iter(|| {
+                    for (arm, (start, _)) in arms.iter_mut().zip(&cases) {
+                        arm.set_angles(start);
+                    }
+                    let jobs = arms.iter_mut().zip(cases.iter().map(|(_, target)| *target));
+                    capped.solve_many(jobs, |_, report| {
+                        black_box(report.ok());
+                    });
+                })
+            });
+        }
         // The same solves 256 at a time (`solve_many`; the arm takes its SIMD lanes): time per
         // call, so per solve it is a 256th of it.
         let mut arms = vec![chain.clone(); 256];
