@@ -18,12 +18,14 @@
 use glam::{BVec4A, Mat3, Vec3, Vec4};
 
 use crate::chain::half_angle_polynomials;
-use crate::solver::PROGRESS;
+use crate::solver::{PROGRESS, ReachLimits};
 use crate::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
 
-/// One arm's solve as a lane takes it: the goal and the bones in the arm's own frame, and how to
-/// map the result back.
+/// One arm's solve as a lane takes it: the goal and the bones in the arm's own frame, how to
+/// map the result back, the limits its reach sets. Only what the lanes read, not the whole
+/// [`YawPitch`]: the job is moved twice per arm, and copying the whole shape measured 3–5 %
+/// slower batches.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct LaneJob {
     /// The target in the arm's frame (reachable: the goal is the target).
@@ -32,25 +34,31 @@ pub(crate) struct LaneJob {
     target: Vec3,
     /// Bone length after each pitch joint.
     lengths: [f32; 4],
-    joints: usize,
-    reach: f32,
+    pitches: usize,
+    /// [`YawPitch`]'s map from the arm's frame to the world.
     to_world: Mat3,
     pivot: Vec3,
+    limits: ReachLimits,
 }
 
 impl LaneJob {
-    pub(crate) fn new(shape: &YawPitch, chain: &Chain, target: Vec3, reach: f32) -> Self {
+    pub(crate) fn new(shape: &YawPitch, target: Vec3, limits: ReachLimits) -> Self {
         let mut lengths = [0.0; 4];
         lengths[..shape.pitches].copy_from_slice(&shape.lengths[..shape.pitches]);
         Self {
             goal: shape.local_point(target),
             target,
             lengths,
-            joints: chain.len(),
-            reach,
+            pitches: shape.pitches,
             to_world: shape.to_world,
             pivot: shape.pivot,
+            limits,
         }
+    }
+
+    /// A point in the arm's frame in the world, as [`YawPitch::world_point`] maps it.
+    fn world_point(&self, local: Vec3) -> Vec3 {
+        self.to_world * local + self.pivot
     }
 }
 
@@ -100,7 +108,7 @@ impl Solver {
                 done(index, self.solve(chain, target));
                 continue;
             };
-            match job.joints {
+            match job.pitches + 1 {
                 2 => lanes2.add(self, index, chain, job, &mut done),
                 3 => lanes3.add(self, index, chain, job, &mut done),
                 4 => lanes4.add(self, index, chain, job, &mut done),
@@ -211,8 +219,8 @@ impl<'c, const N: usize> Lanes<'c, N> {
         for (j, angle) in self.angles.iter_mut().enumerate() {
             angle[lane] = chain.joints[j].angle;
         }
-        for (k, length) in self.lengths.iter_mut().take(N - 1).enumerate() {
-            length[lane] = job.lengths[k];
+        for (length, bone) in self.lengths.iter_mut().zip(&job.lengths[..N - 1]) {
+            length[lane] = *bone;
         }
         for (axis, goal) in self.goal.iter_mut().zip(job.goal.to_array()) {
             axis[lane] = goal;
@@ -223,14 +231,9 @@ impl<'c, const N: usize> Lanes<'c, N> {
         self.lambda[lane] = self.damping;
         self.slow[lane] = 0.0;
         self.iterations[lane] = 0.0;
-        // As `Solver::solve` sets its task up for this reach.
-        let reach = job.reach;
-        self.max_error[lane] = solver
-            .settings
-            .max_error_step
-            .min(2.0 * reach.max(f32::MIN_POSITIVE));
-        self.min_lambda[lane] = self.damping.min(crate::solver::MIN_DAMPING * reach);
-        self.noise[lane] = 1e-7 * reach;
+        self.max_error[lane] = job.limits.max_error;
+        self.min_lambda[lane] = job.limits.min_lambda;
+        self.noise[lane] = job.limits.noise;
         self.active.set(lane, true);
         self.fresh.set(lane, true);
         self.retrying.set(lane, false);
@@ -291,7 +294,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
                 } else {
                     StopReason::IterationBudget
                 },
-                effector: job.to_world * effector + job.pivot,
+                effector: job.world_point(effector),
             };
             done(index, Ok(report));
         }

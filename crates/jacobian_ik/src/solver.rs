@@ -349,11 +349,31 @@ struct Task {
     /// From the chain's base to the target.
     distance: f32,
     reach: f32,
+    limits: ReachLimits,
+}
+
+/// What a solve's loop derives from the chain's reach (the same for single solves and lanes).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ReachLimits {
     /// Longest error vector a step sees.
-    max_error: f32,
-    min_lambda: f32,
+    pub(crate) max_error: f32,
+    /// The least damping a stalled solve lowers `λ` to.
+    pub(crate) min_lambda: f32,
     /// Changes of the error smaller than this are rounding, not a worse pose.
-    noise: f32,
+    pub(crate) noise: f32,
+}
+
+impl ReachLimits {
+    #[inline]
+    pub(crate) fn new(settings: &SolverSettings, reach: f32) -> Self {
+        Self {
+            max_error: settings
+                .max_error_step
+                .min(2.0 * reach.max(f32::MIN_POSITIVE)),
+            min_lambda: settings.damping.min(MIN_DAMPING * reach),
+            noise: 1e-7 * reach,
+        }
+    }
 }
 
 /// How a solve loop ended.
@@ -505,7 +525,7 @@ impl Solver {
                 .iter()
                 .all(|j| (-core::f32::consts::PI..=core::f32::consts::PI).contains(&j.angle))
             && target.distance(self.shape.base) <= self.shape.reach;
-        fits.then(|| LaneJob::new(shape, chain, target, self.shape.reach))
+        fits.then(|| LaneJob::new(shape, target, ReachLimits::new(settings, self.shape.reach)))
     }
 
     /// A solver with these settings and an empty workspace.
@@ -595,11 +615,7 @@ impl Solver {
             reachable,
             distance,
             reach,
-            max_error: settings
-                .max_error_step
-                .min(2.0 * reach.max(f32::MIN_POSITIVE)),
-            min_lambda: settings.damping.min(MIN_DAMPING * reach),
-            noise: 1e-7 * reach,
+            limits: ReachLimits::new(&settings, reach),
         };
         let mut progress = Progress::new(settings.damping, self.shape.free_chain);
         // A free arm solved by damped least squares or the transpose runs on fixed-size arrays
@@ -682,7 +698,7 @@ fn run<K: Kernel>(
             initial_effector = effector;
         }
         let improved = error < progress.best_error * (1.0 - PROGRESS);
-        if error < progress.best_error * (1.0 - 1e-4) - task.noise {
+        if error < progress.best_error * (1.0 - 1e-4) - task.limits.noise {
             progress.stagnant = 0;
         } else {
             progress.stagnant += 1;
@@ -710,7 +726,7 @@ fn run<K: Kernel>(
             break StopReason::IterationBudget;
         }
         iterations += 1;
-        if error > progress.previous_error * (1.0 + 1e-4) + task.noise {
+        if error > progress.previous_error * (1.0 + 1e-4) + task.limits.noise {
             // The linearisation overshot: undo, and retry a shorter step from the best pose
             // (a backtracking line search).
             progress.step_scale *= 0.5;
@@ -744,11 +760,11 @@ fn run<K: Kernel>(
         {
             break StopReason::Unreachable;
         }
-        let clamped = clamp_length(e, error, task.max_error);
+        let clamped = clamp_length(e, error, task.limits.max_error);
         if progress.slow >= STALL_ITERATIONS {
             progress.slow = 0;
-            if settings.method.is_damped() && progress.lambda > task.min_lambda {
-                progress.lambda = (progress.lambda * 0.1).max(task.min_lambda);
+            if settings.method.is_damped() && progress.lambda > task.limits.min_lambda {
+                progress.lambda = (progress.lambda * 0.1).max(task.limits.min_lambda);
             } else if !progress.scaled {
                 progress.scaled = true;
             } else if kernel.is_stuck(clamped, 1e-4) || progress.stagnant >= STAGNANT_ITERATIONS {
@@ -764,7 +780,7 @@ fn run<K: Kernel>(
                 continue;
             }
         }
-        if !kernel.turn_yaw(e, task.max_error, settings, progress) {
+        if !kernel.turn_yaw(e, task.limits.max_error, settings, progress) {
             kernel.step(clamped, settings, progress);
         }
     };
