@@ -220,9 +220,9 @@ fn a_target_still_within_tolerance_costs_no_solve_and_is_reported_as_measured() 
 }
 
 #[test]
-fn a_target_just_out_of_reach_is_unreachable_even_next_to_the_effector() {
-    // The solver calls a target beyond the reach Unreachable however close the stretched
-    // effector is; a kept chain must say the same.
+fn a_target_just_out_of_reach_but_next_to_the_effector_is_converged() {
+    // A target beyond the reach but within tolerance of the stretched effector is Converged
+    // (the effector is on it), never Unreachable; a kept chain says the same as a solve.
     let reach = crate::common::LENGTHS.iter().sum::<f32>();
     let mut checked = 0;
     for direction in [
@@ -252,9 +252,11 @@ fn a_target_just_out_of_reach_is_unreachable_even_next_to_the_effector() {
             .unwrap()
             .translation = beyond;
         fixed_steps(&mut app, 1);
+        let after = report(app.world(), arm.effector);
+        assert!(after.error <= TOLERANCE, "{after:?}");
         assert_eq!(
-            report(app.world(), arm.effector).status,
-            IkStatus::Unreachable,
+            after.status,
+            IkStatus::Converged,
             "a target {} beyond the reach, {} from the effector",
             beyond.length() - reach,
             beyond.distance(effector)

@@ -103,9 +103,6 @@ pub struct IkChain {
     /// its angles are the ones that solve wrote.
     #[reflect(ignore)]
     pub(crate) effector_local: Option<Vec3>,
-    /// The chain's base and reach ([`Chain::base`], [`Chain::reach`]) at its last build.
-    #[reflect(ignore)]
-    pub(crate) base_reach: (Vec3, f32),
     /// The target this effector reaches for, as last worked out (see `TargetClaims`).
     #[reflect(ignore)]
     pub(crate) claim: Option<crate::systems::Claim>,
@@ -314,7 +311,6 @@ impl IkChain {
         self.joints.reverse();
         self.chain.joints.reverse();
         self.effector_local = None;
-        self.base_reach = (self.chain.base(), self.chain.reach());
 
         self.above = above.map(|(entity, _)| entity);
         let parent_to_world = match above {

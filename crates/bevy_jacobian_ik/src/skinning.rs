@@ -1,5 +1,5 @@
 //! Skinned meshes from weights that come from elsewhere: a plain mesh plus a list of
-//! `(joint, weight)` pairs per vertex, as in the assignment's model file.
+//! `(joint, weight)` pairs per vertex, as a model file stores them.
 
 use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::prelude::*;

@@ -200,11 +200,9 @@ pub(crate) fn solve_chains(
             }
             if let Some(effector) = chain.effector_local {
                 // Kept since a solve that left the effector here: if the target is still within
-                // tolerance of it (and within reach, where the solver would call it converged),
-                // a solve would end at once, Converged, having changed nothing.
+                // tolerance of it, a solve would end at once, Converged, having changed nothing.
                 let distance = effector.distance(target);
-                let (base, reach) = chain.base_reach;
-                if distance <= settings.tolerance && target.distance(base) <= reach {
+                if distance <= settings.tolerance {
                     chain.solved = false;
                     report.status = IkStatus::Converged;
                     report.iterations = 0;

@@ -9,7 +9,7 @@ use std::time::Duration;
 use jacobian_ik::Chain;
 use jacobian_ik::glam::Vec3;
 
-/// The arm of the targets in issue 6: l = 1, 0.8, 0.6.
+/// The benchmarks' arm: l = 1, 0.8, 0.6.
 pub const LENGTHS: [f32; 3] = [1.0, 0.8, 0.6];
 
 /// A deterministic stream of numbers in `[-1, 1)` (a 64-bit LCG).

@@ -338,7 +338,7 @@ fn angle(a: Quat, b: Quat) -> f32 {
     2.0 * d.xyz().length().atan2(d.w.abs())
 }
 
-/// The bounds a soak must stay within (the issue's, plus the plugin's own consistency).
+/// The bounds a soak must stay within (RELIABILITY.md's, plus the plugin's own consistency).
 pub mod bounds {
     /// Bone lengths are what the game set, to this (world units).
     pub const BONE_LENGTH: f32 = 1e-5;

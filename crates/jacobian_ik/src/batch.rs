@@ -18,7 +18,7 @@
 use glam::{BVec4A, Mat3, Vec3, Vec4};
 
 use crate::chain::half_angle_polynomials;
-use crate::solver::{PROGRESS, ReachLimits};
+use crate::solver::{PROGRESS, ReachLimits, improved_on_start};
 use crate::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
 
@@ -66,7 +66,7 @@ impl Solver {
     /// Solves every `(chain, target)` pair, as [`solve`](Self::solve) would one after the other,
     /// and hands each result to `done` with the pair's index (each index once, not in order).
     ///
-    /// Free yaw-pitch arms (the assignment's shape, no limits, unit weights) solved by damped
+    /// Free yaw-pitch arms (a base yaw then pitches, no limits, unit weights) solved by damped
     /// least squares to reachable targets run four at a time in SIMD lanes, and each ends as it
     /// would alone: the same iterations, the same report, the same pose to the bit (the lanes
     /// do the same operations in the same order; a lane that would need column scaling or a
@@ -291,8 +291,16 @@ impl<'c, const N: usize> Lanes<'c, N> {
                 error: self.best_error[lane],
                 stop: if ended.converged.test(lane) {
                     StopReason::Converged
-                } else {
+                } else if self.iterations[lane] == 0.0
+                    || improved_on_start(
+                        self.initial_error[lane],
+                        self.best_error[lane],
+                        self.noise[lane],
+                    )
+                {
                     StopReason::IterationBudget
+                } else {
+                    StopReason::Stalled
                 },
                 effector: job.world_point(effector),
             };
@@ -561,7 +569,9 @@ mod tests {
         assert!(takes(dls, &arm, target));
         let mut two = Chain::arm([1.0, 0.8, 0.6]);
         two.joints.truncate(2);
-        assert!(takes(dls, &two, target * 0.5));
+        // One bone: the reachable targets are the sphere of its length.
+        assert!(takes(dls, &two, Vec3::new(0.6, 0.0, 0.0)));
+        assert!(!takes(dls, &two, Vec3::new(0.3, 0.0, 0.0)));
         // Not in lanes: out of reach, another method, limits, weights, a wide step clamp, an
         // angle outside [-π, π], another shape.
         assert!(!takes(dls, &arm, Vec3::new(3.0, 0.0, 0.0)));

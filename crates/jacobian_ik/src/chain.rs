@@ -274,7 +274,7 @@ impl Chain {
         self
     }
 
-    /// The assignment's 4-DOF arm: a base yaw `θ0` about +Y at the root, then three pitch joints
+    /// The classic 4-DOF arm: a base yaw `θ0` about +Y at the root, then three pitch joints
     /// `θ1..θ3` about +Z, with bones of lengths `l0, l1, l2` along local +X.
     ///
     /// Its effector is at `f(θ, l) = P + (cos θ0·R, S, −sin θ0·R)` where
@@ -364,6 +364,16 @@ impl Chain {
             .map(|j| j.offset.length())
             .sum::<f32>()
             + self.effector.length()
+    }
+
+    /// Shortest distance the effector can be from joint 0's pivot, whatever the angles: a bone
+    /// longer than all the others together leaves a hole round the base (`2·longest − sum`, or
+    /// 0). A target nearer the base than this cannot be reached either.
+    #[must_use]
+    pub fn inner_reach(&self) -> f32 {
+        let bones = self.joints.iter().skip(1).map(|j| j.offset.length());
+        let longest = bones.clone().fold(self.effector.length(), f32::max);
+        (2.0 * longest - self.reach()).max(0.0)
     }
 
     /// World position of joint 0's pivot, the point the chain reaches out from.

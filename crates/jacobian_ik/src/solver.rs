@@ -12,7 +12,7 @@ use crate::{
 /// How each iteration turns the error into joint updates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Method {
-    /// `Δθ = α Jᵀe` with the assignment's `α`: cheap per iteration, converges linearly (slowly
+    /// `Δθ = α Jᵀe` with Buss's `α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩`: cheap per iteration, converges linearly (slowly
     /// when the Jacobian is badly conditioned).
     JacobianTranspose,
     /// `Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e` with `λ` = [`SolverSettings::damping`]: converges in few
@@ -146,19 +146,26 @@ impl SolverSettings {
     }
 }
 
-/// Why a solve stopped.
+/// Why a solve stopped. The reason is checked against the pose the chain is left in (the best
+/// one the solve saw), not the last one it tried.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum StopReason {
-    /// The effector is within the tolerance of the target.
+    /// The effector is within the tolerance of the target (whether or not the target is within
+    /// the reach sphere).
     Converged,
     /// The iteration budget ran out while the error was still falling. Calling again (next
-    /// frame, warm-started) continues.
+    /// frame, warm-started) continues. A solve that used its budget without improving on its
+    /// start is [`Stalled`](Self::Stalled) instead.
     IterationBudget,
-    /// The error stopped falling short of the target, and nudging the pose out of the stuck
-    /// configuration did not help (a joint limit in the way, axes that cannot reach it).
+    /// Neither within tolerance nor as close as the chain can get: the error stopped falling
+    /// short of the target, and nudging the pose out of the stuck configuration did not help (a
+    /// joint limit in the way, axes that cannot reach it).
     Stalled,
-    /// The target is farther from the chain's base than its reach: the chain ends stretched
-    /// toward it, as close as it can be.
+    /// The target is out of the chain's reach (farther from its base than [`Chain::reach`], or
+    /// nearer than [`Chain::inner_reach`]) and the effector is within the tolerance of the
+    /// closest any pose gets (`|t − base| − reach` from it for a chain that can stretch toward
+    /// it), or, for a chain whose bones cannot all line up toward it, at a pose no joint can
+    /// improve to first order and a nudge from which found nothing nearer.
     Unreachable,
 }
 
@@ -272,6 +279,8 @@ struct Shape {
     /// The chain these were worked out for; its angles are not compared.
     chain: Chain,
     reach: f32,
+    /// [`Chain::inner_reach`].
+    inner: f32,
     base: Vec3,
     /// The fast path, if the shape has one (whether today's angles allow it is checked anew).
     yaw_pitch: Option<YawPitch>,
@@ -345,11 +354,46 @@ struct Task {
     /// The target, or for one out of reach the nearest point at full reach.
     goal: Vec3,
     target: Vec3,
+    /// The chain's base (joint 0's pivot).
+    base: Vec3,
     reachable: bool,
-    /// From the chain's base to the target.
-    distance: f32,
     reach: f32,
+    /// [`Chain::inner_reach`].
+    inner: f32,
     limits: ReachLimits,
+}
+
+impl Task {
+    /// How much farther from the target than the closest point of the reach sphere the
+    /// effector is (`|t − p| − (|t − b| − reach)`), worked out without cancelling the two long
+    /// distances: with `u = t − b` and `w = p − b`, `|u − w| − |u| = (|w|² − 2u·w) / (|u − w| +
+    /// |u|)`. Exact to rounding of the chain's size however far the target is (a subtraction of
+    /// distances near 10⁷ would leave whole units of rounding, enough to call a chain pointing
+    /// a radian off "stretched toward it").
+    #[inline]
+    fn excess(&self, effector: Vec3, target_error: f32) -> f32 {
+        let u = self.target - self.base;
+        let distance = u.length();
+        if distance < self.inner {
+            // In the hole round the base, no pose is nearer than its sphere.
+            return target_error - (self.inner - distance);
+        }
+        let w = effector - self.base;
+        let sum = target_error + distance;
+        if sum > 0.0 {
+            (w.length_squared() - 2.0 * u.dot(w)) / sum + self.reach
+        } else {
+            self.reach
+        }
+    }
+}
+
+/// Whether a solve that used its budget (or stopped short) improved on its start at all: the
+/// best error below the initial one by more than the progress test's rounding. A solve that did
+/// not is stalled, however many iterations it was given.
+#[inline]
+pub(crate) fn improved_on_start(initial: f32, best: f32, noise: f32) -> bool {
+    best < initial * (1.0 - 1e-4) - noise
 }
 
 /// What a solve's loop derives from the chain's reach (the same for single solves and lanes).
@@ -500,6 +544,7 @@ impl Solver {
             self.shape.chain.effector = chain.effector;
             self.shape.chain.joints.clone_from(&chain.joints);
             self.shape.reach = chain.reach();
+            self.shape.inner = chain.inner_reach();
             self.shape.base = chain.base();
             self.shape.yaw_pitch = YawPitch::detect(chain);
             self.shape.free_chain = chain
@@ -524,7 +569,7 @@ impl Solver {
                 .joints
                 .iter()
                 .all(|j| (-core::f32::consts::PI..=core::f32::consts::PI).contains(&j.angle))
-            && target.distance(self.shape.base) <= self.shape.reach;
+            && (self.shape.inner..=self.shape.reach).contains(&target.distance(self.shape.base));
         fits.then(|| LaneJob::new(shape, target, ReachLimits::new(settings, self.shape.reach)))
     }
 
@@ -545,14 +590,19 @@ impl Solver {
     /// cross one of its limits is held at the limit and the update recomputed for the others, so
     /// limits are never crossed and never cause a flip (unlimited angles are wrapped into
     /// `[-π, π]`). Joint [`weight`](crate::Joint::weight)s make the update the weighted
-    /// least-norm one. The goal is the target itself, or, for a
-    /// target beyond [`Chain::reach`], the point at full reach on the line from
-    /// [`Chain::base`] to it: the radial part of the error could never be removed there and
-    /// would only shake the stretched pose. Such a solve stops with [`StopReason::Unreachable`]
-    /// once the effector is within the tolerance of `distance − reach` from the target (the
-    /// closest a fully stretched chain gets), or once no joint can bring it nearer to first
-    /// order, with the misalignment left worth less than the tolerance (a chain whose bones
-    /// cannot all line up, like the arm's vertical base, never reaches `reach`).
+    /// least-norm one. A joint with limits that starts outside them is first brought inside
+    /// (limits turned on with the pose past them); a joint of weight 0 never moves. The goal
+    /// is the target itself, or, for a target beyond [`Chain::reach`], the point at full reach
+    /// on the line from [`Chain::base`] to it (for one inside [`Chain::inner_reach`], the
+    /// nearest point of that sphere): the radial part of the error could never be removed there
+    /// and would only shake the stretched pose. Such a solve stops with
+    /// [`StopReason::Unreachable`] once the effector is within the tolerance of the closest
+    /// point of the reach sphere (worked out without cancelling the long distances, so it holds
+    /// for targets out to [`MAX_COORDINATE`]), or once no joint can bring it nearer to first
+    /// order with the misalignment left worth less than the tolerance, and a nudge from there
+    /// finds nothing nearer (a chain whose bones cannot all line up never reaches `reach`; a
+    /// chain stretched straight away from the target is at such a pose too, the farthest, and
+    /// the nudge turns it round).
     ///
     /// When two iterations running each remove less than 30 % of the error, the solver adapts
     /// instead of giving up, in this order: damped least squares divides its `λ` by ten (down to
@@ -566,7 +616,7 @@ impl Solver {
     /// search). The chain is left in the best pose seen, so the final error never exceeds the
     /// initial one. The solve is a deterministic function of its inputs.
     ///
-    /// Chains shaped like the assignment's arm (a yaw about +Y, then pitch joints about +Z on
+    /// Chains shaped like [`Chain::arm`] (a yaw about +Y, then pitch joints about +Z on
     /// bones along +X, no rest rotations) take a closed-form path for forward kinematics and the
     /// Jacobian; other chains take the general one. Both give the same steps up to rounding,
     /// but for one: on such an arm with no limits and unit weights, a damped least-squares step
@@ -586,13 +636,18 @@ impl Solver {
         self.check(chain, target)?;
         let settings = self.settings;
 
-        let (reach, base) = (self.shape.reach, self.shape.base);
+        let (reach, inner, base) = (self.shape.reach, self.shape.inner, self.shape.base);
         let distance = target.distance(base);
-        let reachable = distance <= reach;
+        let reachable = (inner..=reach).contains(&distance);
         let goal = if reachable {
             target
-        } else {
+        } else if distance > reach {
             base + (target - base) * (reach / distance)
+        } else if distance > 0.0 {
+            // In the hole round the base: the nearest point of its sphere.
+            base + (target - base) * (inner / distance)
+        } else {
+            target
         };
         // The yaw-pitch fast path works in the chain's own frame; errors and steps are the same
         // there, since both methods are invariant under a rotation of the task space.
@@ -609,17 +664,22 @@ impl Solver {
             Some(f) => (f.local_point(goal), f.local_point(target)),
             None => (goal, target),
         };
+        let base = match yaw_pitch {
+            Some(f) => f.local_point(base),
+            None => base,
+        };
         let task = Task {
             goal,
             target,
+            base,
             reachable,
-            distance,
             reach,
+            inner,
             limits: ReachLimits::new(&settings, reach),
         };
         let mut progress = Progress::new(settings.damping, self.shape.free_chain);
         // A free arm solved by damped least squares or the transpose runs on fixed-size arrays
-        // (the assignment's arm is the 4-joint case); everything else on the general path.
+        // ([`Chain::arm`] is the 4-joint case); everything else on the general path.
         let fixed = progress.free_chain
             && matches!(
                 settings.method,
@@ -634,6 +694,16 @@ impl Solver {
             _ => {
                 let n = chain.len();
                 self.work.reserve(n);
+                if !progress.free_chain {
+                    // A start outside the limits (limits turned on with a joint past them) is
+                    // brought inside first: the best pose the loop keeps must be one the limits
+                    // allow. Frozen joints stay where they are.
+                    for joint in &mut chain.joints {
+                        if let (Some(limits), true) = (joint.limits, joint.weight > 0.0) {
+                            joint.angle = limits.clamp(joint.angle);
+                        }
+                    }
+                }
                 chain.angles_into(&mut self.work.start[..n]);
                 self.work.best[..n].copy_from_slice(&self.work.start[..n]);
                 let mut kernel = General {
@@ -672,7 +742,8 @@ fn run_planar<const N: usize>(
 }
 
 /// The solve loop (see [`Solver::solve`]): error, stop tests, line search, the remedies for a
-/// slow solve, the step; the kernel ends in the best pose seen.
+/// slow solve, the step; the kernel ends in the best pose seen, and the stop reason is checked
+/// against that pose.
 #[inline]
 fn run<K: Kernel>(
     kernel: &mut K,
@@ -681,9 +752,13 @@ fn run<K: Kernel>(
     progress: &mut Progress,
 ) -> Outcome {
     let mut initial_error = f32::NAN;
+    let mut initial_goal_error = f32::NAN;
     let mut best_target_error = f32::INFINITY;
     let (mut initial_effector, mut best_effector) = (Vec3::NAN, Vec3::NAN);
     let mut iterations = 0;
+    // The best error when the loop last nudged a pose stuck out of reach (see below).
+    let mut probed = f32::INFINITY;
+    let noise = task.limits.noise;
     let stop = loop {
         let effector = kernel.evaluate();
         let e = task.goal - effector;
@@ -695,10 +770,11 @@ fn run<K: Kernel>(
         };
         if initial_error.is_nan() {
             initial_error = target_error;
+            initial_goal_error = error;
             initial_effector = effector;
         }
         let improved = error < progress.best_error * (1.0 - PROGRESS);
-        if error < progress.best_error * (1.0 - 1e-4) - task.limits.noise {
+        if error < progress.best_error * (1.0 - 1e-4) - noise {
             progress.stagnant = 0;
         } else {
             progress.stagnant += 1;
@@ -709,24 +785,30 @@ fn run<K: Kernel>(
             best_effector = effector;
             kernel.keep_best();
         }
-        // Out of reach, the best any pose can do is `distance - reach` from the target;
-        // within tolerance of that is as converged as such a target gets (waiting for the
-        // goal itself would spend every iteration creeping along the singular, fully
-        // stretched pose).
-        if error <= settings.tolerance
-            || (!task.reachable && target_error <= task.distance - task.reach + settings.tolerance)
+        if target_error <= settings.tolerance {
+            break StopReason::Converged;
+        }
+        // Out of reach, the best any pose can do is `|t − base| − reach` from the target;
+        // within tolerance of that is as close as such a target gets (waiting for the goal
+        // itself would spend every iteration creeping along the singular, fully stretched
+        // pose).
+        if !task.reachable
+            && (error <= settings.tolerance
+                || task.excess(effector, target_error) <= settings.tolerance)
         {
-            break if task.reachable {
-                StopReason::Converged
-            } else {
-                StopReason::Unreachable
-            };
+            break StopReason::Unreachable;
         }
         if iterations >= settings.max_iterations {
-            break StopReason::IterationBudget;
+            break if iterations == 0
+                || improved_on_start(initial_goal_error, progress.best_error, noise)
+            {
+                StopReason::IterationBudget
+            } else {
+                StopReason::Stalled
+            };
         }
         iterations += 1;
-        if error > progress.previous_error * (1.0 + 1e-4) + task.limits.noise {
+        if error > progress.previous_error * (1.0 + 1e-4) + noise {
             // The linearisation overshot: undo, and retry a shorter step from the best pose
             // (a backtracking line search).
             progress.step_scale *= 0.5;
@@ -746,19 +828,29 @@ fn run<K: Kernel>(
         progress.previous_error = error;
 
         kernel.jacobian(effector);
-        // Out of reach, the closest pose is where no joint can bring the effector nearer
-        // the target to first order: every column's share along the error, relative to the
-        // columns' size, below `tolerance / reach`. (A first-order test is loose along soft
-        // directions such as an arm bent into a shallow Z, hence the square of the ratio,
-        // not the ratio: bends left behind are then far below the tolerance.) Unlike the
-        // test above, it holds whether or not the reach bound is tight.
+        // Out of reach, a pose where no joint can bring the effector nearer the target to
+        // first order: every column's share along the error, relative to the columns' size,
+        // below `tolerance / reach`. (A first-order test is loose along soft directions such
+        // as an arm bent into a shallow Z, hence the square of the ratio, not the ratio: bends
+        // left behind are then far below the tolerance.) That holds at the closest pose, but
+        // also at the farthest (the chain stretched straight away from the target) and at
+        // saddles (folded back): first order cannot tell them apart, a nudge can. The pose
+        // is the closest once a nudge from it finds nothing better.
         if !task.reachable
             && kernel.is_stuck(
                 task.target - effector,
                 (settings.tolerance / task.reach).powi(2),
             )
         {
-            break StopReason::Unreachable;
+            if probed.is_finite() && progress.best_error >= probed * (1.0 - 1e-4) - noise {
+                break StopReason::Unreachable;
+            }
+            if progress.nudges == MAX_NUDGES {
+                break StopReason::Stalled;
+            }
+            probed = progress.best_error;
+            restart_nudged(kernel, settings, progress);
+            continue;
         }
         let clamped = clamp_length(e, error, task.limits.max_error);
         if progress.slow >= STALL_ITERATIONS {
@@ -771,12 +863,7 @@ fn run<K: Kernel>(
                 if progress.nudges == MAX_NUDGES {
                     break StopReason::Stalled;
                 }
-                progress.nudges += 1;
-                kernel.nudge(&mut progress.seed);
-                progress.lambda = settings.damping;
-                progress.scaled = false;
-                progress.step_scale = 1.0;
-                progress.previous_error = f32::INFINITY;
+                restart_nudged(kernel, settings, progress);
                 continue;
             }
         }
@@ -792,6 +879,17 @@ fn run<K: Kernel>(
         kernel.restore_start();
         (error, effector) = (initial_error, initial_effector);
     }
+    // The reason is the pose's: the one the chain is left in, which is the best seen rather
+    // than the last.
+    let stop = if error <= settings.tolerance {
+        StopReason::Converged
+    } else if !task.reachable && task.excess(effector, error) <= settings.tolerance {
+        StopReason::Unreachable
+    } else if stop == StopReason::Converged {
+        StopReason::Stalled
+    } else {
+        stop
+    };
     Outcome {
         stop,
         iterations,
@@ -799,6 +897,21 @@ fn run<K: Kernel>(
         error,
         effector,
     }
+}
+
+/// Nudges the pose out of a stuck configuration and starts the solve's remedies afresh. The
+/// line search starts again from the nudged pose: were the best pose kept as its anchor, the
+/// first step from the nudged pose that overshot would go back to the stuck one (a saddle is
+/// the best pose seen until the solve gets past it). The solve still ends no worse than it
+/// started.
+fn restart_nudged<K: Kernel>(kernel: &mut K, settings: &SolverSettings, progress: &mut Progress) {
+    progress.nudges += 1;
+    kernel.nudge(&mut progress.seed);
+    progress.lambda = settings.damping;
+    progress.scaled = false;
+    progress.step_scale = 1.0;
+    progress.previous_error = f32::INFINITY;
+    progress.best_error = f32::INFINITY;
 }
 
 /// One update of the angles from the Jacobian in `work.columns` and the error `e`.
@@ -862,7 +975,8 @@ fn general_step(
             .zip(columns)
         {
             let Some(limits) = joint.limits else { continue };
-            if *h {
+            if *h || joint.weight == 0.0 {
+                // Frozen joints never move, not even into their limits.
                 continue;
             }
             let wanted = joint.angle + d * scale;
@@ -883,7 +997,7 @@ fn general_step(
                 .zip(&*held)
                 .zip(columns)
             {
-                if !*h {
+                if !*h && joint.weight > 0.0 {
                     let before = joint.angle;
                     joint.angle = joint.admissible_angle(joint.angle + d * scale);
                     residual -= *c * (joint.angle - before);

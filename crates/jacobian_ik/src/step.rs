@@ -6,7 +6,8 @@
 
 use glam::{Mat3, Vec3};
 
-/// Jacobian transpose: `Δθ = α Jᵀe` with the step size from the assignment,
+/// Jacobian transpose: `Δθ = α Jᵀe` with Buss's step size (Buss 2004, "Introduction to inverse
+/// kinematics with Jacobian transpose, pseudoinverse and damped least squares methods"),
 /// `α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩` (the step that best reduces the linearised error along `Jᵀe`).
 ///
 /// Writes `Δθ` into `delta` and returns `α`. When `JJᵀe = 0` (the error lies in the null space of

@@ -1,4 +1,4 @@
-//! A closed-form fast path for the assignment's kind of chain: a base yaw about +Y, then pitch
+//! A closed-form fast path for the yaw-pitch kind of chain: a base yaw about +Y, then pitch
 //! joints about +Z on bones along +X. Forward kinematics and the Jacobian come out of one pass
 //! over cumulative pitch angles, `f = P + (cos θ0·R, S, −sin θ0·R)`, instead of a quaternion
 //! product per joint; the solver uses it whenever a chain has exactly this shape.

@@ -12,3 +12,4 @@ mod no_allocation;
 mod properties;
 mod rng;
 mod skeleton;
+mod stop_reasons;
