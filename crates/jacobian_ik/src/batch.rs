@@ -18,7 +18,7 @@
 use glam::{BVec4A, Mat3, Vec3, Vec4};
 
 use crate::chain::half_angle_polynomials;
-use crate::solver::{PROGRESS, ReachLimits, improved_on_start};
+use crate::solver::{PROGRESS, ReachLimits, SIGNIFICANT, budget_stop};
 use crate::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
 
@@ -291,16 +291,13 @@ impl<'c, const N: usize> Lanes<'c, N> {
                 error: self.best_error[lane],
                 stop: if ended.converged.test(lane) {
                     StopReason::Converged
-                } else if self.iterations[lane] == 0.0
-                    || improved_on_start(
+                } else {
+                    budget_stop(
+                        self.iterations[lane] as u32,
                         self.initial_error[lane],
                         self.best_error[lane],
                         self.noise[lane],
                     )
-                {
-                    StopReason::IterationBudget
-                } else {
-                    StopReason::Stalled
                 },
                 effector: job.world_point(effector),
             };
@@ -338,7 +335,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
         self.iterations += Vec4::select(going, Vec4::ONE, Vec4::ZERO);
 
         // The linearisation overshot: back to the best pose, half the step.
-        let overshoot = going & error.cmpgt(self.previous_error * (1.0 + 1e-4) + self.noise);
+        let overshoot = going & error.cmpgt(self.previous_error * (1.0 + SIGNIFICANT) + self.noise);
         self.step_scale = Vec4::select(overshoot, self.step_scale * 0.5, self.step_scale);
         for (angle, best) in self.angles.iter_mut().zip(&self.best_angles) {
             *angle = Vec4::select(overshoot, *best, *angle);

@@ -371,8 +371,9 @@ impl Chain {
     /// 0). A target nearer the base than this cannot be reached either.
     #[must_use]
     pub fn inner_reach(&self) -> f32 {
-        let bones = self.joints.iter().skip(1).map(|j| j.offset.length());
-        let longest = bones.clone().fold(self.effector.length(), f32::max);
+        let longest = (self.joints.iter().skip(1))
+            .map(|j| j.offset.length())
+            .fold(self.effector.length(), f32::max);
         (2.0 * longest - self.reach()).max(0.0)
     }
 

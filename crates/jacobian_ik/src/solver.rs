@@ -12,8 +12,8 @@ use crate::{
 /// How each iteration turns the error into joint updates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Method {
-    /// `Δθ = α Jᵀe` with Buss's `α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩`: cheap per iteration, converges linearly (slowly
-    /// when the Jacobian is badly conditioned).
+    /// `Δθ = α Jᵀe` with Buss's `α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩`: cheap per iteration,
+    /// converges linearly (slowly when the Jacobian is badly conditioned).
     JacobianTranspose,
     /// `Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e` with `λ` = [`SolverSettings::damping`]: converges in few
     /// iterations and stays smooth near singular poses.
@@ -356,6 +356,8 @@ struct Task {
     target: Vec3,
     /// The chain's base (joint 0's pivot).
     base: Vec3,
+    /// From the base to the target.
+    distance: f32,
     reachable: bool,
     reach: f32,
     /// [`Chain::inner_reach`].
@@ -372,28 +374,62 @@ impl Task {
     /// a radian off "stretched toward it").
     #[inline]
     fn excess(&self, effector: Vec3, target_error: f32) -> f32 {
-        let u = self.target - self.base;
-        let distance = u.length();
-        if distance < self.inner {
+        if self.distance < self.inner {
             // In the hole round the base, no pose is nearer than its sphere.
-            return target_error - (self.inner - distance);
+            return target_error - (self.inner - self.distance);
         }
-        let w = effector - self.base;
-        let sum = target_error + distance;
+        let (u, w) = (self.target - self.base, effector - self.base);
+        let sum = target_error + self.distance;
         if sum > 0.0 {
             (w.length_squared() - 2.0 * u.dot(w)) / sum + self.reach
         } else {
             self.reach
         }
     }
+
+    /// Whether a pose (its effector, its distance to the target and to the goal) is as far as
+    /// the solve can go: within tolerance of the target, or, out of reach, within tolerance of
+    /// the closest any pose gets.
+    #[inline]
+    fn arrived(
+        &self,
+        effector: Vec3,
+        target_error: f32,
+        goal_error: f32,
+        tolerance: f32,
+    ) -> Option<StopReason> {
+        if target_error <= tolerance {
+            Some(StopReason::Converged)
+        } else if !self.reachable
+            && (goal_error <= tolerance || self.excess(effector, target_error) <= tolerance)
+        {
+            Some(StopReason::Unreachable)
+        } else {
+            None
+        }
+    }
 }
 
-/// Whether a solve that used its budget (or stopped short) improved on its start at all: the
-/// best error below the initial one by more than the progress test's rounding. A solve that did
-/// not is stalled, however many iterations it was given.
+/// A change of the error smaller than this fraction of it (plus the reach's rounding noise)
+/// is neither an improvement nor a worse pose.
+pub(crate) const SIGNIFICANT: f32 = 1e-4;
+
+/// Whether `error` improves on `on` by more than rounding.
 #[inline]
-pub(crate) fn improved_on_start(initial: f32, best: f32, noise: f32) -> bool {
-    best < initial * (1.0 - 1e-4) - noise
+pub(crate) fn improves(error: f32, on: f32, noise: f32) -> bool {
+    error < on * (1.0 - SIGNIFICANT) - noise
+}
+
+/// Why a solve that used its `iterations` budget stopped: [`StopReason::IterationBudget`] while
+/// its best error improved on its initial one, else [`StopReason::Stalled`], however many
+/// iterations it was given.
+#[inline]
+pub(crate) fn budget_stop(iterations: u32, initial: f32, best: f32, noise: f32) -> StopReason {
+    if iterations == 0 || improves(best, initial, noise) {
+        StopReason::IterationBudget
+    } else {
+        StopReason::Stalled
+    }
 }
 
 /// What a solve's loop derives from the chain's reach (the same for single solves and lanes).
@@ -672,6 +708,7 @@ impl Solver {
             goal,
             target,
             base,
+            distance,
             reachable,
             reach,
             inner,
@@ -699,7 +736,9 @@ impl Solver {
                     // brought inside first: the best pose the loop keeps must be one the limits
                     // allow. Frozen joints stay where they are.
                     for joint in &mut chain.joints {
-                        if let (Some(limits), true) = (joint.limits, joint.weight > 0.0) {
+                        if let Some(limits) = joint.limits
+                            && joint.weight > 0.0
+                        {
                             joint.angle = limits.clamp(joint.angle);
                         }
                     }
@@ -774,7 +813,7 @@ fn run<K: Kernel>(
             initial_effector = effector;
         }
         let improved = error < progress.best_error * (1.0 - PROGRESS);
-        if error < progress.best_error * (1.0 - 1e-4) - noise {
+        if improves(error, progress.best_error, noise) {
             progress.stagnant = 0;
         } else {
             progress.stagnant += 1;
@@ -785,30 +824,18 @@ fn run<K: Kernel>(
             best_effector = effector;
             kernel.keep_best();
         }
-        if target_error <= settings.tolerance {
-            break StopReason::Converged;
-        }
         // Out of reach, the best any pose can do is `|t − base| − reach` from the target;
         // within tolerance of that is as close as such a target gets (waiting for the goal
         // itself would spend every iteration creeping along the singular, fully stretched
         // pose).
-        if !task.reachable
-            && (error <= settings.tolerance
-                || task.excess(effector, target_error) <= settings.tolerance)
-        {
-            break StopReason::Unreachable;
+        if let Some(stop) = task.arrived(effector, target_error, error, settings.tolerance) {
+            break stop;
         }
         if iterations >= settings.max_iterations {
-            break if iterations == 0
-                || improved_on_start(initial_goal_error, progress.best_error, noise)
-            {
-                StopReason::IterationBudget
-            } else {
-                StopReason::Stalled
-            };
+            break budget_stop(iterations, initial_goal_error, progress.best_error, noise);
         }
         iterations += 1;
-        if error > progress.previous_error * (1.0 + 1e-4) + noise {
+        if error > progress.previous_error * (1.0 + SIGNIFICANT) + noise {
             // The linearisation overshot: undo, and retry a shorter step from the best pose
             // (a backtracking line search).
             progress.step_scale *= 0.5;
@@ -842,14 +869,13 @@ fn run<K: Kernel>(
                 (settings.tolerance / task.reach).powi(2),
             )
         {
-            if probed.is_finite() && progress.best_error >= probed * (1.0 - 1e-4) - noise {
+            if probed.is_finite() && !improves(progress.best_error, probed, noise) {
                 break StopReason::Unreachable;
             }
-            if progress.nudges == MAX_NUDGES {
+            probed = progress.best_error;
+            if !nudge_out(kernel, settings, progress) {
                 break StopReason::Stalled;
             }
-            probed = progress.best_error;
-            restart_nudged(kernel, settings, progress);
             continue;
         }
         let clamped = clamp_length(e, error, task.limits.max_error);
@@ -860,10 +886,9 @@ fn run<K: Kernel>(
             } else if !progress.scaled {
                 progress.scaled = true;
             } else if kernel.is_stuck(clamped, 1e-4) || progress.stagnant >= STAGNANT_ITERATIONS {
-                if progress.nudges == MAX_NUDGES {
+                if !nudge_out(kernel, settings, progress) {
                     break StopReason::Stalled;
                 }
-                restart_nudged(kernel, settings, progress);
                 continue;
             }
         }
@@ -872,23 +897,20 @@ fn run<K: Kernel>(
         }
     };
     kernel.restore_best();
-    let (mut error, mut effector) = (best_target_error, best_effector);
+    let (mut error, mut goal_error, mut effector) =
+        (best_target_error, progress.best_error, best_effector);
     if error > initial_error {
         // Only possible out of reach, where the best pose for the goal can be a hair farther
         // from the target itself than the start was.
         kernel.restore_start();
-        (error, effector) = (initial_error, initial_effector);
+        (error, goal_error, effector) = (initial_error, initial_goal_error, initial_effector);
     }
     // The reason is the pose's: the one the chain is left in, which is the best seen rather
     // than the last.
-    let stop = if error <= settings.tolerance {
-        StopReason::Converged
-    } else if !task.reachable && task.excess(effector, error) <= settings.tolerance {
-        StopReason::Unreachable
-    } else if stop == StopReason::Converged {
-        StopReason::Stalled
-    } else {
-        stop
+    let stop = match task.arrived(effector, error, goal_error, settings.tolerance) {
+        Some(arrived) => arrived,
+        None if stop == StopReason::Converged => StopReason::Stalled,
+        None => stop,
     };
     Outcome {
         stop,
@@ -899,12 +921,19 @@ fn run<K: Kernel>(
     }
 }
 
-/// Nudges the pose out of a stuck configuration and starts the solve's remedies afresh. The
-/// line search starts again from the nudged pose: were the best pose kept as its anchor, the
-/// first step from the nudged pose that overshot would go back to the stuck one (a saddle is
-/// the best pose seen until the solve gets past it). The solve still ends no worse than it
-/// started.
-fn restart_nudged<K: Kernel>(kernel: &mut K, settings: &SolverSettings, progress: &mut Progress) {
+/// Nudges the pose out of a stuck configuration and starts the solve's remedies afresh, unless
+/// the solve has used its nudges (then `false`). The line search starts again from the nudged
+/// pose: were the best pose kept as its anchor, the first step from the nudged pose that
+/// overshot would go back to the stuck one (a saddle is the best pose seen until the solve gets
+/// past it). The solve still ends no worse than it started.
+fn nudge_out<K: Kernel>(
+    kernel: &mut K,
+    settings: &SolverSettings,
+    progress: &mut Progress,
+) -> bool {
+    if progress.nudges == MAX_NUDGES {
+        return false;
+    }
     progress.nudges += 1;
     kernel.nudge(&mut progress.seed);
     progress.lambda = settings.damping;
@@ -912,6 +941,7 @@ fn restart_nudged<K: Kernel>(kernel: &mut K, settings: &SolverSettings, progress
     progress.step_scale = 1.0;
     progress.previous_error = f32::INFINITY;
     progress.best_error = f32::INFINITY;
+    true
 }
 
 /// One update of the angles from the Jacobian in `work.columns` and the error `e`.

@@ -17,6 +17,8 @@ use jacobian_ik::{
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 
+use crate::rng::Rng;
+
 /// A chain whose effector can be put anywhere within its reach sphere: a yaw and a pitch at the
 /// base, then bones along +X bent by pitches about axes ⟂ X. `general` gives the base a rest
 /// rotation and the bones alternating bend axes, so it takes the general path rather than the
@@ -83,6 +85,15 @@ fn case() -> impl Strategy<Value = (Vec<f32>, bool, Vec3, Vec3, Start, Distance,
         ],
         any::<u64>(),
     )
+}
+
+/// The target `distance` from the chain's base, along `direction` (any vector; X if zero).
+fn target_for(chain: &Chain, direction: Vec3, distance: Distance) -> Vec3 {
+    let direction = direction.try_normalize().unwrap_or(Vec3::X);
+    match distance {
+        Distance::Inside(f) | Distance::Outside(f) => chain.base() + direction * chain.reach() * f,
+        Distance::Far(d) => chain.base() + direction * d,
+    }
 }
 
 /// Angles that point the (straight) chain's bones along `direction` from its base.
@@ -152,9 +163,8 @@ proptest! {
         method in prop::sample::select(Method::ALL.to_vec()),
     ) {
         let outcome = free_case(&lengths, general, root, direction, start, distance, seed, method);
-        prop_assume!(outcome.is_some());
-        let outcome = outcome.unwrap();
-        check_truthful(&outcome)?;
+        prop_assume!(outcome.is_some(), "the target is beyond the largest coordinate");
+        check_truthful(&outcome.expect("assumed"))?;
     }
 
     /// A chain with limits ends within them whatever its start (limited joints start anywhere,
@@ -166,16 +176,11 @@ proptest! {
         limits in prop::collection::vec(proptest::option::of((-2.0f32..1.0, 0.1f32..2.0)), 6),
         frozen in 0usize..8,
     ) {
-        let direction = direction.try_normalize().unwrap_or(Vec3::X);
         let mut chain = reaching_chain(&lengths, general, Frame::new(root, Quat::IDENTITY));
-        let target = match distance {
-            Distance::Inside(f) | Distance::Outside(f) => chain.base() + direction * chain.reach() * f,
-            Distance::Far(d) => chain.base() + direction * d,
-        };
-        let mut s = seed;
+        let target = target_for(&chain, direction, distance);
+        let mut rng = Rng::new(seed);
         for (i, joint) in chain.joints.iter_mut().enumerate() {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            joint.angle = ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 * PI - PI;
+            joint.angle = rng.angle();
             if let Some((min, width)) = limits[i] {
                 joint.limits = Some(jacobian_ik::AngleLimits::new(min, min + width));
             }
@@ -230,29 +235,18 @@ fn free_case(
     seed: u64,
     method: Method,
 ) -> Option<FreeOutcome> {
-    let direction = direction.try_normalize().unwrap_or(Vec3::X);
     let root = Frame::new(root, Quat::from_rotation_y(seed as f32 % 7.0));
     let mut chain = reaching_chain(lengths, general, root);
     let reach = chain.reach();
     let base = chain.base();
-    let target = match distance {
-        Distance::Inside(f) | Distance::Outside(f) => base + direction * reach * f,
-        Distance::Far(d) => base + direction * d,
-    };
+    let target = target_for(&chain, direction, distance);
     if target.abs().max_element() > MAX_COORDINATE {
         return None;
     }
     let angles: Vec<f32> = match start {
         Start::Random => {
-            let mut s = seed;
-            (0..chain.len())
-                .map(|_| {
-                    s = s
-                        .wrapping_mul(6_364_136_223_846_793_005)
-                        .wrapping_add(1_442_695_040_888_963_407);
-                    ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 * PI - PI
-                })
-                .collect()
+            let mut rng = Rng::new(seed);
+            (0..chain.len()).map(|_| rng.angle()).collect()
         }
         Start::StretchedAway => pointing(&chain, -(target - base).normalize()),
         Start::StretchedToward => pointing(&chain, (target - base).normalize()),
