@@ -1,7 +1,6 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
-mod batch;
 mod chain;
 mod error;
 mod frame;
@@ -11,7 +10,6 @@ pub mod skinning;
 mod solver;
 mod step;
 mod svd;
-mod yaw_pitch;
 
 pub use chain::{AngleLimits, Chain, Joint, half_angle_sin_cos, wrap_angle};
 pub use error::IkError;

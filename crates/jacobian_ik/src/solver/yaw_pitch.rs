@@ -5,9 +5,10 @@
 
 use glam::{Mat3, Quat, Vec2, Vec3};
 
+use super::settings::{Method, SolverSettings};
+use super::solve_loop::{Kernel, Progress, clamp_length, nudge_free, step_scale};
 use crate::chain::half_angle_sin_cos;
-use crate::solver::{Kernel, Progress, clamp_length, nudge_free, step_scale};
-use crate::{Chain, DAMPING_FLOOR, Method, SolverSettings, wrap_angle};
+use crate::{Chain, DAMPING_FLOOR, wrap_angle};
 
 /// How far (in units of the damping `λ`) the effector and the goal must be from the yaw axis for
 /// a step to turn the yaw onto the goal in closed form (see [`Planar`]'s `turn_yaw`).
@@ -529,7 +530,7 @@ mod tests {
     /// 3-D columns), for both methods, plain and column-normalized, and its stuck test.
     #[test]
     fn planar_steps_match_the_general_steps() {
-        use crate::solver::{Kernel, Progress, is_stuck};
+        use crate::solver::solve_loop::{Kernel, Progress, is_stuck};
         use crate::{damped_least_squares_step, jacobian_transpose_step};
 
         let mut arm = Chain::arm([1.0, 0.8, 0.6]);
@@ -638,7 +639,7 @@ mod tests {
     /// a goal close round the axis, or the transpose, take the plain step.
     #[test]
     fn a_goal_far_round_the_axis_turns_the_yaw_onto_it() {
-        use crate::solver::{Kernel, Progress};
+        use crate::solver::solve_loop::{Kernel, Progress};
 
         let mut arm = Chain::arm([1.0, 0.8, 0.6]);
         let shape = YawPitch::detect(&arm).expect("the arm has the yaw-pitch shape");

@@ -17,9 +17,10 @@
 
 use glam::{BVec4A, Mat3, Vec3, Vec4};
 
+use super::settings::Method;
+use super::solve_loop::{PROGRESS, ReachLimits, SIGNIFICANT, STALL_ITERATIONS, budget_stop};
+use super::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::chain::half_angle_polynomials;
-use crate::solver::{PROGRESS, ReachLimits, SIGNIFICANT, budget_stop};
-use crate::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
 
 /// One arm's solve as a lane takes it: the goal and the bones in the arm's own frame, how to
@@ -63,6 +64,24 @@ impl LaneJob {
 }
 
 impl Solver {
+    /// What a lane of [`solve_many`](Self::solve_many) needs of this solve, if one can take it:
+    /// damped least squares on a free yaw-pitch chain of 2 to 5 joints whose angles are within
+    /// `[-π, π]`, a reachable target, a step clamp of at most π. Call after [`check`](Self::check).
+    pub(crate) fn lane_job(&self, chain: &Chain, target: Vec3) -> Option<LaneJob> {
+        let settings = &self.settings;
+        let shape = self.shape.yaw_pitch.as_ref()?;
+        let fits = settings.method == Method::DampedLeastSquares
+            && self.shape.free_chain
+            && (2..=5).contains(&chain.len())
+            && settings.max_angle_step <= core::f32::consts::PI
+            && chain
+                .joints
+                .iter()
+                .all(|j| (-core::f32::consts::PI..=core::f32::consts::PI).contains(&j.angle))
+            && (self.shape.inner..=self.shape.reach).contains(&target.distance(self.shape.base));
+        fits.then(|| LaneJob::new(shape, target, ReachLimits::new(settings, self.shape.reach)))
+    }
+
     /// Solves every `(chain, target)` pair, as [`solve`](Self::solve) would one after the other,
     /// and hands each result to `done` with the pair's index (each index once, not in order).
     ///
@@ -358,10 +377,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
 
         // Two slow iterations: lower the damping; past its floor the solve needs column
         // scaling or a nudge, which it gets alone.
-        let stalled = accepted
-            & self
-                .slow
-                .cmpge(Vec4::splat(crate::solver::STALL_ITERATIONS as f32));
+        let stalled = accepted & self.slow.cmpge(Vec4::splat(STALL_ITERATIONS as f32));
         self.slow = Vec4::select(stalled, Vec4::ZERO, self.slow);
         let damp = stalled & self.lambda.cmpgt(self.min_lambda);
         self.lambda = Vec4::select(damp, (self.lambda * 0.1).max(self.min_lambda), self.lambda);

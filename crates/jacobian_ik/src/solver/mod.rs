@@ -1,0 +1,275 @@
+//! The iterative solve of one chain: [`Solver`], its settings and its report. The loop lives in
+//! `solve_loop`, the kernels it runs in `general` (any chain) and `yaw_pitch` (the closed-form
+//! arm), the SIMD lanes of [`Solver::solve_many`] in `batch`.
+
+mod batch;
+mod general;
+mod report;
+mod settings;
+mod solve_loop;
+mod yaw_pitch;
+
+use glam::Vec3;
+
+use crate::{Chain, IkError};
+use general::{General, Workspace};
+pub use report::{SolveReport, StopReason};
+pub use settings::{Method, SolverSettings};
+pub(crate) use solve_loop::{
+    MAX_NUDGES, MIN_DAMPING, PROGRESS, STAGNANT_ITERATIONS, STALL_ITERATIONS, clamp_length, nudge,
+};
+use solve_loop::{Outcome, Progress, ReachLimits, Task, run};
+use yaw_pitch::{Planar, YawPitch};
+
+/// Largest absolute coordinate accepted for targets, roots and offsets. Beyond it squared
+/// distances would overflow `f32`.
+pub const MAX_COORDINATE: f32 = 1e15;
+
+/// An IK solver: its settings plus a workspace reused across solves.
+///
+/// After the first solve of a chain with `n` joints, solving chains of up to `n` joints allocates
+/// nothing. Keep one `Solver` per thread (or per chain) and call [`solve`](Self::solve) every
+/// frame; it warm-starts from the chain's current angles.
+///
+/// # Example
+/// ```
+/// use jacobian_ik::{Chain, Solver, SolverSettings, glam::Vec3};
+///
+/// let mut arm = Chain::arm([1.0, 0.8, 0.6]);
+/// let mut solver = Solver::new(SolverSettings::damped_least_squares(0.1));
+/// let target = Vec3::new(1.2, 0.9, -0.5);
+/// let report = solver.solve(&mut arm, target).expect("finite input");
+/// assert!(report.converged(), "{report:?}");
+/// assert!(arm.effector_position().distance(target) <= 1e-4);
+/// ```
+#[derive(Clone, Debug, Default)]
+pub struct Solver {
+    /// The settings every solve uses.
+    pub settings: SolverSettings,
+    work: Workspace,
+    /// The last chain's validated shape.
+    shape: Shape,
+}
+
+/// What a solve works out from a chain's structure (everything but the angles), kept for the
+/// next solve: a tracking chain is the same chain every frame, so its validation, fast-path
+/// detection and reach need not be redone.
+#[derive(Clone, Debug, Default)]
+struct Shape {
+    /// The chain these were worked out for; its angles are not compared.
+    chain: Chain,
+    reach: f32,
+    /// [`Chain::inner_reach`].
+    inner: f32,
+    base: Vec3,
+    /// The fast path, if the shape has one (whether today's angles allow it is checked anew).
+    yaw_pitch: Option<YawPitch>,
+    free_chain: bool,
+}
+
+impl Shape {
+    /// Whether `chain` has this shape: bit-for-bit the same root, effector and joints but for
+    /// their angles (a NaN never matches, so a broken chain is always validated anew).
+    fn matches(&self, chain: &Chain) -> bool {
+        let same = |a: &crate::Joint, b: &crate::Joint| {
+            a.offset == b.offset
+                && a.rest == b.rest
+                && a.axis == b.axis
+                && a.limits == b.limits
+                && a.weight == b.weight
+        };
+        self.chain.len() == chain.len()
+            && !chain.is_empty()
+            && self.chain.root == chain.root
+            && self.chain.effector == chain.effector
+            && self
+                .chain
+                .joints
+                .iter()
+                .zip(&chain.joints)
+                .all(|(a, b)| same(a, b))
+    }
+}
+
+impl Solver {
+    /// Validates a solve's input (the shape only when it differs from the last chain's, which
+    /// it then keeps): the checks [`solve`](Self::solve) makes before it touches anything.
+    #[inline]
+    pub(crate) fn check(&mut self, chain: &Chain, target: Vec3) -> Result<(), IkError> {
+        if !target.is_finite() || target.abs().max_element() > MAX_COORDINATE {
+            return Err(IkError::NonFiniteTarget);
+        }
+        if self.shape.matches(chain) {
+            // The structure was validated last time; only the angles are new.
+            if let Some(index) = chain.joints.iter().position(|j| !j.angle.is_finite()) {
+                return Err(IkError::NonFiniteJoint { index });
+            }
+        } else {
+            chain.validate()?;
+            // Field by field: `Chain`'s derived `clone_from` would allocate a new `Vec`.
+            self.shape.chain.root = chain.root;
+            self.shape.chain.effector = chain.effector;
+            self.shape.chain.joints.clone_from(&chain.joints);
+            self.shape.reach = chain.reach();
+            self.shape.inner = chain.inner_reach();
+            self.shape.base = chain.base();
+            self.shape.yaw_pitch = YawPitch::detect(chain);
+            self.shape.free_chain = chain
+                .joints
+                .iter()
+                .all(|j| j.limits.is_none() && j.weight == 1.0);
+        }
+        self.settings.validate()
+    }
+
+    /// A solver with these settings and an empty workspace.
+    #[must_use]
+    pub fn new(settings: SolverSettings) -> Self {
+        Self {
+            settings,
+            ..Self::default()
+        }
+    }
+
+    /// Moves `chain`'s joint angles so that its effector reaches for `target` (world space).
+    ///
+    /// Each iteration: forward kinematics, the error `e = goal − effector` (clamped, see
+    /// [`SolverSettings::max_error_step`]), the Jacobian, the method's `Δθ`, scaled down to
+    /// [`SolverSettings::max_angle_step`], then the angles are moved; a joint whose update would
+    /// cross one of its limits is held at the limit and the update recomputed for the others, so
+    /// limits are never crossed and never cause a flip (unlimited angles are wrapped into
+    /// `[-π, π]`). Joint [`weight`](crate::Joint::weight)s make the update the weighted
+    /// least-norm one. A joint with limits that starts outside them is first brought inside
+    /// (limits turned on with the pose past them); a joint of weight 0 never moves. The goal
+    /// is the target itself, or, for a target beyond [`Chain::reach`], the point at full reach
+    /// on the line from [`Chain::base`] to it (for one inside [`Chain::inner_reach`], the
+    /// nearest point of that sphere): the radial part of the error could never be removed there
+    /// and would only shake the stretched pose. Such a solve stops with
+    /// [`StopReason::Unreachable`] once the effector is within the tolerance of the closest
+    /// point of the reach sphere (worked out without cancelling the long distances, so it holds
+    /// for targets out to [`MAX_COORDINATE`]), or once no joint can bring it nearer to first
+    /// order with the misalignment left worth less than the tolerance, and a nudge from there
+    /// finds nothing nearer (a chain whose bones cannot all line up never reaches `reach`; a
+    /// chain stretched straight away from the target is at such a pose too, the farthest, and
+    /// the nudge turns it round).
+    ///
+    /// When two iterations running each remove less than 30 % of the error, the solver adapts
+    /// instead of giving up, in this order: damped least squares divides its `λ` by ten (down to
+    /// `10⁻⁴ × reach`; a smaller `λ` converges faster where the solution sits near a singular
+    /// pose); then every Jacobian column is normalized so that a joint with a short lever (the
+    /// base yaw while the effector is near its axis) moves as readily as the others; then, if no
+    /// joint can move the effector along the error at all (`Jᵀe ≈ 0`, a saddle such as the arm
+    /// stretched away from the target) or the best error has not improved for six iterations, the
+    /// joints are nudged by a deterministic pseudo-random amount, at most eight times. An iteration
+    /// that makes the error worse is undone and retried with half the step (a backtracking line
+    /// search). The chain is left in the best pose seen, so the final error never exceeds the
+    /// initial one. The solve is a deterministic function of its inputs.
+    ///
+    /// Chains shaped like [`Chain::arm`] (a yaw about +Y, then pitch joints about +Z on
+    /// bones along +X, no rest rotations) take a closed-form path for forward kinematics and the
+    /// Jacobian; other chains take the general one. Both give the same steps up to rounding,
+    /// but for one: on such an arm with no limits and unit weights, a damped least-squares step
+    /// whose goal is more than [`SolverSettings::max_angle_step`] round the yaw axis from the
+    /// effector (seen from the side of the axis the effector is on; as from a random start, not
+    /// in tracking) turns the yaw exactly onto it, the best any yaw does for that goal, and
+    /// moves the pitches by the damped step toward the goal as it then lies in the arm's plane.
+    /// The linearised step would spend several clamped iterations on that turn (from random
+    /// starts this takes the mean from 8.5 iterations to 6.2). Where the goal or the effector is
+    /// within `λ` of the yaw axis the damped step is taken as it is: a target passing over the
+    /// base is followed by bending the arm over it, not by spinning the base round.
+    ///
+    /// # Errors
+    /// [`IkError`] if the target, the chain or the settings are unusable (non-finite values,
+    /// no joints, bad axes or limits); the chain is then not touched.
+    pub fn solve(&mut self, chain: &mut Chain, target: Vec3) -> Result<SolveReport, IkError> {
+        self.check(chain, target)?;
+        let settings = self.settings;
+
+        let (reach, inner, base) = (self.shape.reach, self.shape.inner, self.shape.base);
+        let distance = target.distance(base);
+        let reachable = (inner..=reach).contains(&distance);
+        let goal = if reachable {
+            target
+        } else if distance > reach {
+            base + (target - base) * (reach / distance)
+        } else if distance > 0.0 {
+            // In the hole round the base: the nearest point of its sphere.
+            base + (target - base) * (inner / distance)
+        } else {
+            target
+        };
+        // The yaw-pitch fast path works in the chain's own frame; errors and steps are the same
+        // there, since both methods are invariant under a rotation of the task space.
+        let yaw_pitch = self
+            .shape
+            .yaw_pitch
+            .as_ref()
+            .filter(|_| YawPitch::angles_fit(chain));
+        let (goal, target) = match yaw_pitch {
+            Some(f) if reachable => {
+                let local = f.local_point(target);
+                (local, local)
+            }
+            Some(f) => (f.local_point(goal), f.local_point(target)),
+            None => (goal, target),
+        };
+        let base = match yaw_pitch {
+            Some(f) => f.local_point(base),
+            None => base,
+        };
+        let task = Task {
+            goal,
+            target,
+            base,
+            distance,
+            reachable,
+            reach,
+            inner,
+            limits: ReachLimits::new(&settings, reach),
+        };
+        let mut progress = Progress::new(settings.damping, self.shape.free_chain);
+        // A free arm solved by damped least squares or the transpose runs on fixed-size arrays
+        // ([`Chain::arm`] is the 4-joint case); everything else on the general path.
+        let fixed = progress.free_chain
+            && matches!(
+                settings.method,
+                Method::DampedLeastSquares | Method::JacobianTranspose
+            );
+        let planar = yaw_pitch.filter(|_| fixed);
+        let outcome = match (planar, chain.len()) {
+            (Some(f), 4) => run_planar::<4>(f, chain, &settings, &task, &mut progress),
+            (Some(f), 2) => run_planar::<2>(f, chain, &settings, &task, &mut progress),
+            (Some(f), 3) => run_planar::<3>(f, chain, &settings, &task, &mut progress),
+            (Some(f), 5) => run_planar::<5>(f, chain, &settings, &task, &mut progress),
+            _ => {
+                let mut kernel =
+                    General::new(chain, &mut self.work, yaw_pitch, progress.free_chain);
+                run(&mut kernel, &settings, &task, &mut progress)
+            }
+        };
+        Ok(SolveReport {
+            iterations: outcome.iterations,
+            initial_error: outcome.initial_error,
+            error: outcome.error,
+            stop: outcome.stop,
+            effector: match yaw_pitch {
+                Some(f) => f.world_point(outcome.effector),
+                None => outcome.effector,
+            },
+        })
+    }
+}
+
+/// A free yaw-pitch chain of `N` joints solved on fixed-size arrays, its angles written back.
+fn run_planar<const N: usize>(
+    shape: &YawPitch,
+    chain: &mut Chain,
+    settings: &SolverSettings,
+    task: &Task,
+    progress: &mut Progress,
+) -> Outcome {
+    let mut kernel = Planar::<N>::new(shape, chain);
+    let outcome = run(&mut kernel, settings, task, progress);
+    kernel.write(chain);
+    outcome
+}

@@ -1,0 +1,54 @@
+//! What a solve did: why it stopped, and where it left the effector.
+
+use glam::Vec3;
+
+/// Why a solve stopped. The reason is checked against the pose the chain is left in (the best
+/// one the solve saw), not the last one it tried.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum StopReason {
+    /// The effector is within the tolerance of the target (whether or not the target is within
+    /// the reach sphere).
+    Converged,
+    /// The iteration budget ran out while the error was still falling. Calling again (next
+    /// frame, warm-started) continues. A solve that used its budget without improving on its
+    /// start is [`Stalled`](Self::Stalled) instead.
+    IterationBudget,
+    /// Neither within tolerance nor as close as the chain can get: the error stopped falling
+    /// short of the target, and nudging the pose out of the stuck configuration did not help (a
+    /// joint limit in the way, axes that cannot reach it).
+    Stalled,
+    /// The target is out of the chain's reach (farther from its base than [`Chain::reach`](crate::Chain::reach), or
+    /// nearer than [`Chain::inner_reach`](crate::Chain::inner_reach)) and the effector is within the tolerance of the
+    /// closest any pose gets (`|t − base| − reach` from it for a chain that can stretch toward
+    /// it), or, for a chain whose bones cannot all line up toward it, at a pose no joint can
+    /// improve to first order and a nudge from which found nothing nearer.
+    Unreachable,
+}
+
+/// What a solve did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveReport {
+    /// Iterations taken (Jacobian evaluations); 0 when the chain started within tolerance.
+    pub iterations: u32,
+    /// Distance from the effector to the target at the start.
+    pub initial_error: f32,
+    /// Distance from the effector to the target at the end. Never larger than
+    /// [`initial_error`](Self::initial_error): the solver keeps the best pose it saw. For an
+    /// unreachable target it is at least the distance from the target to the reach sphere.
+    pub error: f32,
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Where the effector ended (world space, like the target): the position in the pose the
+    /// chain was left in, as the solve computed it, so a caller need not run forward
+    /// kinematics again.
+    pub effector: Vec3,
+}
+
+impl SolveReport {
+    /// Whether the effector ended within tolerance.
+    #[inline]
+    #[must_use]
+    pub fn converged(&self) -> bool {
+        self.stop == StopReason::Converged
+    }
+}
