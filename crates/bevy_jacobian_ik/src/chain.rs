@@ -29,6 +29,17 @@ fn may_join(children: Option<&Children>, effector: bool) -> bool {
     effector || children.is_some_and(|c| c.len() >= 2)
 }
 
+/// The target an effector reaches for: of the targets naming it, the lowest entity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Claim {
+    /// The target used.
+    pub(crate) target: Entity,
+    /// Its rotation weight ([`IkTarget::with_rotation`](crate::IkTarget::with_rotation)).
+    pub(crate) rotation_weight: f32,
+    /// How many targets name the effector (more than one is warned about).
+    pub(crate) count: u32,
+}
+
 /// The solver's view of one chain, built from the hierarchy and rebuilt whenever something it
 /// is built from changes; on every [`IkEffector`](crate::IkEffector).
 ///
@@ -105,7 +116,7 @@ pub struct IkChain {
     pub(crate) effector_local: Option<Vec3>,
     /// The target this effector reaches for, as last worked out (see `TargetClaims`).
     #[reflect(ignore)]
-    pub(crate) claim: Option<crate::systems::Claim>,
+    pub(crate) claim: Option<Claim>,
 }
 
 impl IkChain {

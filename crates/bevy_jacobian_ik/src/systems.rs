@@ -5,7 +5,7 @@ use bevy::prelude::*;
 
 use bevy::ecs::system::SystemChangeTick;
 
-use crate::chain::{ChainProblem, Hierarchy, placed_in_world};
+use crate::chain::{ChainProblem, Claim, Hierarchy, placed_in_world};
 use crate::structure::IkStructure;
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointPose};
 
@@ -17,13 +17,16 @@ pub(crate) struct TargetClaims {
     claims: EntityHashMap<Claim>,
     /// Targets already warned about for naming an entity that is not an effector.
     warned_dangling: EntityHashMap<Entity>,
-    /// The structure and target generations the claims were worked out for.
-    seen: Option<(u64, u64)>,
+    /// The generations the claims were worked out for.
+    seen: Option<Generations>,
 }
 
-/// The target an effector uses (the lowest entity naming it), its rotation weight, and how many
-/// targets name the effector.
-pub(crate) type Claim = (Entity, f32, u32);
+/// The generations of [`IkStructure`]'s hierarchy and targets at one time.
+#[derive(Clone, Copy, PartialEq, Eq)]
+struct Generations {
+    structure: u64,
+    targets: u64,
+}
 
 /// What `prepare_chains` reads and writes on each effector.
 type Effectors = (
@@ -52,9 +55,13 @@ pub(crate) fn prepare_chains(
         warned_dangling,
         seen,
     } = &mut *claims;
-    let stale = *seen != Some((generation, structure.targets)) || !changed_targets.is_empty();
+    let now = Generations {
+        structure: generation,
+        targets: structure.targets,
+    };
+    let stale = *seen != Some(now) || !changed_targets.is_empty();
     if stale {
-        *seen = Some((generation, structure.targets));
+        *seen = Some(now);
         claims.clear();
         for (target, named) in &targets {
             let effector = &named.effector;
@@ -71,14 +78,18 @@ pub(crate) fn prepare_chains(
             let rotation_weight = named.rotation_weight;
             claims
                 .entry(*effector)
-                .and_modify(|(used, weight, count)| {
-                    if target < *used {
-                        *used = target;
-                        *weight = rotation_weight;
+                .and_modify(|claim| {
+                    if target < claim.target {
+                        claim.target = target;
+                        claim.rotation_weight = rotation_weight;
                     }
-                    *count += 1;
+                    claim.count += 1;
                 })
-                .or_insert((target, rotation_weight, 1));
+                .or_insert(Claim {
+                    target,
+                    rotation_weight,
+                    count: 1,
+                });
         }
         // Forget targets that are gone, so churn leaves nothing behind.
         if !warned_dangling.is_empty() {
@@ -119,7 +130,12 @@ pub(crate) fn prepare_chains(
                 if stale {
                     chain.claim = claims.get(&effector).copied();
                 }
-                let Some((target, rotation_weight, count)) = chain.claim else {
+                let Some(Claim {
+                    target,
+                    rotation_weight,
+                    count,
+                }) = chain.claim
+                else {
                     return Ok(None);
                 };
                 // The target's world transform, composed fresh (it moves every step).
