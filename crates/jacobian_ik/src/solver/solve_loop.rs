@@ -264,6 +264,14 @@ pub(crate) fn run<K: Kernel>(
         // itself would spend every iteration creeping along the singular, fully stretched
         // pose).
         if let Some(stop) = task.arrived(effector, target_error, error, settings.tolerance) {
+            if error > progress.best_error {
+                // Out of reach, the pose nearest the goal need not be the one at the reach
+                // sphere's closest point: the pose that got there is the one to leave.
+                progress.best_error = error;
+                best_target_error = target_error;
+                best_effector = effector;
+                kernel.keep_best();
+            }
             break stop;
         }
         if iterations >= settings.max_iterations {
@@ -334,11 +342,20 @@ pub(crate) fn run<K: Kernel>(
     kernel.restore_best();
     let (mut error, mut goal_error, mut effector) =
         (best_target_error, progress.best_error, best_effector);
-    if error > initial_error {
-        // Only possible out of reach, where the best pose for the goal can be a hair farther
-        // from the target itself than the start was.
+    // Only possible out of reach: the best pose for the goal can be a hair farther from the
+    // target itself than the start was. Far away the distances themselves round by more than
+    // that (a unit at 10⁷), so the poses are compared by their excess over the reach sphere,
+    // and a pose kept for it reports no more than the start's distance.
+    let worse = if task.reachable {
+        error > initial_error
+    } else {
+        task.excess(effector, error) > task.excess(initial_effector, initial_error)
+    };
+    if worse {
         kernel.restore_start();
         (error, goal_error, effector) = (initial_error, initial_goal_error, initial_effector);
+    } else {
+        error = error.min(initial_error);
     }
     // The reason is the pose's: the one the chain is left in, which is the best seen rather
     // than the last.

@@ -276,22 +276,22 @@ fn free_case(
     })
 }
 
-/// The stop reason tells the truth about the pose.
+/// The stop reason tells the truth about the pose. A pose within rounding of a threshold may
+/// be called either side of it: "possibly" allows the rounding, "surely" takes it away.
 fn check_truthful(o: &FreeOutcome) -> Result<(), TestCaseError> {
-    let within = o.error <= o.tolerance + o.rounding;
-    let closest = o.excess <= o.tolerance + o.rounding;
+    let possibly_within = o.error <= o.tolerance + o.rounding;
+    let surely_within = o.error <= o.tolerance - o.rounding;
+    let possibly_closest = o.excess <= o.tolerance + o.rounding;
+    let surely_closest = o.excess <= o.tolerance - o.rounding;
     match o.report.stop {
-        StopReason::Converged => prop_assert!(within, "Converged but {o:?}"),
+        StopReason::Converged => prop_assert!(possibly_within, "Converged but {o:?}"),
         StopReason::Unreachable => {
-            prop_assert!(!within, "Unreachable within tolerance: {o:?}");
-            prop_assert!(closest, "Unreachable, not the closest pose: {o:?}");
+            prop_assert!(!surely_within, "Unreachable within tolerance: {o:?}");
+            prop_assert!(possibly_closest, "Unreachable, not the closest pose: {o:?}");
         }
         StopReason::Stalled | StopReason::IterationBudget => {
-            // Rounding the other way: a pose within rounding of the tolerance may be either.
-            let clearly_within = o.error <= o.tolerance - o.rounding;
-            let clearly_closest = o.excess <= o.tolerance - o.rounding;
             prop_assert!(
-                !clearly_within && !clearly_closest,
+                !surely_within && !surely_closest,
                 "{:?} at a pose that is there: {o:?}",
                 o.report.stop
             );
