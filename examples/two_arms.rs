@@ -11,64 +11,37 @@
 //! The panel sets the method, each hand's weight (who wins when both cannot be reached), and
 //! whether the right hand matches its drone's orientation; it shows each hand's report.
 
+#[path = "support/mod.rs"]
+mod support;
+
 use bevy::prelude::*;
-use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
 use bevy::window::WindowResolution;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_jacobian_ik::prelude::*;
-
-const USAGE: &str = "\
-usage: cargo run --example two_arms -- [FLAGS]
-  --method M         jt, dls (default), adaptive, sdls or pinv
-  --screenshot FILE  after 200 frames, save a PNG and exit
-  --frames N         exit after N frames";
+use support::Headless;
 
 #[derive(Resource, Default)]
 struct Options {
-    method: IkMethod,
-    screenshot: Option<String>,
-    frames: Option<u32>,
+    method: Method,
+    headless: Headless,
 }
 
 impl Options {
     fn parse(mut args: impl Iterator<Item = String>) -> Result<Self, String> {
         let mut options = Options::default();
+        // Nothing to wait for: the scene is built by hand at startup.
+        options.headless.ready = true;
         while let Some(flag) = args.next() {
             match flag.as_str() {
-                "--method" => {
-                    let name = args.next().unwrap_or_default();
-                    options.method = IkMethod::ALL
-                        .into_iter()
-                        .find(|m| short_name(*m) == name)
-                        .ok_or(format!(
-                            "--method takes jt, dls, adaptive, sdls or pinv, got {name:?}"
-                        ))?;
+                "--method" => options.method = support::parse_method(args.next())?,
+                other => {
+                    if !options.headless.parse_flag(other, &mut args)? {
+                        return Err(format!("unknown flag {other}"));
+                    }
                 }
-                "--screenshot" => {
-                    options.screenshot = Some(args.next().ok_or("--screenshot needs a file")?)
-                }
-                "--frames" => {
-                    let value = args.next().unwrap_or_default();
-                    options.frames = Some(
-                        value
-                            .parse()
-                            .map_err(|e| format!("--frames {value}: {e}"))?,
-                    );
-                }
-                other => return Err(format!("unknown flag {other}")),
             }
         }
         Ok(options)
-    }
-}
-
-fn short_name(method: IkMethod) -> &'static str {
-    match method {
-        IkMethod::JacobianTranspose => "jt",
-        IkMethod::DampedLeastSquares => "dls",
-        IkMethod::AdaptiveDampedLeastSquares => "adaptive",
-        IkMethod::SelectivelyDampedLeastSquares => "sdls",
-        IkMethod::PseudoInverse => "pinv",
     }
 }
 
@@ -79,17 +52,15 @@ struct Hand {
     drone: Entity,
 }
 
-/// A drone: a gameplay entity flying its own loop.
-#[derive(Component)]
-struct Drone {
-    side: usize,
-}
-
 fn main() {
     let options = match Options::parse(std::env::args().skip(1)) {
         Ok(options) => options,
         Err(message) => {
-            eprintln!("{message}\n\n{USAGE}");
+            eprintln!(
+                "{message}\n\nusage: cargo run --example two_arms -- [FLAGS]\n{}\n{}",
+                support::METHOD_USAGE,
+                support::HEADLESS_USAGE
+            );
             std::process::exit(2);
         }
     };
@@ -103,10 +74,11 @@ fn main() {
             ..default()
         }))
         .add_plugins((EguiPlugin::default(), IkPlugin::default(), IkGizmosPlugin))
+        .insert_resource(options.headless.clone())
         .insert_resource(options)
         .add_systems(Startup, setup)
-        .add_systems(FixedUpdate, fly_drones.in_set(IkSystems::First))
-        .add_systems(Update, screenshot_and_exit)
+        .add_systems(FixedUpdate, support::fly_drones.in_set(IkSystems::First))
+        .add_systems(Update, support::screenshot_and_exit)
         .add_systems(EguiPrimaryContextPass, panel)
         .run();
 }
@@ -123,22 +95,7 @@ fn setup(
         Camera3d::default(),
         Transform::from_xyz(0.6, 1.9, 4.2).looking_at(Vec3::new(0.0, 0.9, 0.0), Vec3::Y),
     ));
-    commands.spawn((
-        DirectionalLight {
-            illuminance: 9_000.0,
-            shadow_maps_enabled: true,
-            ..default()
-        },
-        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-    ));
-    commands.insert_resource(GlobalAmbientLight {
-        brightness: 400.0,
-        ..default()
-    });
-    commands.spawn((
-        Mesh3d(meshes.add(Plane3d::default().mesh().size(8.0, 8.0))),
-        MeshMaterial3d(materials.add(Color::srgb(0.42, 0.45, 0.48))),
-    ));
+    support::spawn_stage(&mut commands, &mut meshes, &mut materials, 8.0);
     let skin = materials.add(Color::srgb(0.85, 0.62, 0.35));
     let [torso_mesh, upper_mesh, fore_mesh] =
         [0.7, 0.5, 0.45].map(|length| meshes.add(Capsule3d::new(0.06, length).mesh().build()));
@@ -154,11 +111,7 @@ fn setup(
             ));
         };
 
-    let settings = IkSettings {
-        method: options.method,
-        iterations: 20,
-        ..default()
-    };
+    let settings = IkSettings::from(options.method).with_max_iterations(20);
     let hips = commands
         .spawn((Transform::from_xyz(0.0, 0.6, 0.0), Visibility::default()))
         .id();
@@ -217,14 +170,13 @@ fn setup(
                 ChildOf(wrist),
             ))
             .id();
-        let drone = commands
-            .spawn((
-                Drone { side },
-                Mesh3d(meshes.add(Cuboid::new(0.16, 0.08, 0.16))),
-                MeshMaterial3d(materials.add(colors[side])),
-                Transform::from_xyz(0.9 * x, 1.3, 0.5),
-            ))
-            .id();
+        let drone = support::spawn_drone(
+            &mut commands,
+            &mut meshes,
+            &mut materials,
+            colors[side],
+            [left_drone, right_drone][side],
+        );
         let hand = commands
             .spawn((
                 Hand { side, drone },
@@ -247,23 +199,27 @@ fn setup(
 }
 
 /// The drones fly slow loops, some of the time farther apart than the arms span.
-fn fly_drones(time: Res<Time>, mut drones: Query<(&Drone, &mut Transform)>) {
-    let t = time.elapsed_secs();
-    for (drone, mut transform) in &mut drones {
-        let x = if drone.side == 0 { -1.0 } else { 1.0 };
-        let phase = drone.side as f32 * 1.7;
-        transform.translation = Vec3::new(
-            x * (0.8 + 0.35 * (0.6 * t + phase).sin()),
-            1.35 + 0.3 * (0.9 * t + phase).sin(),
-            0.35 + 0.35 * (0.5 * t + 2.0 * phase).cos(),
-        );
-        transform.rotation = Quat::from_euler(
-            EulerRot::YXZ,
-            0.8 * (0.4 * t).sin(),
-            0.6 * (0.7 * t).cos(),
-            0.0,
-        );
-    }
+fn drone_path(t: f32, side: f32) -> Transform {
+    let phase = if side > 0.0 { 1.7 } else { 0.0 };
+    Transform::from_xyz(
+        side * (0.8 + 0.35 * (0.6 * t + phase).sin()),
+        1.35 + 0.3 * (0.9 * t + phase).sin(),
+        0.35 + 0.35 * (0.5 * t + 2.0 * phase).cos(),
+    )
+    .with_rotation(Quat::from_euler(
+        EulerRot::YXZ,
+        0.8 * (0.4 * t).sin(),
+        0.6 * (0.7 * t).cos(),
+        0.0,
+    ))
+}
+
+fn left_drone(t: f32) -> Transform {
+    drone_path(t, -1.0)
+}
+
+fn right_drone(t: f32) -> Transform {
+    drone_path(t, 1.0)
 }
 
 fn panel(
@@ -283,7 +239,7 @@ fn panel(
             egui::ComboBox::from_label("method")
                 .selected_text(method.name())
                 .show_ui(ui, |ui| {
-                    for m in IkMethod::ALL {
+                    for m in Method::ALL {
                         ui.selectable_value(&mut method, m, m.name());
                     }
                 });
@@ -314,28 +270,4 @@ fn panel(
             }
         });
     Ok(())
-}
-
-fn screenshot_and_exit(
-    mut commands: Commands,
-    options: Res<Options>,
-    mut frames: Local<u32>,
-    mut exit: MessageWriter<AppExit>,
-) {
-    *frames += 1;
-    if options.frames.is_some_and(|n| *frames >= n) && options.screenshot.is_none() {
-        exit.write(AppExit::Success);
-    }
-    if let Some(path) = &options.screenshot
-        && *frames == 200
-    {
-        commands
-            .spawn(Screenshot::primary_window())
-            .observe(save_to_disk(path.clone()))
-            .observe(
-                |_: On<ScreenshotCaptured>, mut exit: MessageWriter<AppExit>| {
-                    exit.write(AppExit::Success);
-                },
-            );
-    }
 }

@@ -1,16 +1,11 @@
 //! Command-line flags: set the method, target and pose, and take a screenshot headless.
 
-use std::path::PathBuf;
-
 use bevy::prelude::*;
-use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
 use bevy_jacobian_ik::prelude::*;
 
+use crate::support::{self, Headless};
+
 pub const USAGE: &str = "\
-usage: cargo run --example arm -- [FLAGS]
-  --method M             solver: jt (Jacobian transpose), dls (damped least squares, the
-                         default), adaptive (adaptive damping), sdls (selectively damped),
-                         pinv (pseudo-inverse)
   --damping L            λ for damped least squares (default 0.1)
   --target X,Y,Z         where the target starts (default 1.2,1.1,0.5)
   --pose A,B,C,D         start angles θ0..θ3 in radians (with --no-ik they stay)
@@ -21,13 +16,20 @@ usage: cargo run --example arm -- [FLAGS]
   --weights              colour the mesh by bone weight
   --lengths L0,L1,L2     bone lengths in metres (default 1,0.8,0.6)
   --gizmos               draw the skeleton gizmos
-  --ellipsoid            draw the manipulability ellipsoid
-  --screenshot FILE      once the scene is drawn, save a PNG and exit
-  --frames N             exit after N frames (a smoke run)";
+  --ellipsoid            draw the manipulability ellipsoid";
+
+/// The usage text: this demo's flags and the ones every example takes.
+pub fn usage() -> String {
+    format!(
+        "usage: cargo run --example arm -- [FLAGS]\n{}\n{USAGE}\n{}",
+        support::METHOD_USAGE,
+        support::HEADLESS_USAGE
+    )
+}
 
 #[derive(Resource, Debug, Clone)]
 pub struct Options {
-    pub method: IkMethod,
+    pub method: Method,
     pub damping: f32,
     pub target: Vec3,
     pub pose: Option<[f32; 4]>,
@@ -39,14 +41,13 @@ pub struct Options {
     pub lengths: Option<[f32; 3]>,
     pub gizmos: bool,
     pub ellipsoid: bool,
-    pub screenshot: Option<PathBuf>,
-    pub frames: Option<u32>,
+    pub headless: Headless,
 }
 
 impl Default for Options {
     fn default() -> Self {
         Self {
-            method: IkMethod::DampedLeastSquares,
+            method: Method::DampedLeastSquares,
             damping: 0.1,
             target: Vec3::new(1.2, 1.1, 0.5),
             pose: None,
@@ -58,8 +59,7 @@ impl Default for Options {
             lengths: None,
             gizmos: false,
             ellipsoid: false,
-            screenshot: None,
-            frames: None,
+            headless: Headless::default(),
         }
     }
 }
@@ -86,20 +86,7 @@ impl Options {
         let mut options = Options::default();
         while let Some(flag) = args.next() {
             match flag.as_str() {
-                "--method" => {
-                    options.method = match args.next().as_deref() {
-                        Some("jt") => IkMethod::JacobianTranspose,
-                        Some("dls") => IkMethod::DampedLeastSquares,
-                        Some("adaptive") => IkMethod::AdaptiveDampedLeastSquares,
-                        Some("sdls") => IkMethod::SelectivelyDampedLeastSquares,
-                        Some("pinv") => IkMethod::PseudoInverse,
-                        other => {
-                            return Err(format!(
-                                "--method takes jt, dls, adaptive, sdls or pinv, got {other:?}"
-                            ));
-                        }
-                    }
-                }
+                "--method" => options.method = support::parse_method(args.next())?,
                 "--damping" => options.damping = floats::<1>(&flag, args.next())?[0].max(0.0),
                 "--target" => options.target = Vec3::from_array(floats(&flag, args.next())?),
                 "--pose" => options.pose = Some(floats(&flag, args.next())?),
@@ -119,75 +106,14 @@ impl Options {
                 }
                 "--gizmos" => options.gizmos = true,
                 "--ellipsoid" => options.ellipsoid = true,
-                "--screenshot" => {
-                    options.screenshot =
-                        Some(args.next().ok_or("--screenshot needs a file name")?.into());
-                }
-                "--frames" => {
-                    let value = args.next().ok_or("--frames needs a number")?;
-                    options.frames = Some(
-                        value
-                            .parse()
-                            .map_err(|e| format!("--frames {value}: {e}"))?,
-                    );
-                }
                 "--help" | "-h" => return Err("bevy_jacobian_ik arm demo".into()),
-                other => return Err(format!("unknown flag {other}")),
+                other => {
+                    if !options.headless.parse_flag(other, &mut args)? {
+                        return Err(format!("unknown flag {other}"));
+                    }
+                }
             }
         }
         Ok(options)
-    }
-}
-
-/// Frames to wait, once the arm is bound, before a screenshot: software renderers need about a
-/// hundred before every pipeline is compiled and the mesh shows.
-const SETTLE_FRAMES: u32 = 150;
-
-#[derive(Default)]
-pub struct Countdown {
-    frames: u32,
-    bound_at: Option<u32>,
-    requested: bool,
-}
-
-pub fn screenshot_and_exit(
-    mut commands: Commands,
-    options: Res<Options>,
-    demo: Res<crate::views::Demo>,
-    mut countdown: Local<Countdown>,
-    mut exit: MessageWriter<AppExit>,
-) {
-    countdown.frames += 1;
-    if demo.main.is_some() && countdown.bound_at.is_none() {
-        countdown.bound_at = Some(countdown.frames);
-    }
-    if let Some(limit) = options.frames
-        && countdown.frames >= limit
-        && options.screenshot.is_none()
-    {
-        info!("--frames {limit} reached; exiting");
-        exit.write(AppExit::Success);
-    }
-    let Some(path) = options.screenshot.clone() else {
-        return;
-    };
-    let ready = countdown
-        .bound_at
-        .is_some_and(|at| countdown.frames >= at + SETTLE_FRAMES);
-    if ready && !countdown.requested {
-        countdown.requested = true;
-        commands
-            .spawn(Screenshot::primary_window())
-            .observe(save_to_disk(path))
-            .observe(
-                |_: On<ScreenshotCaptured>, mut exit: MessageWriter<AppExit>| {
-                    exit.write(AppExit::Success);
-                },
-            );
-    }
-    // A model that never binds would otherwise keep a headless run alive for ever.
-    if countdown.frames > 3_000 && !countdown.requested {
-        error!("the arm never appeared; exiting without a screenshot");
-        exit.write(AppExit::from_code(1));
     }
 }

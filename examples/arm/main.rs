@@ -13,6 +13,8 @@
 mod cli;
 mod panel;
 mod scene;
+#[path = "../support/mod.rs"]
+mod support;
 mod views;
 
 use bevy::prelude::*;
@@ -24,7 +26,7 @@ fn main() {
     let options = match cli::Options::parse(std::env::args().skip(1)) {
         Ok(options) => options,
         Err(message) => {
-            eprintln!("{message}\n\n{}", cli::USAGE);
+            eprintln!("{message}\n\n{}", cli::usage());
             std::process::exit(2);
         }
     };
@@ -47,11 +49,12 @@ fn main() {
     )
     .add_plugins((EguiPlugin::default(), IkPlugin::default(), IkGizmosPlugin))
     .insert_resource(views::Demo::from_options(&options))
+    .insert_resource(options.headless.clone())
     .insert_resource(options)
     .add_systems(Startup, scene::setup)
     .add_systems(
         FixedUpdate,
-        (scene::fly_drone, scene::follow_drone)
+        (support::fly_drones, scene::follow_drone)
             .chain()
             .in_set(IkSystems::First),
     )
@@ -64,7 +67,8 @@ fn main() {
             views::apply_demo_settings,
             views::record_error,
             views::draw_manipulability,
-            cli::screenshot_and_exit,
+            scene::ready_when_bound,
+            support::screenshot_and_exit,
         ),
     )
     .add_systems(EguiPrimaryContextPass, panel::panel);

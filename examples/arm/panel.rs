@@ -8,21 +8,21 @@ use egui_plot::{Legend, Line, Plot, PlotPoints};
 use crate::scene::TargetMarker;
 use crate::views::{Demo, HISTORY_SECONDS};
 
-fn method_help(method: IkMethod) -> &'static str {
+fn method_help(method: Method) -> &'static str {
     match method {
-        IkMethod::DampedLeastSquares => {
+        Method::DampedLeastSquares => {
             "Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e: converges in a few iterations and stays smooth near singular poses"
         }
-        IkMethod::AdaptiveDampedLeastSquares => {
+        Method::AdaptiveDampedLeastSquares => {
             "Damped least squares whose λ grows only when the smallest singular value of J drops below ε: exact steps where the arm is well-conditioned, damped ones near singular poses"
         }
-        IkMethod::SelectivelyDampedLeastSquares => {
+        Method::SelectivelyDampedLeastSquares => {
             "Buss & Kim's SDLS: each singular direction is clamped by how far it would swing the effector; nothing to tune"
         }
-        IkMethod::JacobianTranspose => {
+        Method::JacobianTranspose => {
             "Δθ = αJᵀe with α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩: cheap per iteration, converges slowly"
         }
-        IkMethod::PseudoInverse => {
+        Method::PseudoInverse => {
             "Δθ = J⁺e, undamped: fast far from singular poses, jittery near them (for comparison)"
         }
     }
@@ -59,7 +59,7 @@ fn sections(
     egui::ComboBox::from_label("method")
         .selected_text(demo.method.name())
         .show_ui(ui, |ui| {
-            for method in IkMethod::ALL {
+            for method in Method::ALL {
                 ui.selectable_value(&mut demo.method, method, method.name())
                     .on_hover_text(method_help(method));
             }
@@ -68,7 +68,7 @@ fn sections(
         .on_hover_text(method_help(demo.method));
     let damped = matches!(
         demo.method,
-        IkMethod::DampedLeastSquares | IkMethod::AdaptiveDampedLeastSquares
+        Method::DampedLeastSquares | Method::AdaptiveDampedLeastSquares
     );
     ui.add_enabled(
         damped || demo.compare,
@@ -78,7 +78,7 @@ fn sections(
         "λ of damped least squares (the most λ of the adaptive kind): larger is smoother near singular poses but slower to converge",
     );
     ui.add_enabled(
-        demo.method == IkMethod::AdaptiveDampedLeastSquares,
+        demo.method == Method::AdaptiveDampedLeastSquares,
         egui::Slider::new(&mut demo.singular_threshold, 0.01..=1.0).text("threshold ε"),
     )
     .on_hover_text(

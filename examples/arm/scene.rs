@@ -8,6 +8,7 @@ use bevy_egui::input::EguiWantsInput;
 use bevy_jacobian_ik::prelude::*;
 
 use crate::cli::Options;
+use crate::support::{self, Headless};
 use crate::views::Demo;
 
 /// The arm the panel controls.
@@ -25,10 +26,6 @@ pub struct TargetMarker;
 /// The compare arm's target: a child of whatever the main arm is reaching for.
 #[derive(Component)]
 pub struct CompareTarget;
-
-/// The gameplay entity: it flies a slow loop around the arm.
-#[derive(Component)]
-pub struct Drone;
 
 #[derive(Component)]
 pub struct OrbitCamera {
@@ -74,33 +71,10 @@ pub fn setup(
         distance: 5.2,
     };
     commands.spawn((Camera3d::default(), orbit.transform(), orbit));
-    commands.spawn((
-        DirectionalLight {
-            illuminance: 9_000.0,
-            shadow_maps_enabled: true,
-            ..default()
-        },
-        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-    ));
-    commands.insert_resource(GlobalAmbientLight {
-        brightness: 400.0,
-        ..default()
-    });
-    commands.spawn((
-        Mesh3d(meshes.add(Plane3d::default().mesh().size(10.0, 10.0))),
-        MeshMaterial3d(materials.add(StandardMaterial {
-            base_color: Color::srgb(0.42, 0.45, 0.48),
-            perceptual_roughness: 0.9,
-            ..default()
-        })),
-    ));
+    support::spawn_stage(&mut commands, &mut meshes, &mut materials, 10.0);
 
     let arm = GltfAssetLabel::Scene(0).from_asset("arm.glb");
-    let settings = IkSettings {
-        method: options.method,
-        damping: options.damping,
-        ..default()
-    };
+    let settings = IkSettings::from(options.method).with_damping(options.damping);
     commands.spawn((
         MainArm,
         WorldAssetRoot(assets.load(arm.clone())),
@@ -129,51 +103,33 @@ pub fn setup(
         .spawn((CompareTarget, Transform::default(), ChildOf(target)))
         .id();
 
-    let body = materials.add(StandardMaterial {
-        base_color: Color::srgb(0.12, 0.13, 0.16),
-        metallic: 0.6,
-        perceptual_roughness: 0.4,
-        ..default()
-    });
-    let rotor = materials.add(StandardMaterial {
-        base_color: Color::srgba(0.6, 0.8, 1.0, 0.6),
-        alpha_mode: AlphaMode::Blend,
-        ..default()
-    });
-    let rotor_mesh = meshes.add(Cylinder::new(0.07, 0.01));
-    let drone = commands
-        .spawn((
-            Drone,
-            Name::new("drone"),
-            Mesh3d(meshes.add(Cuboid::new(0.16, 0.05, 0.16))),
-            MeshMaterial3d(body),
-            Transform::from_xyz(1.4, 1.1, 0.0),
-        ))
-        .with_children(|drone| {
-            for (x, z) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-                drone.spawn((
-                    Mesh3d(rotor_mesh.clone()),
-                    MeshMaterial3d(rotor.clone()),
-                    Transform::from_xyz(0.11 * x, 0.03, 0.11 * z),
-                ));
-            }
-        })
-        .id();
+    // The gameplay entity the arm can follow.
+    let drone = support::spawn_drone(
+        &mut commands,
+        &mut meshes,
+        &mut materials,
+        Color::srgb(0.12, 0.13, 0.16),
+        drone_path,
+    );
     demo.target = Some(target);
     demo.compare_target = Some(compare_target);
     demo.drone = Some(drone);
 }
 
 /// The drone's path: a slow, tilted loop that stays within the arm's reach.
-pub fn fly_drone(time: Res<Time>, mut drones: Query<&mut Transform, With<Drone>>) {
-    let t = time.elapsed_secs();
-    for mut transform in &mut drones {
-        transform.translation = Vec3::new(
-            1.5 * (0.45 * t).cos(),
-            1.15 + 0.55 * (0.9 * t).sin(),
-            1.5 * (0.45 * t).sin(),
-        );
-        transform.rotation = Quat::from_rotation_y(-0.45 * t);
+fn drone_path(t: f32) -> Transform {
+    Transform::from_xyz(
+        1.5 * (0.45 * t).cos(),
+        1.15 + 0.55 * (0.9 * t).sin(),
+        1.5 * (0.45 * t).sin(),
+    )
+    .with_rotation(Quat::from_rotation_y(-0.45 * t))
+}
+
+/// The screenshot waits for the arm's model to be bound.
+pub fn ready_when_bound(demo: Res<Demo>, mut headless: ResMut<Headless>) {
+    if demo.main.is_some() && !headless.ready {
+        headless.ready = true;
     }
 }
 

@@ -33,7 +33,7 @@ pub struct ArmHandles {
 
 #[derive(Resource)]
 pub struct Demo {
-    pub method: IkMethod,
+    pub method: Method,
     pub damping: f32,
     pub singular_threshold: f32,
     pub iterations: u32,
@@ -97,10 +97,10 @@ impl Demo {
 
     /// The method of the compare arm: Jacobian transpose next to damped least squares, damped
     /// least squares next to anything else.
-    pub fn other_method(&self) -> IkMethod {
+    pub fn other_method(&self) -> Method {
         match self.method {
-            IkMethod::DampedLeastSquares => IkMethod::JacobianTranspose,
-            _ => IkMethod::DampedLeastSquares,
+            Method::DampedLeastSquares => Method::JacobianTranspose,
+            _ => Method::DampedLeastSquares,
         }
     }
 }
@@ -243,13 +243,15 @@ pub fn apply_demo_settings(
         let Some(arm) = arm else { continue };
         if let Ok(mut s) = settings.get_mut(arm.effector) {
             let wanted = IkSettings {
-                method,
-                damping: demo_settings.damping,
-                singular_threshold: demo_settings.singular_threshold,
-                iterations: demo_settings.iterations,
-                tolerance: demo_settings.tolerance,
+                solver: SolverSettings {
+                    method,
+                    damping: demo_settings.damping,
+                    singular_threshold: demo_settings.singular_threshold,
+                    max_iterations: demo_settings.iterations,
+                    tolerance: demo_settings.tolerance,
+                    ..s.solver
+                },
                 enabled: demo_settings.ik,
-                ..*s
             };
             if *s != wanted {
                 *s = wanted;
@@ -258,7 +260,7 @@ pub fn apply_demo_settings(
         // Weights and limits on every joint (written only when they change).
         for (k, &entity) in arm.joints.iter().enumerate() {
             if let Ok(mut joint) = joints.get_mut(entity) {
-                let wanted = limits.then(|| JointLimits {
+                let wanted = limits.then(|| AngleLimits {
                     min: JOINT_LIMITS[k].0,
                     max: JOINT_LIMITS[k].1,
                 });

@@ -89,7 +89,10 @@ fn an_unreachable_target_stretches_the_arm_toward_it() {
     let (mut app, arm, _ball) = app_with_arm(target);
     fixed_steps(&mut app, 20);
     let world = app.world_mut();
-    assert_eq!(report(world, arm.effector).status, IkStatus::Unreachable);
+    assert_eq!(
+        report(world, arm.effector).status,
+        IkStatus::Stopped(StopReason::Unreachable)
+    );
     let effector = effector_position(world, arm.effector);
     assert!(
         (effector.length() - 2.4).abs() < 2e-3,

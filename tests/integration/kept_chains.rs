@@ -15,10 +15,7 @@ const TOLERANCE: f32 = 1e-3;
 /// An arm converged on `target` (after a few steps in which it is kept).
 fn converged_arm(target: Vec3) -> (App, Arm, Entity) {
     let mut app = create_app(Duration::from_millis(16));
-    let settings = IkSettings {
-        tolerance: TOLERANCE,
-        ..default()
-    };
+    let settings = IkSettings::default().with_tolerance(TOLERANCE);
     let arm = spawn_arm(app.world_mut(), Vec3::ZERO, settings);
     let goal = app
         .world_mut()
@@ -199,7 +196,11 @@ fn a_target_still_within_tolerance_costs_no_solve_and_is_reported_as_measured() 
         let world = app.world();
         let report = report(world, arm.effector);
         let measured = effector_position(world, arm.effector).distance(nudged);
-        assert_eq!(report.status, IkStatus::Converged, "step {step}");
+        assert_eq!(
+            report.status,
+            IkStatus::Stopped(StopReason::Converged),
+            "step {step}"
+        );
         assert_eq!(report.iterations, 0, "step {step}");
         assert!(
             (report.error - measured).abs() <= 1e-6,
@@ -239,7 +240,7 @@ fn a_target_just_out_of_reach_but_next_to_the_effector_is_converged() {
         fixed_steps(&mut app, 20);
         assert_eq!(
             report(app.world(), arm.effector).status,
-            IkStatus::Unreachable
+            IkStatus::Stopped(StopReason::Unreachable)
         );
         let effector = effector_position(app.world(), arm.effector);
         let beyond = effector.normalize() * (reach + 0.05 * TOLERANCE);
@@ -256,7 +257,7 @@ fn a_target_just_out_of_reach_but_next_to_the_effector_is_converged() {
         assert!(after.error <= TOLERANCE, "{after:?}");
         assert_eq!(
             after.status,
-            IkStatus::Converged,
+            IkStatus::Stopped(StopReason::Converged),
             "a target {} beyond the reach, {} from the effector",
             beyond.length() - reach,
             beyond.distance(effector)
@@ -269,10 +270,7 @@ fn a_target_just_out_of_reach_but_next_to_the_effector_is_converged() {
 fn a_target_pointed_at_another_effector_is_followed_by_that_one() {
     let target = Vec3::new(0.9, 1.1, 0.6);
     let (mut app, first, goal) = converged_arm(target);
-    let settings = IkSettings {
-        tolerance: TOLERANCE,
-        ..default()
-    };
+    let settings = IkSettings::default().with_tolerance(TOLERANCE);
     let second = spawn_arm(app.world_mut(), Vec3::new(0.5, 0.0, 0.0), settings);
     fixed_steps(&mut app, 3);
     assert_eq!(

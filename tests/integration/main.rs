@@ -9,6 +9,7 @@ mod fixed_schedule;
 mod kept_chains;
 mod model;
 mod reaching;
+mod reflection;
 mod render;
 mod skeletons;
 mod skinning;

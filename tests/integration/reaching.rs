@@ -22,7 +22,7 @@ fn reach_static_target(settings: IkSettings, max_steps: usize) -> usize {
 
     // The same solves done directly by the core, on the same chain: the reference.
     let mut chain = Chain::arm(LENGTHS);
-    let mut solver = Solver::new(settings.to_solver());
+    let mut solver = Solver::new(settings.solver);
     for step in 1..=max_steps {
         fixed_steps(&mut app, 1);
         solver
@@ -52,7 +52,11 @@ fn reach_static_target(settings: IkSettings, max_steps: usize) -> usize {
             );
             return step;
         }
-        assert_eq!(report.status, IkStatus::Solving, "step {step}: {report:?}");
+        assert_eq!(
+            report.status,
+            IkStatus::Stopped(StopReason::IterationBudget),
+            "step {step}: {report:?}"
+        );
     }
     panic!(
         "{:?} did not reach the target in {max_steps} fixed steps",
@@ -68,22 +72,16 @@ fn dls_reaches_a_static_target_within_three_fixed_steps() {
 
 #[test]
 fn jacobian_transpose_reaches_a_static_target_within_fifty_fixed_steps() {
-    let settings = IkSettings {
-        method: IkMethod::JacobianTranspose,
-        ..default()
-    };
+    let settings = IkSettings::from(Method::JacobianTranspose);
     let steps = reach_static_target(settings, 50);
     println!("JT (10 iterations per step): converged after {steps} fixed steps");
 }
 
 #[test]
 fn every_method_reaches_a_static_target_through_the_plugin() {
-    for method in IkMethod::ALL {
-        let settings = IkSettings {
-            method,
-            ..default()
-        };
-        let budget = if method == IkMethod::JacobianTranspose {
+    for method in Method::ALL {
+        let settings = IkSettings::from(method);
+        let budget = if method == Method::JacobianTranspose {
             50
         } else {
             5
@@ -103,7 +101,7 @@ fn limits_hold_and_frozen_joints_stay_put_in_the_plugin() {
     let limits = [(-0.5, 0.5), (0.0, 1.0), (-1.0, 0.0), (-0.4, 0.4)];
     for (&entity, (min, max)) in arm.joints.iter().zip(limits) {
         let mut joint = app.world_mut().get_mut::<Joint>(entity).unwrap();
-        joint.limits = Some(JointLimits { min, max });
+        joint.limits = Some(AngleLimits { min, max });
     }
     // The wrist frozen at a bend.
     {

@@ -50,10 +50,7 @@ fn spawn_body(world: &mut World, hand_weights: [f32; 2]) -> Body {
                 IkEffector::default()
                     .with_max_joints(5)
                     .with_weight(hand_weights[side]),
-                IkSettings {
-                    iterations: 20,
-                    ..default()
-                },
+                IkSettings::default().with_max_iterations(20),
                 Transform::from_xyz(x.signum() * 0.4, 0.0, 0.0),
                 ChildOf(elbow),
             ))
@@ -305,10 +302,7 @@ fn an_effector_in_the_middle_of_another_chain_is_solved_with_it() {
         ],
     );
     let parent = joints[4];
-    let settings = IkSettings {
-        iterations: 30,
-        ..default()
-    };
+    let settings = IkSettings::default().with_max_iterations(30);
     let tip = world
         .spawn((
             IkEffector::default(),
@@ -368,7 +362,11 @@ fn a_hand_whose_target_is_out_of_reach_reports_it() {
     fixed_steps(&mut app, 40);
     let world = app.world();
     let [left, right] = body.hands.map(|h| report(world, h));
-    assert_eq!(left.status, IkStatus::Unreachable, "{left:?}");
+    assert_eq!(
+        left.status,
+        IkStatus::Stopped(StopReason::Unreachable),
+        "{left:?}"
+    );
     assert!(left.error.is_finite() && left.error > 10.0, "{left:?}");
     assert!(right.converged() && right.error <= 1e-3, "{right:?}");
 }

@@ -43,79 +43,68 @@ pub(crate) struct Claim {
 /// The solver's view of one chain, built from the hierarchy and rebuilt whenever something it
 /// is built from changes; on every [`IkEffector`](crate::IkEffector).
 ///
-/// It is public so that games and tools can read what the solver saw: the joint entities, the
-/// [`Chain`] in the space of the chain's parent, and the frame that maps that space to the world.
+/// It is what the solver saw, for games, tools and inspectors to read: the joint entities, the
+/// [`Chain`] in the space of the chain's parent, the frame that maps that space to the world, the
+/// target, and what keeps the chain from solving. The plugin writes it; edits are overwritten.
 #[derive(Component, Reflect, Default, Debug, Clone)]
 #[reflect(Component, Default, Debug)]
+#[require(ChainState)]
 pub struct IkChain {
-    #[reflect(ignore)]
+    /// The joint entities, from the top of the chain to the effector.
     pub(crate) joints: Vec<Entity>,
-    #[reflect(ignore)]
+    /// The chain in the space of the entity above the top joint.
     pub(crate) chain: Chain,
-    #[reflect(ignore)]
-    pub(crate) solver: Solver,
-    #[reflect(ignore)]
+    /// Maps the chain parent's space to world space.
     pub(crate) parent_to_world: Affine3A,
-    /// Its inverse (not finite for a singular parent).
-    #[reflect(ignore)]
+    /// The target in world space, when there is one this step.
+    pub(crate) target: Option<Vec3>,
+    /// The problem that keeps the chain from solving (logged once, when it appeared).
+    pub(crate) problem: Option<ChainProblem>,
+    /// Solved this step together with other chains (or for a rotation) as one skeleton.
+    pub(crate) grouped: bool,
+}
+
+/// What the systems keep per chain from one step to the next and hand each other within a step:
+/// the solver's scratch space, cached inverses, and what decides whether the chain is rebuilt.
+/// Private; added with every [`IkChain`].
+#[derive(Component, Default, Debug, Clone)]
+pub(crate) struct ChainState {
+    pub(crate) solver: Solver,
+    /// The inverse of [`IkChain::parent_to_world`] (not finite for a singular parent).
     pub(crate) world_to_parent: Affine3A,
     /// Whether `world_to_parent` and `uniform_scale` are those of `parent_to_world`.
-    #[reflect(ignore)]
     pub(crate) parent_cached: bool,
     /// The target in the chain parent's space, when there is one this step.
-    #[reflect(ignore)]
     pub(crate) target_local: Option<Vec3>,
-    /// The target in world space, when there is one this step.
-    #[reflect(ignore)]
-    pub(crate) target_world: Option<Vec3>,
     /// The parent's scale when it is uniform (then world distances are that times the
     /// solver's); `None` for a non-uniform one.
-    #[reflect(ignore)]
     pub(crate) uniform_scale: Option<f32>,
     /// Whether the last solve moved the angles (they must be written back).
-    #[reflect(ignore)]
     pub(crate) solved: bool,
-    /// The problem that was last warned about, so each one is logged once.
-    #[reflect(ignore)]
-    pub(crate) warned: Option<ChainProblem>,
     /// The target used when several name this effector, once warned about.
-    #[reflect(ignore)]
     pub(crate) warned_shared: Option<Entity>,
     /// The effector's rotation in the last joint's frame (its "hand frame").
-    #[reflect(ignore)]
     pub(crate) effector_rotation: Quat,
     /// The target's world rotation, when its [`IkTarget`](crate::IkTarget) asks for one.
-    #[reflect(ignore)]
     pub(crate) target_rotation: Option<Quat>,
     /// [`IkTarget::rotation_weight`](crate::IkTarget::rotation_weight) of this step's target.
-    #[reflect(ignore)]
     pub(crate) rotation_weight: f32,
-    /// Solved this step together with other chains (or for a rotation) as one skeleton.
-    #[reflect(ignore)]
-    pub(crate) grouped: bool,
     /// Some entity on the path could be where another chain joins this one (see `rebuild`).
-    #[reflect(ignore)]
     pub(crate) may_share: bool,
     /// The structure generation the chain was last built in, if that build succeeded (see
     /// `structure`): while it is current, the chain is not rebuilt.
-    #[reflect(ignore)]
     pub(crate) built: Option<u64>,
     /// The effector's `Transform` at that build.
-    #[reflect(ignore)]
     pub(crate) tip_seen: Transform,
     /// The effector hangs directly on the last joint (nothing in between whose `Transform`
     /// could change unseen); only such chains are kept between steps.
-    #[reflect(ignore)]
     pub(crate) direct: bool,
     /// The entity above the top joint, whose world transform places the chain.
-    #[reflect(ignore)]
     pub(crate) above: Option<Entity>,
     /// Where the last solve left the effector (chain parent space), while the chain is kept and
     /// its angles are the ones that solve wrote.
-    #[reflect(ignore)]
     pub(crate) effector_local: Option<Vec3>,
     /// The target this effector reaches for, as last worked out (see `TargetClaims`).
-    #[reflect(ignore)]
     pub(crate) claim: Option<Claim>,
 }
 
@@ -142,7 +131,7 @@ impl IkChain {
     /// The world position this chain was last asked to reach.
     #[must_use]
     pub fn target(&self) -> Option<Vec3> {
-        self.target_world
+        self.target
     }
 
     /// The problem that keeps this chain from solving, if any (it was logged once when it
@@ -151,7 +140,7 @@ impl IkChain {
     /// here.
     #[must_use]
     pub fn problem(&self) -> Option<ChainProblem> {
-        self.warned
+        self.problem
     }
 
     /// Whether the last step solved this chain together with others that share its joints (or
@@ -170,7 +159,8 @@ impl IkChain {
 }
 
 /// Why a chain could not be solved this step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[derive(Reflect, Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[reflect(Debug, PartialEq)]
 pub enum ChainProblem {
     /// No ancestor of the effector has a [`Joint`].
     #[error(
@@ -243,6 +233,7 @@ impl IkChain {
     /// Rebuilds the chain ending at `effector` from the hierarchy, reusing this chain's buffers.
     pub(crate) fn rebuild(
         &mut self,
+        state: &mut ChainState,
         hierarchy: &Hierarchy,
         effector: Entity,
         max_joints: Option<u32>,
@@ -258,12 +249,12 @@ impl IkChain {
         // Another effector's path can only share joints with this one where the two paths
         // meet: at an entity with two children, or at an effector that has the other below it.
         // Chains that pass no such entity are solved on their own without looking further.
-        self.may_share = children.is_some_and(|c| !c.is_empty());
+        state.may_share = children.is_some_and(|c| !c.is_empty());
         let mut tip = transform.compute_affine();
         // The hand frame, composed from the rotations (entities on a chain have unit scale).
         let mut tip_rotation = transform.rotation;
         let mut depth = 0;
-        self.direct = true;
+        state.direct = true;
         // Each entity is looked up once: the walk hands the first joint's row to the loop below.
         let mut node = loop {
             depth += 1;
@@ -280,15 +271,15 @@ impl IkChain {
             if joint.is_some() {
                 break Some((current, row));
             }
-            self.may_share |= may_join(children, is_effector);
-            self.direct = false;
+            state.may_share |= may_join(children, is_effector);
+            state.direct = false;
             tip = transform.compute_affine() * tip;
             tip_rotation = transform.rotation * tip_rotation;
             parent = next;
         };
         self.chain.effector = Vec3::from(tip.translation);
         let length = tip_rotation.length();
-        self.effector_rotation = if length.is_finite() && length > 0.0 {
+        state.effector_rotation = if length.is_finite() && length > 0.0 {
             tip_rotation / length
         } else {
             Quat::IDENTITY
@@ -305,7 +296,7 @@ impl IkChain {
                 above = Some((current, row));
                 break;
             };
-            self.may_share |= may_join(children, is_effector);
+            state.may_share |= may_join(children, is_effector);
             if self.joints.len() > MAX_DEPTH {
                 return Err(ChainProblem::Cycle(effector));
             }
@@ -321,42 +312,46 @@ impl IkChain {
         }
         self.joints.reverse();
         self.chain.joints.reverse();
-        self.effector_local = None;
+        state.effector_local = None;
 
-        self.above = above.map(|(entity, _)| entity);
+        state.above = above.map(|(entity, _)| entity);
         let parent_to_world = match above {
             Some((_, (transform, next, ..))) => placed_in_world(hierarchy, transform, next)?,
             None => Affine3A::IDENTITY,
         };
-        self.set_parent_to_world(parent_to_world);
+        self.set_parent_to_world(state, parent_to_world);
         Ok(())
     }
 
     /// For a chain kept from an earlier step: only the world transform above it, composed fresh
     /// (the same way as in [`rebuild`](Self::rebuild), to the bit).
-    pub(crate) fn refresh_parent(&mut self, hierarchy: &Hierarchy) -> Result<(), ChainProblem> {
-        let parent_to_world = match self.above.map(|above| hierarchy.get(above)) {
+    pub(crate) fn refresh_parent(
+        &mut self,
+        state: &mut ChainState,
+        hierarchy: &Hierarchy,
+    ) -> Result<(), ChainProblem> {
+        let parent_to_world = match state.above.map(|above| hierarchy.get(above)) {
             Some(Ok((transform, next, ..))) => placed_in_world(hierarchy, transform, next)?,
             // Gone since (a despawn also removes the top joint's `ChildOf`, which rebuilds the
             // chain next step).
             Some(Err(_)) | None => Affine3A::IDENTITY,
         };
-        self.set_parent_to_world(parent_to_world);
+        self.set_parent_to_world(state, parent_to_world);
         Ok(())
     }
 
-    fn set_parent_to_world(&mut self, parent_to_world: Affine3A) {
-        if !self.parent_cached || parent_to_world != self.parent_to_world {
+    fn set_parent_to_world(&mut self, state: &mut ChainState, parent_to_world: Affine3A) {
+        if !state.parent_cached || parent_to_world != self.parent_to_world {
             // The parent moved (or this is the first step): its inverse and scale anew. Most
             // chains stand still in the world, so this is skipped on most steps.
             self.parent_to_world = parent_to_world;
-            self.world_to_parent = parent_to_world.inverse();
+            state.world_to_parent = parent_to_world.inverse();
             let m = parent_to_world.matrix3;
             let scales = [m.x_axis.length(), m.y_axis.length(), m.z_axis.length()];
             let uniform = (scales[0] - scales[1]).abs() <= 1e-6 * scales[0]
                 && (scales[0] - scales[2]).abs() <= 1e-6 * scales[0];
-            self.uniform_scale = uniform.then_some(scales[0]);
-            self.parent_cached = true;
+            state.uniform_scale = uniform.then_some(scales[0]);
+            state.parent_cached = true;
         }
     }
 }

@@ -7,14 +7,20 @@ use jacobian_ik::{Method, SolverSettings, StopReason};
 
 use crate::IkChain;
 
-/// A revolute joint on a bone entity: the bone turns about [`axis`](Self::axis) by
-/// [`angle`](Self::angle), on top of the rotation it had when the joint was added (its rest pose).
+/// A revolute joint on a bone entity: the bone turns about [`axis`](jacobian_ik::Joint::axis)
+/// by [`angle`](jacobian_ik::Joint::angle), on top of the rotation it had when the joint was
+/// added (its [`rest`](jacobian_ik::Joint::rest) pose).
+///
+/// It holds the solver's own [`jacobian_ik::Joint`] (its fields read and write through `Deref`),
+/// with one difference: on an entity the bone from the parent joint to this one is the entity's
+/// `Transform` translation, so the inner [`offset`](jacobian_ik::Joint::offset) is not used (the
+/// offsets the solver saw are in [`IkChain::chain`](crate::IkChain::chain)).
 ///
 /// Bones are ordinary entities in a [`ChildOf`] hierarchy. The plugin owns the rotation of a
 /// joint's [`Transform`]: every step it writes `rest * Quat::from_axis_angle(axis, angle)` there,
-/// so to pose a joint by hand (forward kinematics) set [`angle`](Self::angle), not the
-/// `Transform`. The translation stays the game's: it is the bone from the parent joint to this
-/// one, and changing it at run time changes the bone's length for the solver too.
+/// so to pose a joint by hand (forward kinematics) set the angle, not the `Transform`. The
+/// translation stays the game's: changing it at run time changes the bone's length for the
+/// solver too.
 ///
 /// Joints should have unit scale (glTF rigs do); a scale on the chain's ancestors is fine.
 ///
@@ -30,26 +36,11 @@ use crate::IkChain;
 ///     .id();
 /// assert_eq!(world.get::<Joint>(elbow).unwrap().rest, Quat::IDENTITY);
 /// ```
-#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq, Deref, DerefMut)]
 #[reflect(Component, Default, Debug, PartialEq)]
 #[require(Transform, JointPose, crate::structure::JointSeen)]
 #[component(on_add = capture_rest_pose)]
-pub struct Joint {
-    /// Unit rotation axis in the bone's rest frame.
-    pub axis: Vec3,
-    /// Current angle about [`axis`](Self::axis) in radians, measured from the rest pose. The
-    /// solver writes it; set it yourself to pose the joint without IK.
-    pub angle: f32,
-    /// Optional bounds on [`angle`](Self::angle). The solver holds a joint at its limit and
-    /// lets the others make up for it; it never steps past one.
-    pub limits: Option<JointLimits>,
-    /// How readily the solver turns this joint relative to the others: `1` (default), `0`
-    /// frozen, `0.25` stiff. See [`jacobian_ik::Joint::weight`].
-    pub weight: f32,
-    /// The bone's rotation relative to its parent at angle 0. Captured from the entity's
-    /// `Transform` when the joint is added.
-    pub rest: Quat,
-}
+pub struct Joint(pub jacobian_ik::Joint);
 
 impl Default for Joint {
     fn default() -> Self {
@@ -59,63 +50,48 @@ impl Default for Joint {
 
 impl Joint {
     /// A joint turning about `axis` (normalized here, in `f64` so that any finite non-zero axis
-    /// keeps its direction; a zero or non-finite axis becomes +Z).
+    /// keeps its direction; a zero or non-finite axis becomes +Z), at angle 0 with weight 1 and
+    /// no limits.
     #[must_use]
     pub fn new(axis: Vec3) -> Self {
-        Self {
-            axis: axis
-                .as_dvec3()
-                .try_normalize()
-                .map_or(Vec3::Z, |a| a.as_vec3()),
-            angle: 0.0,
-            limits: None,
-            weight: 1.0,
-            rest: Quat::IDENTITY,
-        }
+        let axis = axis
+            .as_dvec3()
+            .try_normalize()
+            .map_or(Vec3::Z, |a| a.as_vec3());
+        Self(jacobian_ik::Joint::revolute(Vec3::ZERO, axis))
     }
 
     /// This joint with an initial angle (radians).
     #[must_use]
-    pub fn with_angle(mut self, angle: f32) -> Self {
-        self.angle = angle;
-        self
+    pub fn with_angle(self, angle: f32) -> Self {
+        Self(self.0.with_angle(angle))
     }
 
     /// This joint limited to `min..=max` radians.
     #[must_use]
-    pub fn with_limits(mut self, min: f32, max: f32) -> Self {
-        self.limits = Some(JointLimits { min, max });
-        self
+    pub fn with_limits(self, min: f32, max: f32) -> Self {
+        Self(self.0.with_limits(min, max))
     }
 
-    /// This joint with a mobility weight (`0` freezes it).
+    /// This joint with a mobility weight (`0` freezes it; see
+    /// [`weight`](jacobian_ik::Joint::weight)).
     #[must_use]
-    pub fn with_weight(mut self, weight: f32) -> Self {
-        self.weight = weight;
-        self
+    pub fn with_weight(self, weight: f32) -> Self {
+        Self(self.0.with_weight(weight))
     }
 
-    /// The bone's rotation relative to its parent at the current angle.
+    /// The bone's rotation relative to its parent at the current angle: the rotation the solver
+    /// computes, so what is shown is what was solved.
     #[inline]
     #[must_use]
     pub fn rotation(&self) -> Quat {
-        // The same rotation the solver computes, so what is shown is what was solved.
-        self.to_solver(Vec3::ZERO).local_rotation()
+        self.0.local_rotation()
     }
 
-    /// The same joint in the solver's terms, for a bone at `offset` from its parent.
+    /// The joint as the solver takes it, for a bone at `offset` from its parent.
     #[must_use]
     pub fn to_solver(&self, offset: Vec3) -> jacobian_ik::Joint {
-        jacobian_ik::Joint {
-            offset,
-            rest: self.rest,
-            axis: self.axis,
-            angle: self.angle,
-            limits: self
-                .limits
-                .map(|l| jacobian_ik::AngleLimits::new(l.min, l.max)),
-            weight: self.weight,
-        }
+        jacobian_ik::Joint { offset, ..self.0 }
     }
 }
 
@@ -132,16 +108,6 @@ fn capture_rest_pose(mut world: DeferredWorld, context: HookContext) {
             current: rotation,
         };
     }
-}
-
-/// Inclusive bounds on a [`Joint`]'s angle, radians from the rest pose.
-#[derive(Reflect, Debug, Clone, Copy, PartialEq)]
-#[reflect(Debug, PartialEq)]
-pub struct JointLimits {
-    /// The smallest angle.
-    pub min: f32,
-    /// The largest angle.
-    pub max: f32,
 }
 
 /// The joint's rotation after the last two solver steps, which rendering interpolates between.
@@ -223,116 +189,90 @@ impl IkEffector {
     }
 }
 
-/// Which update rule a chain solves with.
-#[derive(Reflect, Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-#[reflect(Debug, PartialEq, Default)]
-pub enum IkMethod {
-    /// `Δθ = α Jᵀe` with `α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩`: cheap, converges linearly.
-    JacobianTranspose,
-    /// `Δθ = Jᵀ(JJᵀ + λ²I)⁻¹e`: few iterations, smooth near singular poses.
-    #[default]
-    DampedLeastSquares,
-    /// Damped least squares with `λ` (up to [`IkSettings::damping`]) only near singular poses,
-    /// where the smallest singular value drops below [`IkSettings::singular_threshold`].
-    AdaptiveDampedLeastSquares,
-    /// Selectively damped least squares (Buss & Kim 2005): each singular direction damped by how
-    /// far it would swing the effector; nothing to tune.
-    SelectivelyDampedLeastSquares,
-    /// The pseudo-inverse: undamped, for comparison (jitters near singular poses).
-    PseudoInverse,
-}
-
-impl IkMethod {
-    /// Every method, in the order a settings menu would list them.
-    pub const ALL: [IkMethod; 5] = [
-        IkMethod::DampedLeastSquares,
-        IkMethod::AdaptiveDampedLeastSquares,
-        IkMethod::SelectivelyDampedLeastSquares,
-        IkMethod::JacobianTranspose,
-        IkMethod::PseudoInverse,
-    ];
-
-    /// The solver core's method.
-    #[must_use]
-    pub fn to_solver(self) -> Method {
-        match self {
-            IkMethod::JacobianTranspose => Method::JacobianTranspose,
-            IkMethod::DampedLeastSquares => Method::DampedLeastSquares,
-            IkMethod::AdaptiveDampedLeastSquares => Method::AdaptiveDampedLeastSquares,
-            IkMethod::SelectivelyDampedLeastSquares => Method::SelectivelyDampedLeastSquares,
-            IkMethod::PseudoInverse => Method::PseudoInverse,
-        }
-    }
-
-    /// A short human name ("damped least squares", …).
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            IkMethod::JacobianTranspose => "Jacobian transpose",
-            IkMethod::DampedLeastSquares => "damped least squares",
-            IkMethod::AdaptiveDampedLeastSquares => "adaptive damped least squares",
-            IkMethod::SelectivelyDampedLeastSquares => "selectively damped least squares",
-            IkMethod::PseudoInverse => "pseudo-inverse",
-        }
-    }
-}
-
 /// How a chain is solved: put it on the [`IkEffector`] entity (it comes with a default).
-#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+///
+/// The solver's own [`SolverSettings`] (its fields read and write through `Deref`), whose
+/// lengths are in the units of the chain's parent (the entity above the top joint: world units
+/// unless that parent is scaled), plus whether the chain solves at all.
+/// [`max_iterations`](SolverSettings::max_iterations) is the budget of one step (one fixed
+/// update): each step warm-starts from the last pose, so a moving target is tracked over several
+/// steps. [`IkReport::error`] is always in world units.
+///
+/// ```
+/// use bevy_jacobian_ik::prelude::*;
+///
+/// let mut settings = IkSettings::from(Method::JacobianTranspose).with_max_iterations(50);
+/// settings.tolerance = 1e-4;
+/// assert_eq!(settings.solver.tolerance, 1e-4);
+/// ```
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq, Deref, DerefMut)]
 #[reflect(Component, Default, Debug, PartialEq)]
 pub struct IkSettings {
-    /// The update rule.
-    pub method: IkMethod,
-    /// `λ` for damped least squares (`λ_max` for the adaptive kind), in length units of the
-    /// chain's parent (the entity above the top joint): world units unless that parent is
-    /// scaled.
-    pub damping: f32,
-    /// `ε` for [`IkMethod::AdaptiveDampedLeastSquares`]: damping sets in when the Jacobian's
-    /// smallest singular value is below it (same length units as [`damping`](Self::damping)).
-    pub singular_threshold: f32,
-    /// Iterations per solver step (per fixed update). Each step warm-starts from the last pose,
-    /// so a moving target is tracked over several steps.
-    pub iterations: u32,
-    /// Stop iterating once the effector is this close to the target, in the chain parent's length
-    /// units like [`damping`](Self::damping). [`IkReport::error`] is always in world units.
-    pub tolerance: f32,
-    /// No joint turns more than this many radians in one iteration.
-    pub max_angle_step: f32,
-    /// Clamp the error vector to this length per iteration (`f32::INFINITY`: off).
-    pub max_error_step: f32,
+    /// Method, damping, iteration budget per step, tolerance and per-iteration clamps.
+    #[deref]
+    pub solver: SolverSettings,
     /// Whether the chain solves at all. Off, its joints keep their angles (and still follow
-    /// [`Joint::angle`] when it is set by hand).
+    /// the joint's angle when it is set by hand).
     pub enabled: bool,
 }
 
 impl Default for IkSettings {
+    /// The solver's defaults with a game's budget and tolerance: 10 iterations per step, within
+    /// a millimetre (for a metre-scale rig).
     fn default() -> Self {
-        Self {
-            method: IkMethod::DampedLeastSquares,
-            damping: 0.1,
-            singular_threshold: 0.25,
-            iterations: 10,
+        Self::new(SolverSettings {
+            max_iterations: 10,
             tolerance: 1e-3,
-            max_angle_step: 0.5,
-            max_error_step: f32::INFINITY,
-            enabled: true,
-        }
+            ..SolverSettings::default()
+        })
+    }
+}
+
+impl From<Method> for IkSettings {
+    /// The default settings with another method.
+    fn from(method: Method) -> Self {
+        let mut settings = Self::default();
+        settings.solver.method = method;
+        settings
     }
 }
 
 impl IkSettings {
-    /// The same settings for the solver core.
+    /// Solving with `solver`, enabled.
     #[must_use]
-    pub fn to_solver(&self) -> SolverSettings {
-        SolverSettings {
-            method: self.method.to_solver(),
-            damping: self.damping,
-            singular_threshold: self.singular_threshold,
-            max_iterations: self.iterations,
-            tolerance: self.tolerance,
-            max_error_step: self.max_error_step,
-            max_angle_step: self.max_angle_step,
+    pub fn new(solver: SolverSettings) -> Self {
+        Self {
+            solver,
+            enabled: true,
         }
+    }
+
+    /// These settings with another method.
+    #[must_use]
+    pub fn with_method(mut self, method: Method) -> Self {
+        self.solver.method = method;
+        self
+    }
+
+    /// These settings with another damping `λ`.
+    #[must_use]
+    pub fn with_damping(mut self, damping: f32) -> Self {
+        self.solver.damping = damping;
+        self
+    }
+
+    /// These settings with another tolerance.
+    #[must_use]
+    pub fn with_tolerance(mut self, tolerance: f32) -> Self {
+        self.solver.tolerance = tolerance;
+        self
+    }
+
+    /// These settings with another iteration budget per step.
+    #[must_use]
+    pub fn with_max_iterations(mut self, max_iterations: u32) -> Self {
+        self.solver.max_iterations = max_iterations;
+        self
     }
 }
 
@@ -345,16 +285,24 @@ impl IkSettings {
 /// By default only the position counts. [`with_rotation`](Self::with_rotation) asks the effector
 /// to match the target entity's world rotation too (a hand grabbing a handle the right way up).
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
-#[reflect(Component, Debug, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
 #[require(Transform)]
 pub struct IkTarget {
     /// The effector that reaches for this entity.
     pub effector: Entity,
     /// `0` (default): position only. Above 0, the effector's rotation should match this entity's
     /// world rotation too, and one radian of misalignment counts like this many length units
-    /// (of the chain parent's space, like [`IkSettings::tolerance`]) of distance. It also sets the
+    /// (of the chain parent's space, like [`SolverSettings::tolerance`]) of distance. It also sets the
     /// angular tolerance: `tolerance / rotation_weight` radians.
     pub rotation_weight: f32,
+}
+
+impl Default for IkTarget {
+    /// A target naming no effector yet ([`Entity::PLACEHOLDER`]): set
+    /// [`effector`](Self::effector) (an inspector adds components this way).
+    fn default() -> Self {
+        Self::new(Entity::PLACEHOLDER)
+    }
 }
 
 impl IkTarget {
@@ -413,7 +361,7 @@ impl IkReport {
     /// Whether the effector is within tolerance of its target.
     #[must_use]
     pub fn converged(&self) -> bool {
-        self.status == IkStatus::Converged
+        self.status == IkStatus::Stopped(StopReason::Converged)
     }
 }
 
@@ -421,14 +369,12 @@ impl IkReport {
 #[derive(Reflect, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[reflect(Debug, PartialEq)]
 pub enum IkStatus {
-    /// Within tolerance of the target.
-    Converged,
-    /// Still approaching; the next step continues from here.
-    Solving,
-    /// The target is out of reach; the chain is stretched toward it.
-    Unreachable,
-    /// Stuck short of the target (joint limits, axes that cannot reach it).
-    Stalled,
+    /// The step ran the solver, which stopped for this reason, checked against the pose that is
+    /// written: [`StopReason::Converged`] within tolerance, [`StopReason::IterationBudget`] still
+    /// approaching (the next step continues), [`StopReason::Unreachable`] as close as the chain
+    /// gets to a target out of reach, [`StopReason::Stalled`] stuck short of it (joint limits,
+    /// axes that cannot reach it, an error that stopped falling).
+    Stopped(StopReason),
     /// No [`IkTarget`] names this effector (or it was despawned): the pose is kept.
     NoTarget,
     /// [`IkSettings::enabled`] is off.
@@ -438,13 +384,19 @@ pub enum IkStatus {
     Invalid,
 }
 
+impl IkStatus {
+    /// Why the solver stopped, when it ran.
+    #[must_use]
+    pub fn stop(self) -> Option<StopReason> {
+        match self {
+            IkStatus::Stopped(stop) => Some(stop),
+            _ => None,
+        }
+    }
+}
+
 impl From<StopReason> for IkStatus {
     fn from(stop: StopReason) -> Self {
-        match stop {
-            StopReason::Converged => IkStatus::Converged,
-            StopReason::IterationBudget => IkStatus::Solving,
-            StopReason::Stalled => IkStatus::Stalled,
-            StopReason::Unreachable => IkStatus::Unreachable,
-        }
+        IkStatus::Stopped(stop)
     }
 }

@@ -4,6 +4,7 @@ use bevy::gizmos::AppGizmoBuilder;
 use bevy::gizmos::config::{GizmoConfig, GizmoConfigGroup};
 use bevy::prelude::*;
 
+use crate::chain::ChainState;
 use crate::{IkChain, IkEffector, Joint};
 
 /// The gizmo group the IK drawing uses. By default it draws on top of meshes (the bones run
@@ -80,7 +81,7 @@ impl Default for IkGizmos {
 
 fn draw_chains(
     config: Res<IkGizmos>,
-    chains: Query<(&IkChain, &GlobalTransform), With<IkEffector>>,
+    chains: Query<(&IkChain, &ChainState, &GlobalTransform), With<IkEffector>>,
     joints: Query<(&GlobalTransform, &Joint)>,
     mut gizmos: Gizmos<IkGizmoGroup>,
 ) {
@@ -88,7 +89,7 @@ fn draw_chains(
     let bone_color = Color::srgb(0.3, 0.8, 1.0);
     let effector_color = Color::srgb(0.2, 1.0, 0.4);
     let target_color = Color::srgb(1.0, 0.3, 0.3);
-    for (chain, effector_global) in &chains {
+    for (chain, state, effector_global) in &chains {
         let effector = effector_global.translation();
         let mut previous: Option<Vec3> = None;
         for &entity in chain.joints() {
@@ -139,7 +140,7 @@ fn draw_chains(
                 gizmos.line(effector, target, target_color);
             }
             if config.orientation
-                && let Some(rotation) = chain.target_rotation
+                && let Some(rotation) = state.target_rotation
             {
                 let length = config.radius * 5.0;
                 gizmos.axes(

@@ -4,10 +4,10 @@
 use bevy::ecs::entity::EntityHashMap;
 use bevy::prelude::*;
 use bevy::tasks::{ComputeTaskPool, ParallelSliceMut};
-use jacobian_ik::{Goal, Skeleton, SkeletonSolver};
+use jacobian_ik::{Goal, Skeleton, SkeletonSolver, StopReason};
 
-use crate::chain::ChainProblem;
-use crate::systems::warn_once;
+use crate::chain::{ChainProblem, ChainState};
+use crate::systems::{warn_once, world_error};
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus};
 
 /// The groups of this step and the scratch that finds them, kept to reuse their buffers.
@@ -49,11 +49,20 @@ fn find(leaders: &mut [usize], mut i: usize) -> usize {
     i
 }
 
+/// The effectors' chains as grouping reads them.
+type Members<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static IkEffector,
+        &'static mut IkChain,
+        &'static ChainState,
+    ),
+>;
+
 /// Finds the chains to solve together and builds each group's skeleton and goals.
-pub(crate) fn group_chains(
-    mut chains: Query<(Entity, &IkEffector, &mut IkChain)>,
-    mut groups: ResMut<IkGroups>,
-) {
+pub(crate) fn group_chains(mut chains: Members, mut groups: ResMut<IkGroups>) {
     let IkGroups {
         groups,
         leaders,
@@ -66,15 +75,15 @@ pub(crate) fn group_chains(
     leaders.clear();
     // Only chains that could share joints (or reach for a rotation) are looked at: a chain whose
     // path has no branching entity and no other effector on it shares no joint with any other.
-    for (entity, _, chain) in &chains {
-        if chain.target_local.is_some() && (chain.may_share || chain.target_rotation.is_some()) {
+    for (entity, _, _, state) in &chains {
+        if state.target_local.is_some() && (state.may_share || state.target_rotation.is_some()) {
             members.push(entity);
         }
     }
     members.sort_unstable();
     leaders.extend(0..members.len());
     for (i, &entity) in members.iter().enumerate() {
-        let Ok((_, _, chain)) = chains.get(entity) else {
+        let Ok((_, _, chain, _)) = chains.get(entity) else {
             continue;
         };
         for joint in &chain.joints {
@@ -108,7 +117,7 @@ pub(crate) fn group_chains(
         group.effectors.push(member);
         group.rotation |= chains
             .get(member)
-            .is_ok_and(|(_, _, c)| c.target_rotation.is_some());
+            .is_ok_and(|(.., state)| state.target_rotation.is_some());
     }
     // A group is a set of chains that share joints, or a chain with a rotation goal; a lone
     // position-only chain goes back to the single-chain solver.
@@ -125,7 +134,7 @@ pub(crate) fn group_chains(
 
 impl Group {
     /// The skeleton and goals from the member chains (each already rebuilt this step).
-    fn build(&mut self, chains: &mut Query<(Entity, &IkEffector, &mut IkChain)>) {
+    fn build(&mut self, chains: &mut Members) {
         self.index.clear();
         self.goals.clear();
         let skeleton = &mut self.skeleton;
@@ -138,16 +147,16 @@ impl Group {
         // joint already placed keeps its index.
         self.order.clone_from(&self.effectors);
         self.order.sort_by_key(|e| {
-            core::cmp::Reverse(chains.get(*e).map_or(0, |(_, _, c)| c.joints.len()))
+            core::cmp::Reverse(chains.get(*e).map_or(0, |(_, _, c, _)| c.joints.len()))
         });
-        let Ok((_, _, top_chain)) = chains.get(self.order[0]) else {
+        let Ok((.., top)) = chains.get(self.order[0]) else {
             return;
         };
-        self.uniform_scale = top_chain.uniform_scale;
-        let to_group = top_chain.world_to_parent;
+        self.uniform_scale = top.uniform_scale;
+        let to_group = top.world_to_parent;
         let (_, to_group_rotation, _) = to_group.to_scale_rotation_translation();
         for &effector in &self.order {
-            let Ok((_, _, chain)) = chains.get(effector) else {
+            let Ok((_, _, chain, _)) = chains.get(effector) else {
                 continue;
             };
             let mut parent = None;
@@ -160,7 +169,7 @@ impl Group {
             }
         }
         for &effector in &self.effectors {
-            let Ok((_, config, mut chain)) = chains.get_mut(effector) else {
+            let Ok((_, config, mut chain, state)) = chains.get_mut(effector) else {
                 continue;
             };
             chain.grouped = true;
@@ -168,16 +177,16 @@ impl Group {
             skeleton.effectors.push(jacobian_ik::Effector {
                 joint: last,
                 position: chain.chain.effector,
-                rotation: chain.effector_rotation,
+                rotation: state.effector_rotation,
             });
-            let target = chain.target_world.unwrap_or(Vec3::NAN);
+            let target = chain.target.unwrap_or(Vec3::NAN);
             self.goals.push(Goal {
                 position: to_group.transform_point3(target),
-                rotation: chain
+                rotation: state
                     .target_rotation
                     .map(|q| (to_group_rotation * q).normalize()),
                 weight: config.weight,
-                rotation_weight: chain.rotation_weight,
+                rotation_weight: state.rotation_weight,
             });
         }
     }
@@ -186,7 +195,7 @@ impl Group {
 /// Solves every group (in parallel: each touches only its own skeleton and solver), then hands
 /// the angles and reports back to its chains.
 pub(crate) fn solve_groups(
-    mut chains: Query<(&IkSettings, &mut IkChain, &mut IkReport)>,
+    mut chains: Query<(&IkSettings, &mut IkChain, &mut ChainState, &mut IkReport)>,
     mut groups: ResMut<IkGroups>,
 ) {
     let groups = &mut groups.groups;
@@ -197,7 +206,7 @@ pub(crate) fn solve_groups(
             .and_then(|e| chains.get(*e).ok())
             .map(|(settings, ..)| *settings);
         if let Some(settings) = settings {
-            group.solver.settings = settings.to_solver();
+            group.solver.settings = settings.solver;
         }
     }
     let solve = |group: &mut Group| {
@@ -215,39 +224,34 @@ pub(crate) fn solve_groups(
         };
         let tolerance = group.solver.settings.tolerance;
         for (k, &effector) in group.effectors.iter().enumerate() {
-            let Ok((_, mut chain, mut report)) = chains.get_mut(effector) else {
+            let Ok((_, mut chain, mut state, mut report)) = chains.get_mut(effector) else {
                 continue;
             };
-            let chain = &mut *chain;
+            let (chain, state) = (&mut *chain, &mut *state);
             match &result {
                 Ok(solve) => {
                     for (entity, joint) in chain.joints.iter().zip(&mut chain.chain.joints) {
                         joint.angle = group.skeleton.joints[group.index[entity]].angle;
                     }
-                    chain.solved = true;
-                    chain.effector_local = None;
-                    chain.warned = None;
+                    state.solved = true;
+                    state.effector_local = None;
+                    chain.problem = None;
                     let error = group.solver.errors()[k];
                     let goal = &group.goals[k];
                     let met = error.position <= tolerance
                         && (goal.rotation.is_none()
                             || goal.rotation_weight * error.rotation <= tolerance);
-                    report.status = if met {
-                        IkStatus::Converged
+                    report.status = IkStatus::Stopped(if met {
+                        StopReason::Converged
                     } else if !error.reachable {
-                        IkStatus::Unreachable
+                        StopReason::Unreachable
                     } else if solve.converged() {
-                        IkStatus::Solving
+                        StopReason::IterationBudget
                     } else {
-                        solve.stop.into()
-                    };
+                        solve.stop
+                    });
                     report.iterations = solve.iterations;
-                    report.error = match group.uniform_scale {
-                        Some(scale) => scale * error.position,
-                        None => chain
-                            .target_world
-                            .map_or(f32::NAN, |t| chain.effector_world().distance(t)),
-                    };
+                    report.error = world_error(chain, group.uniform_scale, error.position);
                     report.rotation_error = if goal.rotation.is_some() {
                         error.rotation
                     } else {

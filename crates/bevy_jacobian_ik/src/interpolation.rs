@@ -1,9 +1,29 @@
 //! Smooth rendering between fixed steps: joint rotations are interpolated between the results of
 //! the last two solver steps.
 
+use bevy::app::RunFixedMainLoopSystems;
 use bevy::prelude::*;
 
 use crate::JointPose;
+
+/// Interpolates rendered joint rotations between the last two solver steps (see
+/// [`IkInterpolation`]); [`IkPlugin`](crate::IkPlugin) adds it.
+pub struct IkInterpolationPlugin;
+
+impl Plugin for IkInterpolationPlugin {
+    fn build(&self, app: &mut App) {
+        app.register_type::<IkInterpolation>()
+            .init_resource::<IkInterpolation>()
+            .add_systems(
+                RunFixedMainLoop,
+                (
+                    restore_solved_rotations.in_set(RunFixedMainLoopSystems::BeforeFixedMainLoop),
+                    interpolate_rotations.in_set(RunFixedMainLoopSystems::AfterFixedMainLoop),
+                )
+                    .run_if(interpolation_enabled),
+            );
+    }
+}
 
 /// Whether rendered joint rotations are interpolated between the last two solver steps.
 ///
@@ -25,12 +45,12 @@ impl Default for IkInterpolation {
     }
 }
 
-pub(crate) fn interpolation_enabled(interpolation: Res<IkInterpolation>) -> bool {
+fn interpolation_enabled(interpolation: Res<IkInterpolation>) -> bool {
     interpolation.enabled
 }
 
 /// Before the fixed steps: put the solved rotation back, so fixed-schedule code sees it.
-pub(crate) fn restore_solved_rotations(mut joints: Query<(&JointPose, &mut Transform)>) {
+fn restore_solved_rotations(mut joints: Query<(&JointPose, &mut Transform)>) {
     joints.par_iter_mut().for_each(|(pose, mut transform)| {
         if transform.rotation != pose.current {
             transform.rotation = pose.current;
@@ -39,10 +59,7 @@ pub(crate) fn restore_solved_rotations(mut joints: Query<(&JointPose, &mut Trans
 }
 
 /// After the fixed steps: show the rotation part-way between the last two solver steps.
-pub(crate) fn interpolate_rotations(
-    time: Res<Time<Fixed>>,
-    mut joints: Query<(&JointPose, &mut Transform)>,
-) {
+fn interpolate_rotations(time: Res<Time<Fixed>>, mut joints: Query<(&JointPose, &mut Transform)>) {
     let t = time.overstep_fraction();
     joints.par_iter_mut().for_each(|(pose, mut transform)| {
         let rotation = pose.previous.slerp(pose.current, t);

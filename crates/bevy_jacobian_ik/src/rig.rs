@@ -6,7 +6,7 @@ use bevy::mesh::skinning::SkinnedMesh;
 use bevy::prelude::*;
 use bevy::world_serialization::{WorldAssetRoot, WorldInstanceReady};
 
-use crate::{IkEffector, IkSettings, Joint, JointLimits};
+use crate::{AngleLimits, IkEffector, IkSettings, Joint};
 
 /// One bone of an [`IkRig`]: the name of its node in the model, and how it turns.
 #[derive(Reflect, Debug, Clone, PartialEq)]
@@ -17,7 +17,7 @@ pub struct RigJoint {
     /// Rotation axis in the bone's rest frame.
     pub axis: Vec3,
     /// Optional angle limits, radians from the rest pose.
-    pub limits: Option<JointLimits>,
+    pub limits: Option<AngleLimits>,
 }
 
 impl RigJoint {
@@ -34,7 +34,7 @@ impl RigJoint {
     /// This bone limited to `min..=max` radians.
     #[must_use]
     pub fn with_limits(mut self, min: f32, max: f32) -> Self {
-        self.limits = Some(JointLimits { min, max });
+        self.limits = Some(AngleLimits::new(min, max));
         self
     }
 
@@ -83,8 +83,8 @@ impl RigJoint {
 ///     ));
 /// }
 /// ```
-#[derive(Component, Reflect, Debug, Clone, PartialEq)]
-#[reflect(Component, Debug, PartialEq)]
+#[derive(Component, Reflect, Debug, Clone, PartialEq, Default)]
+#[reflect(Component, Default, Debug, PartialEq)]
 #[require(IkRigStatus)]
 pub struct IkRig {
     /// The chain's bones, from the top of the chain to the last one.
@@ -109,7 +109,7 @@ impl IkRig {
 
 /// Where an [`IkRig`] stands.
 #[derive(Component, Reflect, Debug, Clone, PartialEq, Default)]
-#[reflect(Component, Debug, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
 pub enum IkRigStatus {
     /// The model is still loading or spawning.
     #[default]
@@ -174,11 +174,25 @@ pub enum RigError {
     NoSkin,
 }
 
+/// Binds [`IkRig`]s to the bones of their spawned models, each `PreUpdate`;
+/// [`IkPlugin`](crate::IkPlugin) adds it (with the `gltf` feature).
+pub struct IkRigPlugin;
+
+impl Plugin for IkRigPlugin {
+    fn build(&self, app: &mut App) {
+        app.register_type::<IkRig>()
+            .register_type::<IkRigStatus>()
+            .register_type::<RigJoint>()
+            .add_observer(mark_spawned)
+            .add_systems(PreUpdate, bind_rigs);
+    }
+}
+
 /// Marks rigs whose model has finished spawning (so missing names are final).
 #[derive(Component)]
-pub(crate) struct RigSpawned;
+struct RigSpawned;
 
-pub(crate) fn mark_spawned(ready: On<WorldInstanceReady>, mut commands: Commands) {
+fn mark_spawned(ready: On<WorldInstanceReady>, mut commands: Commands) {
     if let Ok(mut entity) = commands.get_entity(ready.entity) {
         entity.try_insert(RigSpawned);
     }
@@ -186,7 +200,7 @@ pub(crate) fn mark_spawned(ready: On<WorldInstanceReady>, mut commands: Commands
 
 /// The parts of the spawned model that binding reads.
 #[derive(SystemParam)]
-pub(crate) struct ModelView<'w, 's> {
+struct ModelView<'w, 's> {
     descendants: Query<'w, 's, &'static Children>,
     names: Query<'w, 's, &'static Name>,
     parents: Query<'w, 's, &'static ChildOf>,
@@ -208,7 +222,7 @@ type Rigs<'w, 's> = Query<
 >;
 
 /// Binds every waiting rig whose bones exist; fails the ones that cannot be.
-pub(crate) fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
+fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
     let ModelView {
         descendants,
         names,

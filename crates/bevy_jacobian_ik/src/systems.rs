@@ -1,11 +1,11 @@
 //! The solver systems: gather the chains and targets, solve, write the joints back.
 
 use bevy::ecs::entity::EntityHashMap;
-use bevy::prelude::*;
-
 use bevy::ecs::system::SystemChangeTick;
+use bevy::prelude::*;
+use jacobian_ik::StopReason;
 
-use crate::chain::{ChainProblem, Claim, Hierarchy, placed_in_world};
+use crate::chain::{ChainProblem, ChainState, Claim, Hierarchy, placed_in_world};
 use crate::structure::IkStructure;
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointPose};
 
@@ -35,6 +35,7 @@ type Effectors = (
     &'static Transform,
     &'static IkSettings,
     &'static mut IkChain,
+    &'static mut ChainState,
     &'static mut IkReport,
 );
 
@@ -99,42 +100,42 @@ pub(crate) fn prepare_chains(
 
     let claims = &*claims;
     effectors.par_iter_mut().for_each(
-        |(effector, settings, tip, config, mut chain, mut report)| {
-            let chain = &mut *chain;
-            chain.target_local = None;
-            chain.target_world = None;
-            chain.target_rotation = None;
+        |(effector, settings, tip, config, mut chain, mut state, mut report)| {
+            let (chain, state) = (&mut *chain, &mut *state);
+            state.target_local = None;
+            chain.target = None;
+            state.target_rotation = None;
             chain.grouped = false;
-            chain.solved = false;
+            state.solved = false;
             report.steps += 1;
             // `Ok(Some(used))`: several targets name this effector, `used` is the one taken.
             // Unchanged since the last build (see `structure`): the chain as it was, its angles
             // those last solved and written; only the world above it is read again.
-            let kept = chain.built == Some(generation)
-                && chain.direct
+            let kept = state.built == Some(generation)
+                && state.direct
                 && !settings.is_changed()
-                && chain.tip_seen == *tip;
+                && state.tip_seen == *tip;
             let built = if kept {
-                chain.refresh_parent(&hierarchy)
+                chain.refresh_parent(state, &hierarchy)
             } else {
-                chain.built = None;
+                state.built = None;
                 chain
-                    .rebuild(&hierarchy, effector, settings.max_joints)
+                    .rebuild(state, &hierarchy, effector, settings.max_joints)
                     .map(|()| {
-                        chain.built = Some(generation);
-                        chain.tip_seen = *tip;
+                        state.built = Some(generation);
+                        state.tip_seen = *tip;
                     })
             };
             let result = built.and_then(|()| {
                 report.joints = chain.joints.len() as u32;
                 if stale {
-                    chain.claim = claims.get(&effector).copied();
+                    state.claim = claims.get(&effector).copied();
                 }
                 let Some(Claim {
                     target,
                     rotation_weight,
                     count,
-                }) = chain.claim
+                }) = state.claim
                 else {
                     return Ok(None);
                 };
@@ -144,48 +145,48 @@ pub(crate) fn prepare_chains(
                 };
                 let world = placed_in_world(&hierarchy, transform, parent)?;
                 let target_world = Vec3::from(world.translation);
-                chain.rotation_weight = rotation_weight;
-                if chain.rotation_weight != 0.0 {
+                state.rotation_weight = rotation_weight;
+                if state.rotation_weight != 0.0 {
                     let (_, rotation, _) = world.to_scale_rotation_translation();
-                    chain.target_rotation = Some(rotation);
+                    state.target_rotation = Some(rotation);
                 }
-                let inverse = chain.world_to_parent;
+                let inverse = state.world_to_parent;
                 if !inverse.is_finite() {
                     return Err(ChainProblem::SingularParent(effector));
                 }
-                chain.target_world = Some(target_world);
-                chain.target_local = Some(inverse.transform_point3(target_world));
+                chain.target = Some(target_world);
+                state.target_local = Some(inverse.transform_point3(target_world));
                 Ok((count > 1).then_some(target))
             });
             match result {
                 Err(problem) => {
                     warn_once(chain, problem);
-                    chain.target_local = None;
+                    state.target_local = None;
                     report.status = IkStatus::Invalid;
                     return;
                 }
                 Ok(shared) => {
                     // Sharing a target is worth one warning but does not stop the solve.
                     match shared {
-                        Some(used) if chain.warned_shared != Some(used) => {
+                        Some(used) if state.warned_shared != Some(used) => {
                             warn!("{}", ChainProblem::SharedTarget { effector, used });
-                            chain.warned_shared = Some(used);
+                            state.warned_shared = Some(used);
                         }
                         Some(_) => {}
-                        None => chain.warned_shared = None,
+                        None => state.warned_shared = None,
                     }
                     // The hierarchy is fine now. A solver problem stands until a solve
                     // succeeds (the solve below checks it again), or there is nothing to solve.
-                    let solver_problem = matches!(chain.warned, Some(ChainProblem::Solver { .. }));
-                    if !solver_problem || chain.target_local.is_none() || !config.enabled {
-                        chain.warned = None;
+                    let solver_problem = matches!(chain.problem, Some(ChainProblem::Solver { .. }));
+                    if !solver_problem || state.target_local.is_none() || !config.enabled {
+                        chain.problem = None;
                     }
                 }
             }
             if !config.enabled {
                 report.status = IkStatus::Disabled;
-                chain.target_local = None;
-            } else if chain.target_local.is_none() {
+                state.target_local = None;
+            } else if state.target_local.is_none() {
                 report.status = IkStatus::NoTarget;
             }
         },
@@ -193,55 +194,61 @@ pub(crate) fn prepare_chains(
 }
 
 pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
-    if chain.warned != Some(problem) {
+    if chain.problem != Some(problem) {
         warn!("{problem}; the chain keeps its last good pose");
-        chain.warned = Some(problem);
+        chain.problem = Some(problem);
     }
 }
 
 /// Solves every chain that has a target, in parallel; the chains are independent.
 pub(crate) fn solve_chains(
-    mut effectors: Query<(Entity, &IkSettings, &mut IkChain, &mut IkReport)>,
+    mut effectors: Query<(
+        Entity,
+        &IkSettings,
+        &mut IkChain,
+        &mut ChainState,
+        &mut IkReport,
+    )>,
 ) {
     effectors
         .par_iter_mut()
-        .for_each(|(effector, settings, mut chain, mut report)| {
-            let chain = &mut *chain;
-            let Some(target) = chain.target_local else {
+        .for_each(|(effector, settings, mut chain, mut state, mut report)| {
+            let (chain, state) = (&mut *chain, &mut *state);
+            let Some(target) = state.target_local else {
                 return;
             };
             if chain.grouped {
                 // Solved with the chains it shares joints with (`solve_groups`).
                 return;
             }
-            if let Some(effector) = chain.effector_local {
+            if let Some(effector) = state.effector_local {
                 // Kept since a solve that left the effector here: if the target is still within
                 // tolerance of it, a solve would end at once, Converged, having changed nothing.
                 let distance = effector.distance(target);
                 if distance <= settings.tolerance {
-                    chain.solved = false;
-                    report.status = IkStatus::Converged;
+                    state.solved = false;
+                    report.status = StopReason::Converged.into();
                     report.iterations = 0;
                     report.rotation_error = f32::NAN;
-                    report.error = world_error(chain, distance);
-                    chain.warned = None;
+                    report.error = world_error(chain, state.uniform_scale, distance);
+                    chain.problem = None;
                     return;
                 }
             }
-            chain.solver.settings = settings.to_solver();
-            chain.effector_local = None;
-            match chain.solver.solve(&mut chain.chain, target) {
+            state.solver.settings = settings.solver;
+            state.effector_local = None;
+            match state.solver.solve(&mut chain.chain, target) {
                 Ok(solve) => {
-                    chain.effector_local = Some(solve.effector);
+                    state.effector_local = Some(solve.effector);
                     // A solve that took no iteration left the angles as they were read: there
                     // is nothing to write back (most steps of a tracking arm at a loose
                     // tolerance).
-                    chain.solved = solve.iterations > 0;
+                    state.solved = solve.iterations > 0;
                     report.status = solve.stop.into();
                     report.iterations = solve.iterations;
                     report.rotation_error = f32::NAN;
-                    report.error = world_error(chain, solve.error);
-                    chain.warned = None;
+                    report.error = world_error(chain, state.uniform_scale, solve.error);
+                    chain.problem = None;
                 }
                 Err(error) => {
                     report.status = IkStatus::Invalid;
@@ -252,27 +259,28 @@ pub(crate) fn solve_chains(
         });
 }
 
-/// A solve's error (chain parent space) in world units: the chain's parent may be scaled. A
-/// uniform scale just scales the distance; anything else needs the effector in the world.
-fn world_error(chain: &IkChain, error: f32) -> f32 {
-    match chain.uniform_scale {
+/// A solve's error (chain parent space) in world units: the chain's parent may be scaled
+/// (`uniform_scale` when it is uniformly). A uniform scale just scales the distance; anything
+/// else needs the effector in the world.
+pub(crate) fn world_error(chain: &IkChain, uniform_scale: Option<f32>, error: f32) -> f32 {
+    match uniform_scale {
         Some(scale) => scale * error,
         None => chain
-            .target_world
+            .target
             .map_or(f32::NAN, |t| chain.effector_world().distance(t)),
     }
 }
 
 /// Copies solved angles into the chains' [`Joint`]s.
 pub(crate) fn write_joint_angles(
-    effectors: Query<&IkChain>,
+    effectors: Query<(&IkChain, &ChainState)>,
     mut joints: Query<&mut Joint>,
     ticks: SystemChangeTick,
     mut structure: ResMut<IkStructure>,
 ) {
     structure.note_angles_written(&ticks);
-    for chain in &effectors {
-        if !chain.solved {
+    for (chain, state) in &effectors {
+        if !state.solved {
             continue;
         }
         for (&entity, solved) in chain.joints.iter().zip(&chain.chain.joints) {

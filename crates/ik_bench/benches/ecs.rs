@@ -89,10 +89,7 @@ fn spawn_arms(world: &mut World, n: usize, contender: Contender) -> Vec<(Entity,
                     let effector = world
                         .spawn((
                             IkEffector::default(),
-                            IkSettings {
-                                tolerance: PEER_TOLERANCE,
-                                ..default()
-                            },
+                            IkSettings::default().with_tolerance(PEER_TOLERANCE),
                             tip,
                             ChildOf(parent),
                         ))

@@ -239,7 +239,8 @@ pub fn run(config: SoakConfig, mut on_sample: impl FnMut(&SoakSample)) -> SoakRe
             let ik = *app.world().get::<IkReport>(arm.effector).expect("a report");
             if arm.target.is_some() {
                 report.solves += 1;
-                report.converged += u64::from(ik.status == IkStatus::Converged);
+                report.converged +=
+                    u64::from(ik.status == IkStatus::Stopped(StopReason::Converged));
                 report.out_of_reach += u64::from(arm.unreachable);
             }
         }
@@ -315,7 +316,7 @@ fn check(world: &World, arms: &[SoakArm], report: &mut SoakReport) {
             if !ik.error.is_finite() {
                 report.non_finite += 1;
             }
-            if !arm.unreachable && ik.status == IkStatus::Converged {
+            if !arm.unreachable && ik.status == IkStatus::Stopped(StopReason::Converged) {
                 // The solved pose, from the Transforms (the fixed step's, not the interpolated
                 // frame's, which `JointPose::current` holds).
                 let mut affine = Affine3A::from_translation(arm.origin);

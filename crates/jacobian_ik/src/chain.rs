@@ -3,12 +3,16 @@
 use core::f32::consts::PI;
 use core::ops::{Add, Div, Mul, Sub};
 
+#[cfg(feature = "bevy_reflect")]
+use bevy_reflect::std_traits::ReflectDefault;
 use glam::{Quat, Vec3};
 
 use crate::{Frame, IkError};
 
 /// Inclusive bounds on a joint's angle, in radians, measured from the joint's rest rotation.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq))]
 pub struct AngleLimits {
     /// The smallest angle the joint may take.
     pub min: f32,
@@ -50,6 +54,8 @@ impl AngleLimits {
 /// without scale, which is how the plugin maps bone entities onto joints: `offset` is the bone's
 /// translation, `rest` its rotation when it became a joint.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq))]
 pub struct Joint {
     /// Position of this joint's pivot in its parent's frame: the bone from the parent to here.
     /// It may be zero (two joints on one pivot, like the arm's base yaw and shoulder pitch).
@@ -247,6 +253,8 @@ pub fn wrap_angle(angle: f32) -> f32 {
 /// assert_eq!(chain.reach(), 2.0);
 /// ```
 #[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq, Default))]
 pub struct Chain {
     /// World frame that joint 0 hangs on.
     pub root: Frame,

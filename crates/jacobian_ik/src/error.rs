@@ -3,6 +3,8 @@
 /// Why a chain or a target cannot be solved. When a solver returns one of these, the chain's
 /// angles are exactly what they were before the call.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq))]
 pub enum IkError {
     /// The chain has no joints, so nothing can move.
     ///

@@ -1,5 +1,7 @@
 //! Rigid frames: a rotation and a translation, no scale.
 
+#[cfg(feature = "bevy_reflect")]
+use bevy_reflect::std_traits::ReflectDefault;
 use glam::{Quat, Vec3};
 
 /// A rigid transform: rotate by [`rotation`](Self::rotation), then move by
@@ -8,6 +10,8 @@ use glam::{Quat, Vec3};
 /// It is the frame of a joint or of a chain's root in world space. It has no scale on purpose: a
 /// revolute Jacobian (`aᵢ × (p − pᵢ)`) is only valid for rigid motion.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq, Default))]
 pub struct Frame {
     /// Where the frame's origin is.
     pub translation: Vec3,

@@ -79,9 +79,9 @@ pub fn rig(data: &[u8]) {
         .collect();
     let mut rig = IkRig::new(joints, name(&mut u));
     rig.settings.method = if u.arbitrary().unwrap_or(false) {
-        IkMethod::JacobianTranspose
+        Method::JacobianTranspose
     } else {
-        IkMethod::DampedLeastSquares
+        Method::DampedLeastSquares
     };
     rig.settings.damping = float(&mut u, 1.0);
     rig.settings.tolerance = float(&mut u, 0.01);

@@ -206,7 +206,8 @@ fn check(world: &mut World, round: usize) {
         .iter(world)
         .flat_map(|(chain, report)| {
             assert!(
-                report.status != IkStatus::Converged || report.error.is_finite(),
+                report.status != IkStatus::Stopped(StopReason::Converged)
+                    || report.error.is_finite(),
                 "round {round}: {report:?}"
             );
             chain.joints().to_vec()

@@ -5,6 +5,8 @@ use glam::Vec3;
 /// Why a solve stopped. The reason is checked against the pose the chain is left in (the best
 /// one the solve saw), not the last one it tried.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq))]
 pub enum StopReason {
     /// The effector is within the tolerance of the target (whether or not the target is within
     /// the reach sphere).
@@ -27,6 +29,8 @@ pub enum StopReason {
 
 /// What a solve did.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq))]
 pub struct SolveReport {
     /// Iterations taken (Jacobian evaluations); 0 when the chain started within tolerance.
     pub iterations: u32,

@@ -1,9 +1,14 @@
 //! What a solve does: the update rule and its settings.
 
+#[cfg(feature = "bevy_reflect")]
+use bevy_reflect::std_traits::ReflectDefault;
+
 use crate::IkError;
 
 /// How each iteration turns the error into joint updates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq, Default))]
 pub enum Method {
     /// `Δθ = α Jᵀe` with Buss's `α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩`: cheap per iteration,
     /// converges linearly (slowly when the Jacobian is badly conditioned).
@@ -36,6 +41,18 @@ impl Method {
         Method::PseudoInverse,
     ];
 
+    /// A short human name ("damped least squares", …), for menus and logs.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::JacobianTranspose => "Jacobian transpose",
+            Method::DampedLeastSquares => "damped least squares",
+            Method::AdaptiveDampedLeastSquares => "adaptive damped least squares",
+            Method::SelectivelyDampedLeastSquares => "selectively damped least squares",
+            Method::PseudoInverse => "pseudo-inverse",
+        }
+    }
+
     /// Whether [`SolverSettings::damping`] is this method's `λ` (or `λ_max`).
     #[must_use]
     pub fn is_damped(self) -> bool {
@@ -48,6 +65,8 @@ impl Method {
 
 /// What a solve does: method, damping, budget, tolerance and Buss's per-iteration clamps.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq, Default))]
 pub struct SolverSettings {
     /// The update rule.
     pub method: Method,

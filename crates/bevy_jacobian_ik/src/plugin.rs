@@ -1,0 +1,129 @@
+//! [`IkPlugin`]: the components' registration, the solver's system sets and systems.
+
+use bevy::ecs::intern::Interned;
+use bevy::ecs::schedule::ScheduleLabel;
+use bevy::prelude::*;
+use bevy::transform::TransformSystems;
+use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
+
+use crate::{
+    IkChain, IkEffector, IkInterpolationPlugin, IkReport, IkSettings, IkStatus, IkTarget, Joint,
+    JointPose, groups, structure, systems,
+};
+
+/// Adds inverse kinematics: every step of its schedule (by default each [`FixedUpdate`]), each
+/// [`IkEffector`] reaches for the [`IkTarget`] that names it, and the chain's [`Joint`]
+/// transforms are written.
+///
+/// # Example
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_jacobian_ik::prelude::*;
+///
+/// App::new()
+///     .add_plugins((MinimalPlugins, TransformPlugin, IkPlugin::default()))
+///     .update();
+/// ```
+///
+/// # See also
+/// - [`IkPlugin::new`] to run the solver in another schedule.
+/// - [`IkSystems`] to order your systems around the solve.
+/// - [`IkInterpolation`](crate::IkInterpolation) for smooth rendering between fixed steps.
+///
+/// It adds [`IkInterpolationPlugin`] and, with the `gltf` feature, `IkRigPlugin`, unless the app
+/// has them already; the debug drawing, `IkGizmosPlugin`, is the game's to add.
+pub struct IkPlugin {
+    schedule: Interned<dyn ScheduleLabel>,
+}
+
+impl Default for IkPlugin {
+    fn default() -> Self {
+        Self::new(FixedUpdate)
+    }
+}
+
+impl IkPlugin {
+    /// The plugin solving in `schedule`, for example `FixedPostUpdate` to solve after the
+    /// game's fixed-step logic, or `PostUpdate` for once per frame (then turn
+    /// [`IkInterpolation`](crate::IkInterpolation) off).
+    #[must_use]
+    pub fn new(schedule: impl ScheduleLabel) -> Self {
+        Self {
+            schedule: schedule.intern(),
+        }
+    }
+}
+
+/// The plugin's system sets, chained in this order in the plugin's schedule, all before
+/// [`TransformSystems::Propagate`].
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum IkSystems {
+    /// Empty: a hook for systems that must run before anything IK does (moving targets, say).
+    First,
+    /// Builds each chain from the hierarchy, reads its target, and groups the chains that share
+    /// joints (or reach for a rotation) into skeletons.
+    Prepare,
+    /// Solves every chain, in parallel, then every group of chains as one skeleton.
+    Solve,
+    /// Writes solved angles into [`Joint`]s and joint rotations into `Transform`s.
+    Writeback,
+    /// Empty: a hook for systems that read the solved pose in the same schedule.
+    Last,
+}
+
+impl Plugin for IkPlugin {
+    fn build(&self, app: &mut App) {
+        app.register_type::<Joint>()
+            .register_type::<jacobian_ik::Joint>()
+            .register_type::<AngleLimits>()
+            .register_type::<JointPose>()
+            .register_type::<IkEffector>()
+            .register_type::<IkSettings>()
+            .register_type::<SolverSettings>()
+            .register_type::<Method>()
+            .register_type::<IkTarget>()
+            .register_type::<IkReport>()
+            .register_type::<IkStatus>()
+            .register_type::<StopReason>()
+            .register_type::<IkChain>()
+            .init_resource::<groups::IkGroups>()
+            .add_plugins(structure::build)
+            .configure_sets(
+                self.schedule,
+                (
+                    IkSystems::First,
+                    IkSystems::Prepare,
+                    IkSystems::Solve,
+                    IkSystems::Writeback,
+                    IkSystems::Last,
+                )
+                    .chain()
+                    .before(TransformSystems::Propagate),
+            )
+            .add_systems(
+                self.schedule,
+                (
+                    (
+                        structure::watch_joints,
+                        systems::prepare_chains,
+                        groups::group_chains,
+                    )
+                        .chain()
+                        .in_set(IkSystems::Prepare),
+                    (systems::solve_chains, groups::solve_groups)
+                        .chain()
+                        .in_set(IkSystems::Solve),
+                    (systems::write_joint_angles, systems::apply_joint_rotations)
+                        .chain()
+                        .in_set(IkSystems::Writeback),
+                ),
+            );
+        if !app.is_plugin_added::<IkInterpolationPlugin>() {
+            app.add_plugins(IkInterpolationPlugin);
+        }
+        #[cfg(feature = "gltf")]
+        if !app.is_plugin_added::<crate::IkRigPlugin>() {
+            app.add_plugins(crate::IkRigPlugin);
+        }
+    }
+}

@@ -1,0 +1,214 @@
+//! What the examples share: the method names their `--method` flag takes, the flags for headless
+//! runs (`--screenshot`, `--frames`) and the system that serves them, the stage (ground, sun,
+//! ambient light), and the drone, a gameplay entity flying a path of its own.
+//!
+//! Each example includes it with `#[path = "../support/mod.rs"] mod support;` (or `"support/mod.rs"`
+//! from a single-file example).
+
+use std::path::PathBuf;
+
+use bevy::prelude::*;
+use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
+use bevy_jacobian_ik::prelude::*;
+
+/// The usage lines of the flags in [`Headless`].
+pub const HEADLESS_USAGE: &str = "\
+  --screenshot FILE      once the scene is drawn, save a PNG and exit
+  --frames N             exit after N frames (a smoke run)";
+
+/// The usage line of `--method`.
+pub const METHOD_USAGE: &str = "\
+  --method M             solver: jt (Jacobian transpose), dls (damped least squares, the
+                         default), adaptive (adaptive damping), sdls (selectively damped),
+                         pinv (pseudo-inverse)";
+
+/// The name a method goes by on the command line.
+pub fn method_flag(method: Method) -> &'static str {
+    match method {
+        Method::JacobianTranspose => "jt",
+        Method::DampedLeastSquares => "dls",
+        Method::AdaptiveDampedLeastSquares => "adaptive",
+        Method::SelectivelyDampedLeastSquares => "sdls",
+        Method::PseudoInverse => "pinv",
+    }
+}
+
+/// The method a `--method` value names.
+pub fn parse_method(value: Option<String>) -> Result<Method, String> {
+    let value = value.unwrap_or_default();
+    Method::ALL
+        .into_iter()
+        .find(|m| method_flag(*m) == value)
+        .ok_or_else(|| format!("--method takes jt, dls, adaptive, sdls or pinv, got {value:?}"))
+}
+
+/// The headless-run flags, and when the scene is ready to be photographed.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct Headless {
+    /// Save a PNG here once the scene is drawn, then exit.
+    pub screenshot: Option<PathBuf>,
+    /// Exit after this many frames (without `--screenshot`).
+    pub frames: Option<u32>,
+    /// Set by the example once everything it shows is spawned (a model bound, say); the
+    /// screenshot is taken [`SETTLE_FRAMES`] after.
+    pub ready: bool,
+}
+
+impl Headless {
+    /// Takes `flag` (and its value from `args`) if it is one of these flags: `Ok(true)` when it
+    /// was.
+    pub fn parse_flag(
+        &mut self,
+        flag: &str,
+        args: &mut impl Iterator<Item = String>,
+    ) -> Result<bool, String> {
+        match flag {
+            "--screenshot" => {
+                self.screenshot = Some(args.next().ok_or("--screenshot needs a file name")?.into());
+            }
+            "--frames" => {
+                let value = args.next().ok_or("--frames needs a number")?;
+                self.frames = Some(
+                    value
+                        .parse()
+                        .map_err(|e| format!("--frames {value}: {e}"))?,
+                );
+            }
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+}
+
+/// Frames to wait, once the scene is ready, before a screenshot: software renderers need about
+/// a hundred before every pipeline is compiled and the meshes show.
+pub const SETTLE_FRAMES: u32 = 150;
+
+/// A scene that never becomes ready would otherwise keep a headless run alive for ever.
+const GIVE_UP_FRAMES: u32 = 3_000;
+
+/// Serves [`Headless`]: exits after `--frames`, or photographs the window [`SETTLE_FRAMES`]
+/// after the scene is ready and exits once the PNG is written.
+pub fn screenshot_and_exit(
+    mut commands: Commands,
+    headless: Res<Headless>,
+    mut frames: Local<u32>,
+    mut ready_at: Local<Option<u32>>,
+    mut requested: Local<bool>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    *frames += 1;
+    if headless.ready && ready_at.is_none() {
+        *ready_at = Some(*frames);
+    }
+    if let Some(limit) = headless.frames
+        && *frames >= limit
+        && headless.screenshot.is_none()
+    {
+        info!("--frames {limit} reached; exiting");
+        exit.write(AppExit::Success);
+    }
+    let Some(path) = headless.screenshot.clone() else {
+        return;
+    };
+    if !*requested && ready_at.is_some_and(|at| *frames >= at + SETTLE_FRAMES) {
+        *requested = true;
+        commands
+            .spawn(Screenshot::primary_window())
+            .observe(save_to_disk(path))
+            .observe(
+                |_: On<ScreenshotCaptured>, mut exit: MessageWriter<AppExit>| {
+                    exit.write(AppExit::Success);
+                },
+            );
+    }
+    if *frames > GIVE_UP_FRAMES && !*requested {
+        error!("the scene never became ready; exiting without a screenshot");
+        exit.write(AppExit::from_code(1));
+    }
+}
+
+/// The ground (a `size` × `size` plane), a shadow-casting sun and ambient light.
+pub fn spawn_stage(
+    commands: &mut Commands,
+    meshes: &mut Assets<Mesh>,
+    materials: &mut Assets<StandardMaterial>,
+    size: f32,
+) {
+    commands.spawn((
+        DirectionalLight {
+            illuminance: 9_000.0,
+            shadow_maps_enabled: true,
+            ..default()
+        },
+        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+    ));
+    commands.insert_resource(GlobalAmbientLight {
+        brightness: 400.0,
+        ..default()
+    });
+    commands.spawn((
+        Mesh3d(meshes.add(Plane3d::default().mesh().size(size, size))),
+        MeshMaterial3d(materials.add(StandardMaterial {
+            base_color: Color::srgb(0.42, 0.45, 0.48),
+            perceptual_roughness: 0.9,
+            ..default()
+        })),
+    ));
+}
+
+/// A drone: a gameplay entity flying its own path, `path(seconds)` (place it in the fixed
+/// schedule's time, so that the solver sees it move every step).
+#[derive(Component)]
+pub struct Drone {
+    /// Where the drone is, and how it is turned, this many seconds in.
+    pub path: fn(f32) -> Transform,
+}
+
+/// A quadcopter of `color` flying `path`: a body and four translucent rotors.
+pub fn spawn_drone(
+    commands: &mut Commands,
+    meshes: &mut Assets<Mesh>,
+    materials: &mut Assets<StandardMaterial>,
+    color: Color,
+    path: fn(f32) -> Transform,
+) -> Entity {
+    let body = materials.add(StandardMaterial {
+        base_color: color,
+        metallic: 0.6,
+        perceptual_roughness: 0.4,
+        ..default()
+    });
+    let rotor = materials.add(StandardMaterial {
+        base_color: Color::srgba(0.6, 0.8, 1.0, 0.6),
+        alpha_mode: AlphaMode::Blend,
+        ..default()
+    });
+    let rotor_mesh = meshes.add(Cylinder::new(0.07, 0.01));
+    commands
+        .spawn((
+            Drone { path },
+            Name::new("drone"),
+            Mesh3d(meshes.add(Cuboid::new(0.16, 0.05, 0.16))),
+            MeshMaterial3d(body),
+            path(0.0),
+        ))
+        .with_children(|drone| {
+            for (x, z) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                drone.spawn((
+                    Mesh3d(rotor_mesh.clone()),
+                    MeshMaterial3d(rotor.clone()),
+                    Transform::from_xyz(0.11 * x, 0.03, 0.11 * z),
+                ));
+            }
+        })
+        .id()
+}
+
+/// Moves every [`Drone`] along its path.
+pub fn fly_drones(time: Res<Time>, mut drones: Query<(&Drone, &mut Transform)>) {
+    let t = time.elapsed_secs();
+    for (drone, mut transform) in &mut drones {
+        *transform = (drone.path)(t);
+    }
+}
