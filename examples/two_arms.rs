@@ -257,7 +257,7 @@ fn panel(
                     target.rotation_weight = if rotation { 0.5 } else { 0.0 };
                 }
                 ui.monospace(format!(
-                    "{:?}, {} it, error {:.1} mm{}",
+                    "{}, {} it, error {:.1} mm{}",
                     report.status,
                     report.iterations,
                     report.error * 1000.0,

@@ -166,7 +166,7 @@ fn sections(
             continue;
         }
         ui.label(format!(
-                    "{label}: error {:.2e} m, {} iterations, {:?}",
+                    "{label}: error {:.2e} m, {} iterations, {}",
                     report.error, report.iterations, report.status
                 ))
                 .on_hover_text("Distance from the effector to the target after the last fixed step, iterations it took, and the solver's verdict");

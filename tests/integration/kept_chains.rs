@@ -157,6 +157,11 @@ fn a_lengthened_bone_alone_is_seen() {
         .x = 0.5;
     fixed_steps(&mut app, 6);
     assert_reached(&app, &arm, target, "after the forearm shrank");
+    // What the chain reports it can reach follows the bone.
+    let reach = app.world().get::<IkChain>(arm.effector).unwrap().reach();
+    let lengths = crate::common::LENGTHS;
+    let expected = lengths[0] + 0.5 + lengths[2];
+    assert!((reach - expected).abs() < 1e-6, "{reach} vs {expected}");
 }
 
 #[test]

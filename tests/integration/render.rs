@@ -34,13 +34,17 @@ fn capture(app: &mut App, target: &Handle<Image>) -> Image {
                 captured.0 = Some(shot.image.clone());
             },
         );
-    for _ in 0..60 {
+    // The readback needs the screenshot pipeline compiled, which happens on background threads:
+    // a few frames on an idle machine, many more on a loaded one. Wait by the clock, not by a
+    // frame count (a timeout, not a timing assertion).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(180);
+    while std::time::Instant::now() < deadline {
         app.update();
         if let Some(image) = app.world_mut().resource_mut::<Captured>().0.take() {
             return image;
         }
     }
-    panic!("a screenshot was requested but never captured");
+    panic!("a screenshot was requested but not captured within 180 s");
 }
 
 /// Pixels that are not the background (taken from the top-left corner, which the arm never

@@ -122,6 +122,13 @@ impl IkChain {
         &self.chain
     }
 
+    /// How far the effector can get from the top joint's pivot (the bones' lengths summed), in
+    /// the chain parent's length units: world units unless that parent is scaled.
+    #[must_use]
+    pub fn reach(&self) -> f32 {
+        self.chain.reach()
+    }
+
     /// Maps the chain parent's space to world space.
     #[must_use]
     pub fn parent_to_world(&self) -> Affine3A {

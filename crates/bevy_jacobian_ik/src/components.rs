@@ -5,8 +5,6 @@ use bevy::ecs::world::DeferredWorld;
 use bevy::prelude::*;
 use jacobian_ik::{Method, SolverSettings, StopReason};
 
-use crate::IkChain;
-
 /// A revolute joint on a bone entity: the bone turns about [`axis`](jacobian_ik::Joint::axis)
 /// by [`angle`](jacobian_ik::Joint::angle), on top of the rotation it had when the joint was
 /// added (its [`rest`](jacobian_ik::Joint::rest) pose).
@@ -38,7 +36,7 @@ use crate::IkChain;
 /// ```
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq, Deref, DerefMut)]
 #[reflect(Component, Default, Debug, PartialEq)]
-#[require(Transform, JointPose, crate::structure::JointSeen)]
+#[require(Transform, JointPose)]
 #[component(on_add = capture_rest_pose)]
 pub struct Joint(pub jacobian_ik::Joint);
 
@@ -152,9 +150,12 @@ impl Default for JointPose {
 /// The effector entity's own rotation (and that of entities between it and the last joint) is
 /// the "hand frame" that an orientation target ([`IkTarget::with_rotation`]) aligns with the
 /// target entity's rotation.
+///
+/// It brings [`IkSettings`] and an [`IkReport`]; in an app with
+/// [`IkPlugin`](crate::IkPlugin) also an [`IkChain`](crate::IkChain), what the solver saw.
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq)]
-#[require(Transform, IkSettings, IkReport, IkChain)]
+#[require(Transform, IkSettings, IkReport)]
 pub struct IkEffector {
     /// Use at most this many joints above the effector (`None`: all of them). Useful when the
     /// arm hangs on a spine whose bones are joints too.
@@ -391,6 +392,18 @@ impl IkStatus {
         match self {
             IkStatus::Stopped(stop) => Some(stop),
             _ => None,
+        }
+    }
+}
+
+impl core::fmt::Display for IkStatus {
+    /// A few lowercase words for logs and readouts ("converged", "no target", …).
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            IkStatus::Stopped(stop) => stop.fmt(f),
+            IkStatus::NoTarget => f.write_str("no target"),
+            IkStatus::Disabled => f.write_str("disabled"),
+            IkStatus::Invalid => f.write_str("invalid (see the log)"),
         }
     }
 }

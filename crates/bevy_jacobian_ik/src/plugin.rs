@@ -87,6 +87,10 @@ impl Plugin for IkPlugin {
             .register_type::<StopReason>()
             .register_type::<IkChain>()
             .init_resource::<groups::IkGroups>()
+            // What the systems keep on joints and effectors. Registered here rather than in the
+            // components' `require` so that the components do not depend on the systems' files.
+            .register_required_components::<Joint, structure::JointSeen>()
+            .register_required_components::<IkEffector, IkChain>()
             .add_plugins(structure::build)
             .configure_sets(
                 self.schedule,

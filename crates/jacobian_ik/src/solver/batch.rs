@@ -18,7 +18,10 @@
 use glam::{BVec4A, Mat3, Vec3, Vec4};
 
 use super::settings::Method;
-use super::solve_loop::{PROGRESS, ReachLimits, SIGNIFICANT, STALL_ITERATIONS, budget_stop};
+use super::solve_loop::{
+    ReachLimits, STALL_ITERATIONS, budget_stop, decayed, lengthened, overshot, progressed,
+    shortened,
+};
 use super::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::chain::half_angle_polynomials;
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
@@ -339,7 +342,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
         self.initial_error = Vec4::select(self.fresh, error, self.initial_error);
         self.fresh = BVec4A::FALSE;
 
-        let improved = error.cmplt(self.best_error * (1.0 - PROGRESS));
+        let improved = progressed(error, self.best_error);
         let better = active & error.cmplt(self.best_error);
         self.best_error = Vec4::select(better, error, self.best_error);
         for (best, angle) in self.best_angles.iter_mut().zip(&self.angles) {
@@ -354,19 +357,15 @@ impl<'c, const N: usize> Lanes<'c, N> {
         self.iterations += Vec4::select(going, Vec4::ONE, Vec4::ZERO);
 
         // The linearisation overshot: back to the best pose, half the step.
-        let overshoot = going & error.cmpgt(self.previous_error * (1.0 + SIGNIFICANT) + self.noise);
-        self.step_scale = Vec4::select(overshoot, self.step_scale * 0.5, self.step_scale);
+        let overshoot = going & overshot(error, self.previous_error, self.noise);
+        self.step_scale = Vec4::select(overshoot, shortened(self.step_scale), self.step_scale);
         for (angle, best) in self.angles.iter_mut().zip(&self.best_angles) {
             *angle = Vec4::select(overshoot, *best, *angle);
         }
         self.previous_error = Vec4::select(overshoot, self.best_error, self.previous_error);
         let accepted = going & !overshoot;
         let fresh_step = accepted & !self.retrying;
-        self.step_scale = Vec4::select(
-            fresh_step,
-            (self.step_scale * 2.0).min(Vec4::ONE),
-            self.step_scale,
-        );
+        self.step_scale = Vec4::select(fresh_step, lengthened(self.step_scale), self.step_scale);
         self.slow = Vec4::select(
             fresh_step,
             Vec4::select(improved, Vec4::ZERO, self.slow + 1.0),
@@ -380,7 +379,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
         let stalled = accepted & self.slow.cmpge(Vec4::splat(STALL_ITERATIONS as f32));
         self.slow = Vec4::select(stalled, Vec4::ZERO, self.slow);
         let damp = stalled & self.lambda.cmpgt(self.min_lambda);
-        self.lambda = Vec4::select(damp, (self.lambda * 0.1).max(self.min_lambda), self.lambda);
+        self.lambda = Vec4::select(damp, decayed(self.lambda, self.min_lambda), self.lambda);
         let alone = stalled & !damp;
         going &= !alone;
         self.active = going;

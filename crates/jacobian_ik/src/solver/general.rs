@@ -2,8 +2,9 @@
 
 use glam::Vec3;
 
+use super::reach::Kernel;
 use super::settings::{Method, SolverSettings};
-use super::solve_loop::{Kernel, Progress, is_stuck, nudge, step_scale};
+use super::solve_loop::{Poses, Progress, is_stuck, nudge, step_scale};
 use super::yaw_pitch::YawPitch;
 use crate::{
     Chain, Frame, adaptive_damped_step, damped_least_squares_step, jacobian_transpose_step,
@@ -18,6 +19,8 @@ pub(super) struct Workspace {
     delta: Vec<f32>,
     start: Vec<f32>,
     best: Vec<f32>,
+    /// The best angles before a nudge left them.
+    stash: Vec<f32>,
     scales: Vec<f32>,
     /// The columns a step solves with: weighted, normalized, zero for joints held at a limit.
     effective: Vec<Vec3>,
@@ -33,6 +36,7 @@ impl Workspace {
             self.delta.resize(n, 0.0);
             self.start.resize(n, 0.0);
             self.best.resize(n, 0.0);
+            self.stash.resize(n, 0.0);
             self.scales.resize(n, 0.0);
             self.effective.resize(n, Vec3::ZERO);
             self.held.resize(n, false);
@@ -109,13 +113,24 @@ impl Kernel for General<'_> {
     fn step(&mut self, e: Vec3, settings: &SolverSettings, progress: &Progress) {
         general_step(self.chain, self.work, e, settings, progress);
     }
+}
 
+impl Poses for General<'_> {
     fn keep_best(&mut self) {
         self.chain.angles_into(&mut self.work.best);
     }
 
     fn restore_best(&mut self) {
         self.chain.set_angles(&self.work.best);
+    }
+
+    fn stash_best(&mut self) {
+        let n = self.chain.len();
+        self.work.stash[..n].copy_from_slice(&self.work.best[..n]);
+    }
+
+    fn restore_stash(&mut self) {
+        self.chain.set_angles(&self.work.stash);
     }
 
     fn restore_start(&mut self) {

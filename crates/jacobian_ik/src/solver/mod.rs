@@ -4,6 +4,7 @@
 
 mod batch;
 mod general;
+mod reach;
 mod report;
 mod settings;
 mod solve_loop;
@@ -13,12 +14,13 @@ use glam::Vec3;
 
 use crate::{Chain, IkError};
 use general::{General, Workspace};
+use reach::{Reach, Task};
 pub use report::{SolveReport, StopReason};
 pub use settings::{Method, SolverSettings};
+use solve_loop::Outcome;
 pub(crate) use solve_loop::{
-    MAX_NUDGES, MIN_DAMPING, PROGRESS, STAGNANT_ITERATIONS, STALL_ITERATIONS, clamp_length, nudge,
+    Objective, Poses, Progress, ReachLimits, Sample, clamp_length, nudge, run,
 };
-use solve_loop::{Outcome, Progress, ReachLimits, Task, run};
 use yaw_pitch::{Planar, YawPitch};
 
 /// Largest absolute coordinate accepted for targets, roots and offsets. Beyond it squared
@@ -244,7 +246,12 @@ impl Solver {
             _ => {
                 let mut kernel =
                     General::new(chain, &mut self.work, yaw_pitch, progress.free_chain);
-                run(&mut kernel, &settings, &task, &mut progress)
+                run(
+                    &mut Reach::new(&mut kernel, &task),
+                    &settings,
+                    &task.limits,
+                    &mut progress,
+                )
             }
         };
         Ok(SolveReport {
@@ -253,8 +260,8 @@ impl Solver {
             error: outcome.error,
             stop: outcome.stop,
             effector: match yaw_pitch {
-                Some(f) => f.world_point(outcome.effector),
-                None => outcome.effector,
+                Some(f) => f.world_point(outcome.point),
+                None => outcome.point,
             },
         })
     }
@@ -267,9 +274,14 @@ fn run_planar<const N: usize>(
     settings: &SolverSettings,
     task: &Task,
     progress: &mut Progress,
-) -> Outcome {
+) -> Outcome<Vec3> {
     let mut kernel = Planar::<N>::new(shape, chain);
-    let outcome = run(&mut kernel, settings, task, progress);
+    let outcome = run(
+        &mut Reach::new(&mut kernel, task),
+        settings,
+        &task.limits,
+        progress,
+    );
     kernel.write(chain);
     outcome
 }

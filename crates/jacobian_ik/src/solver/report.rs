@@ -27,6 +27,18 @@ pub enum StopReason {
     Unreachable,
 }
 
+impl core::fmt::Display for StopReason {
+    /// A few lowercase words for logs and readouts ("converged", "out of reach", …).
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            StopReason::Converged => "converged",
+            StopReason::IterationBudget => "still approaching",
+            StopReason::Stalled => "stalled",
+            StopReason::Unreachable => "out of reach",
+        })
+    }
+}
+
 /// What a solve did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]

@@ -11,12 +11,20 @@ use crate::wrap_angle;
 /// Iterations of too little progress before the solver reacts (lower `λ`, or nudge the pose).
 pub(crate) const STALL_ITERATIONS: u32 = 2;
 /// An iteration "makes progress" when it removes at least this fraction of the error.
-pub(crate) const PROGRESS: f32 = 0.3;
+const PROGRESS: f32 = 0.3;
 /// Iterations without any improvement of the best error after which, with every other remedy
 /// tried, the pose is nudged even if the gradient is not quite zero (a near-saddle).
 pub(crate) const STAGNANT_ITERATIONS: u32 = 6;
 /// The least damping a stalled solve lowers `λ` to, relative to the chain's reach.
 pub(crate) const MIN_DAMPING: f32 = 1e-4;
+/// What a stalled damped solve multiplies its `λ` by.
+const DAMPING_DECAY: f32 = 0.1;
+/// What the line search multiplies the step by after an overshoot (and divides it by, up to a
+/// full step, after an accepted one).
+const BACKTRACK: f32 = 0.5;
+/// A pose is stuck when `|Jᵀe|² ≤ STUCK_RATIO · |J|² |e|²`: no joint moves the effector along
+/// the error by more than a hundredth of what it could (see [`is_stuck`]).
+pub(crate) const STUCK_RATIO: f32 = 1e-4;
 /// How often one solve may nudge a pose out of a stuck configuration.
 pub(crate) const MAX_NUDGES: u32 = 8;
 /// Largest nudge per joint, radians.
@@ -24,8 +32,8 @@ const NUDGE: f32 = 0.3;
 
 /// Where the solve loop stands: the error it must beat and how it adapts.
 pub(crate) struct Progress {
-    best_error: f32,
-    previous_error: f32,
+    pub(crate) best_error: f32,
+    pub(crate) previous_error: f32,
     pub(crate) lambda: f32,
     pub(crate) step_scale: f32,
     /// Solve in column-normalized joint coordinates (each column scaled to unit length).
@@ -60,75 +68,116 @@ impl Progress {
     }
 }
 
-/// What one solve aims at, in the frame its kernel evaluates in.
-pub(crate) struct Task {
-    /// The target, or for one out of reach the nearest point at full reach.
-    pub(crate) goal: Vec3,
-    pub(crate) target: Vec3,
-    /// The chain's base (joint 0's pivot).
-    pub(crate) base: Vec3,
-    /// From the base to the target.
-    pub(crate) distance: f32,
-    pub(crate) reachable: bool,
-    pub(crate) reach: f32,
-    /// [`Chain::inner_reach`](crate::Chain::inner_reach).
-    pub(crate) inner: f32,
-    pub(crate) limits: ReachLimits,
-}
-
-impl Task {
-    /// How much farther from the target than the closest point of the reach sphere the
-    /// effector is (`|t − p| − (|t − b| − reach)`), worked out without cancelling the two long
-    /// distances: with `u = t − b` and `w = p − b`, `|u − w| − |u| = (|w|² − 2u·w) / (|u − w| +
-    /// |u|)`. Exact to rounding of the chain's size however far the target is (a subtraction of
-    /// distances near 10⁷ would leave whole units of rounding, enough to call a chain pointing
-    /// a radian off "stretched toward it").
-    #[inline]
-    fn excess(&self, effector: Vec3, target_error: f32) -> f32 {
-        if self.distance < self.inner {
-            // In the hole round the base, no pose is nearer than its sphere.
-            return target_error - (self.inner - self.distance);
-        }
-        let (u, w) = (self.target - self.base, effector - self.base);
-        let sum = target_error + self.distance;
-        if sum > 0.0 {
-            (w.length_squared() - 2.0 * u.dot(w)) / sum + self.reach
-        } else {
-            self.reach
-        }
-    }
-
-    /// Whether a pose (its effector, its distance to the target and to the goal) is as far as
-    /// the solve can go: within tolerance of the target, or, out of reach, within tolerance of
-    /// the closest any pose gets.
-    #[inline]
-    fn arrived(
-        &self,
-        effector: Vec3,
-        target_error: f32,
-        goal_error: f32,
-        tolerance: f32,
-    ) -> Option<StopReason> {
-        if target_error <= tolerance {
-            Some(StopReason::Converged)
-        } else if !self.reachable
-            && (goal_error <= tolerance || self.excess(effector, target_error) <= tolerance)
-        {
-            Some(StopReason::Unreachable)
-        } else {
-            None
-        }
-    }
-}
-
 /// A change of the error smaller than this fraction of it (plus the reach's rounding noise)
 /// is neither an improvement nor a worse pose.
-pub(crate) const SIGNIFICANT: f32 = 1e-4;
+const SIGNIFICANT: f32 = 1e-4;
+
+/// The loop's arithmetic, for one solve (`f32`, with `bool` tests) or for four side by side
+/// (`Vec4` and its masks, the SIMD lanes): the rules below are written once for both, so a lane
+/// decides exactly as its single solve would.
+pub(crate) trait Lanes:
+    Copy
+    + core::ops::Add<Output = Self>
+    + core::ops::Sub<Output = Self>
+    + core::ops::Mul<f32, Output = Self>
+    + core::ops::Div<f32, Output = Self>
+{
+    /// The outcome of a comparison: one `bool`, or one per lane.
+    type Mask;
+    /// `self < other`.
+    fn lt(self, other: Self) -> Self::Mask;
+    /// `self > other`.
+    fn gt(self, other: Self) -> Self::Mask;
+    /// The smaller of the two.
+    fn min(self, other: Self) -> Self;
+    /// The larger of the two.
+    fn max(self, other: Self) -> Self;
+    /// `value` in every lane.
+    fn splat(value: f32) -> Self;
+}
+
+impl Lanes for f32 {
+    type Mask = bool;
+    #[inline(always)]
+    fn lt(self, other: Self) -> bool {
+        self < other
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        f32::min(self, other)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        f32::max(self, other)
+    }
+    #[inline(always)]
+    fn splat(value: f32) -> Self {
+        value
+    }
+}
+
+impl Lanes for glam::Vec4 {
+    type Mask = glam::BVec4A;
+    #[inline(always)]
+    fn lt(self, other: Self) -> glam::BVec4A {
+        self.cmplt(other)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> glam::BVec4A {
+        self.cmpgt(other)
+    }
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        glam::Vec4::min(self, other)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        glam::Vec4::max(self, other)
+    }
+    #[inline(always)]
+    fn splat(value: f32) -> Self {
+        glam::Vec4::splat(value)
+    }
+}
 
 /// Whether `error` improves on `on` by more than rounding.
-#[inline]
-pub(crate) fn improves(error: f32, on: f32, noise: f32) -> bool {
-    error < on * (1.0 - SIGNIFICANT) - noise
+#[inline(always)]
+pub(crate) fn improves<L: Lanes>(error: L, on: L, noise: L) -> L::Mask {
+    error.lt(on * (1.0 - SIGNIFICANT) - noise)
+}
+
+/// Whether an iteration made progress: removed at least [`PROGRESS`] of the best error.
+#[inline(always)]
+pub(crate) fn progressed<L: Lanes>(error: L, best: L) -> L::Mask {
+    error.lt(best * (1.0 - PROGRESS))
+}
+
+/// Whether the linearisation overshot: the error grew past rounding since the last iteration.
+#[inline(always)]
+pub(crate) fn overshot<L: Lanes>(error: L, previous: L, noise: L) -> L::Mask {
+    error.gt(previous * (1.0 + SIGNIFICANT) + noise)
+}
+
+/// The line search's step after an overshoot.
+#[inline(always)]
+pub(crate) fn shortened<L: Lanes>(step_scale: L) -> L {
+    step_scale * BACKTRACK
+}
+
+/// The line search's step after an accepted iteration: longer again, up to a full step.
+#[inline(always)]
+pub(crate) fn lengthened<L: Lanes>(step_scale: L) -> L {
+    (step_scale / BACKTRACK).min(L::splat(1.0))
+}
+
+/// A stalled damped solve's next `λ`, not below `min`.
+#[inline(always)]
+pub(crate) fn decayed<L: Lanes>(lambda: L, min: L) -> L {
+    (lambda * DAMPING_DECAY).max(min)
 }
 
 /// Why a solve that used its `iterations` budget stopped: [`StopReason::IterationBudget`] while
@@ -168,121 +217,152 @@ impl ReachLimits {
 }
 
 /// How a solve loop ended.
-pub(crate) struct Outcome {
+pub(crate) struct Outcome<P> {
     pub(crate) stop: StopReason,
     pub(crate) iterations: u32,
     pub(crate) initial_error: f32,
     pub(crate) error: f32,
-    /// The effector in the pose the kernel ended in (its frame).
-    pub(crate) effector: Vec3,
+    /// What the objective reports of the pose it ended in (the effector, for one target).
+    pub(crate) point: P,
 }
 
-/// The joint-space side of a solve: where the angles live while it runs, how the effector and
-/// the Jacobian are evaluated, and how a step moves the angles. The loop in [`run`] is the same
-/// for all of them; the general kernel works on a [`Chain`](crate::Chain) in place, the yaw-pitch kernel on a
-/// fixed-size copy of the arm's angles.
-pub(crate) trait Kernel {
-    /// The effector for the current angles (in the kernel's frame). Whatever the Jacobian needs
-    /// is kept for [`jacobian`](Self::jacobian).
-    fn evaluate(&mut self) -> Vec3;
-    /// The Jacobian at the pose last evaluated, whose effector was `effector`.
-    fn jacobian(&mut self, effector: Vec3);
-    /// [`is_stuck`] for the Jacobian last computed.
-    fn is_stuck(&self, e: Vec3, ratio: f32) -> bool;
-    /// One update of the angles toward removing `e`.
-    fn step(&mut self, e: Vec3, settings: &SolverSettings, progress: &Progress);
+/// Where a solve keeps the poses it may go back to (the best so far, one stashed aside before a
+/// nudge, the start), and how it nudges the current one. Both sides of a solve have them: an
+/// [`Objective`] and a joint-space [`Kernel`](super::reach::Kernel).
+pub(crate) trait Poses {
     /// Remembers the current angles as the best so far.
     fn keep_best(&mut self);
     /// Goes back to the best angles.
     fn restore_best(&mut self);
+    /// Remembers the best angles aside, before a nudge leaves them.
+    fn stash_best(&mut self);
+    /// Goes back to the angles stashed aside.
+    fn restore_stash(&mut self);
     /// Goes back to the angles the solve started from.
     fn restore_start(&mut self);
     /// [`nudge`]s the angles.
     fn nudge(&mut self, seed: &mut u32);
-    /// Instead of a step: turns the chain's yaw onto the goal, `e` away from the effector (not
-    /// clamped), if the kernel has a free base yaw and the goal is far round it, and steps the
-    /// rest of the joints with an error at most `max_error` long (see [`Planar`](super::yaw_pitch::Planar)). Whether it
-    /// did.
-    #[inline(always)]
-    fn turn_yaw(
-        &mut self,
-        _e: Vec3,
-        _max_error: f32,
-        _settings: &SolverSettings,
-        _progress: &Progress,
-    ) -> bool {
+}
+
+/// One evaluation of a pose against the task.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Sample<P> {
+    /// What the loop minimizes: the (weighted) distance to the goal, which out of reach is the
+    /// nearest point the chain can get to.
+    pub(crate) error: f32,
+    /// What a report calls the error: the distance to the target itself.
+    pub(crate) target_error: f32,
+    /// Whether the pose is as far as the solve can go, and why.
+    pub(crate) arrived: Option<StopReason>,
+    /// What the objective reports of this pose.
+    pub(crate) point: P,
+}
+
+/// The task-space side of a solve: what the loop in [`run`] minimizes and how it tells that it
+/// has arrived. One target for a chain ([`Reach`](super::reach::Reach), over a [`Kernel`](super::reach::Kernel)); several goals, positions
+/// and rotations, for a skeleton. The loop's control (progress, line search, damping schedule,
+/// nudges, best pose, stop reasons) is the same for all of them.
+///
+/// A task with more rows (a ball joint's three columns, secondary objectives projected into
+/// the null space of the task) is another implementation; the loop does not change.
+pub(crate) trait Objective: Poses {
+    /// What a report carries of a pose (the effector for one target, nothing for a skeleton).
+    type Point: Copy;
+    /// Evaluates the current pose. Whatever the Jacobian and the step need beyond the sample
+    /// is kept.
+    fn evaluate(&mut self, tolerance: f32) -> Sample<Self::Point>;
+    /// The Jacobian at the pose last evaluated, whose sample is `at`.
+    fn jacobian(&mut self, at: &Sample<Self::Point>);
+    /// Out of reach, no joint can bring the effector nearer the target to first order, with
+    /// the misalignment left worth less than `tolerance` (a stationary pose: the closest, the
+    /// farthest, or a saddle; a nudge tells them apart).
+    fn stationary_out_of_reach(&self, _at: &Sample<Self::Point>, _tolerance: f32) -> bool {
         false
+    }
+    /// No joint can move the effector along the (clamped) error at all (`Jᵀe ≈ 0`).
+    fn stuck(&self, _at: &Sample<Self::Point>) -> bool {
+        false
+    }
+    /// Whether the steps can be taken in column-normalized joint coordinates (a remedy for a
+    /// slow solve).
+    fn can_scale_columns(&self) -> bool {
+        false
+    }
+    /// One update of the angles toward the goal, from the pose last evaluated (sample `at`).
+    fn step(&mut self, at: &Sample<Self::Point>, settings: &SolverSettings, progress: &Progress);
+    /// Whether pose `a` is farther from the target than pose `b` (beyond rounding).
+    fn worse(&self, a: &Sample<Self::Point>, b: &Sample<Self::Point>) -> bool {
+        a.target_error > b.target_error
+    }
+    /// Why the solve stopped when its nudges ran out.
+    fn out_of_nudges(&self) -> StopReason {
+        StopReason::Stalled
     }
 }
 
-/// The solve loop (see [`Solver::solve`](crate::Solver::solve)): error, stop tests, line search, the remedies for a
-/// slow solve, the step; the kernel ends in the best pose seen, and the stop reason is checked
-/// against that pose.
+/// The solve loop every solve runs (see [`Solver::solve`](crate::Solver::solve)): error, stop
+/// tests, line search, the remedies for a slow solve, the step; the objective ends in the best
+/// pose seen, and the stop reason is checked against that pose.
 #[inline]
-pub(crate) fn run<K: Kernel>(
-    kernel: &mut K,
+pub(crate) fn run<O: Objective>(
+    objective: &mut O,
     settings: &SolverSettings,
-    task: &Task,
+    limits: &ReachLimits,
     progress: &mut Progress,
-) -> Outcome {
-    let mut initial_error = f32::NAN;
-    let mut initial_goal_error = f32::NAN;
-    let mut best_target_error = f32::INFINITY;
-    let (mut initial_effector, mut best_effector) = (Vec3::NAN, Vec3::NAN);
+) -> Outcome<O::Point> {
+    let tolerance = settings.tolerance;
+    let mut initial: Option<Sample<O::Point>> = None;
+    let mut best: Option<Sample<O::Point>> = None;
+    // The best pose before the last nudge left it, when it is better than any since.
+    let mut stashed: Option<Sample<O::Point>> = None;
     let mut iterations = 0;
     // The best error when the loop last nudged a pose stuck out of reach (see below).
     let mut probed = f32::INFINITY;
-    let noise = task.limits.noise;
+    let noise = limits.noise;
     let stop = loop {
-        let effector = kernel.evaluate();
-        let e = task.goal - effector;
-        let error = e.length();
-        let target_error = if task.reachable {
-            error
-        } else {
-            task.target.distance(effector)
-        };
-        if initial_error.is_nan() {
-            initial_error = target_error;
-            initial_goal_error = error;
-            initial_effector = effector;
+        let sample = objective.evaluate(tolerance);
+        let error = sample.error;
+        if initial.is_none() {
+            initial = Some(sample);
         }
-        let improved = error < progress.best_error * (1.0 - PROGRESS);
+        let improved = progressed(error, progress.best_error);
         if improves(error, progress.best_error, noise) {
             progress.stagnant = 0;
         } else {
             progress.stagnant += 1;
         }
-        if error < progress.best_error {
+        let kept = error < progress.best_error;
+        if kept {
             progress.best_error = error;
-            best_target_error = target_error;
-            best_effector = effector;
-            kernel.keep_best();
+            best = Some(sample);
+            objective.keep_best();
         }
         // Out of reach, the best any pose can do is `|t − base| − reach` from the target;
         // within tolerance of that is as close as such a target gets (waiting for the goal
         // itself would spend every iteration creeping along the singular, fully stretched
         // pose).
-        if let Some(stop) = task.arrived(effector, target_error, error, settings.tolerance) {
-            if error > progress.best_error {
-                // Out of reach, the pose nearest the goal need not be the one at the reach
-                // sphere's closest point: the pose that got there is the one to leave.
+        if let Some(stop) = sample.arrived {
+            if !kept {
+                // The pose that met the stop test is the one to leave, even where another has
+                // as small an error (out of reach, the pose nearest the goal need not be the
+                // one at the reach sphere's closest point; a skeleton's weighted error can tie
+                // or beat a pose that misses one goal).
                 progress.best_error = error;
-                best_target_error = target_error;
-                best_effector = effector;
-                kernel.keep_best();
+                best = Some(sample);
+                objective.keep_best();
             }
             break stop;
         }
         if iterations >= settings.max_iterations {
-            break budget_stop(iterations, initial_goal_error, progress.best_error, noise);
+            let start = initial.map_or(f32::NAN, |s| s.error);
+            break budget_stop(iterations, start, progress.best_error, noise);
         }
         iterations += 1;
-        if error > progress.previous_error * (1.0 + SIGNIFICANT) + noise {
+        if overshot(error, progress.previous_error, noise) {
             // The linearisation overshot: undo, and retry a shorter step from the best pose
             // (a backtracking line search).
-            progress.step_scale *= 0.5;
-            kernel.restore_best();
+            progress.step_scale = shortened(progress.step_scale);
+            objective.restore_best();
             progress.previous_error = progress.best_error;
             progress.retrying = true;
             continue;
@@ -292,74 +372,67 @@ pub(crate) fn run<K: Kernel>(
             progress.retrying = false;
         } else {
             // The last step was accepted: let the next one be longer again.
-            progress.step_scale = (progress.step_scale * 2.0).min(1.0);
+            progress.step_scale = lengthened(progress.step_scale);
             progress.slow = if improved { 0 } else { progress.slow + 1 };
         }
         progress.previous_error = error;
 
-        kernel.jacobian(effector);
-        // Out of reach, a pose where no joint can bring the effector nearer the target to
-        // first order: every column's share along the error, relative to the columns' size,
-        // below `tolerance / reach`. (A first-order test is loose along soft directions such
-        // as an arm bent into a shallow Z, hence the square of the ratio, not the ratio: bends
-        // left behind are then far below the tolerance.) That holds at the closest pose, but
-        // also at the farthest (the chain stretched straight away from the target) and at
-        // saddles (folded back): first order cannot tell them apart, a nudge can. The pose
-        // is the closest once a nudge from it finds nothing better.
-        if !task.reachable
-            && kernel.is_stuck(
-                task.target - effector,
-                (settings.tolerance / task.reach).powi(2),
-            )
-        {
+        objective.jacobian(&sample);
+        // A stationary pose out of reach is the closest, the farthest (the chain stretched
+        // straight away from the target) or a saddle (folded back): first order cannot tell
+        // them apart, a nudge can. The pose is the closest once a nudge from it finds nothing
+        // better.
+        if objective.stationary_out_of_reach(&sample, tolerance) {
             if probed.is_finite() && !improves(progress.best_error, probed, noise) {
                 break StopReason::Unreachable;
             }
             probed = progress.best_error;
-            if !nudge_out(kernel, settings, progress) {
-                break StopReason::Stalled;
+            if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
+                break objective.out_of_nudges();
             }
             continue;
         }
-        let clamped = clamp_length(e, error, task.limits.max_error);
         if progress.slow >= STALL_ITERATIONS {
             progress.slow = 0;
-            if settings.method.is_damped() && progress.lambda > task.limits.min_lambda {
-                progress.lambda = (progress.lambda * 0.1).max(task.limits.min_lambda);
-            } else if !progress.scaled {
+            if settings.method.is_damped() && progress.lambda > limits.min_lambda {
+                progress.lambda = decayed(progress.lambda, limits.min_lambda);
+            } else if !progress.scaled && objective.can_scale_columns() {
                 progress.scaled = true;
-            } else if kernel.is_stuck(clamped, 1e-4) || progress.stagnant >= STAGNANT_ITERATIONS {
-                if !nudge_out(kernel, settings, progress) {
-                    break StopReason::Stalled;
+            } else if objective.stuck(&sample) || progress.stagnant >= STAGNANT_ITERATIONS {
+                if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
+                    break objective.out_of_nudges();
                 }
                 continue;
             }
         }
-        if !kernel.turn_yaw(e, task.limits.max_error, settings, progress) {
-            kernel.step(clamped, settings, progress);
+        objective.step(&sample, settings, progress);
+    };
+    let start = initial.expect("the loop evaluates the start before it stops");
+    let mut end = match best {
+        Some(best) => {
+            objective.restore_best();
+            best
         }
+        None => start,
     };
-    kernel.restore_best();
-    let (mut error, mut goal_error, mut effector) =
-        (best_target_error, progress.best_error, best_effector);
+    // A pose that a nudge left and nothing since has beaten.
+    if let Some(stash) = stashed
+        && objective.worse(&end, &stash)
+    {
+        objective.restore_stash();
+        end = stash;
+    }
     // Only possible out of reach: the best pose for the goal can be a hair farther from the
-    // target itself than the start was. Far away the distances themselves round by more than
-    // that (a unit at 10⁷), so the poses are compared by their excess over the reach sphere,
-    // and a pose kept for it reports no more than the start's distance.
-    let worse = if task.reachable {
-        error > initial_error
+    // target itself than the start was.
+    if objective.worse(&end, &start) {
+        objective.restore_start();
+        end = start;
     } else {
-        task.excess(effector, error) > task.excess(initial_effector, initial_error)
-    };
-    if worse {
-        kernel.restore_start();
-        (error, goal_error, effector) = (initial_error, initial_goal_error, initial_effector);
-    } else {
-        error = error.min(initial_error);
+        end.target_error = end.target_error.min(start.target_error);
     }
     // The reason is the pose's: the one the chain is left in, which is the best seen rather
     // than the last.
-    let stop = match task.arrived(effector, error, goal_error, settings.tolerance) {
+    let stop = match end.arrived {
         Some(arrived) => arrived,
         None if stop == StopReason::Converged => StopReason::Stalled,
         None => stop,
@@ -367,9 +440,9 @@ pub(crate) fn run<K: Kernel>(
     Outcome {
         stop,
         iterations,
-        initial_error,
-        error,
-        effector,
+        initial_error: start.target_error,
+        error: end.target_error,
+        point: end.point,
     }
 }
 
@@ -377,17 +450,26 @@ pub(crate) fn run<K: Kernel>(
 /// the solve has used its nudges (then `false`). The line search starts again from the nudged
 /// pose: were the best pose kept as its anchor, the first step from the nudged pose that
 /// overshot would go back to the stuck one (a saddle is the best pose seen until the solve gets
-/// past it). The solve still ends no worse than it started.
-fn nudge_out<K: Kernel>(
-    kernel: &mut K,
+/// past it). The best pose so far is stashed aside, and the solve ends in it if nothing after
+/// the nudge does better.
+fn nudge_out<O: Objective>(
+    objective: &mut O,
     settings: &SolverSettings,
     progress: &mut Progress,
+    best: &mut Option<Sample<O::Point>>,
+    stashed: &mut Option<Sample<O::Point>>,
 ) -> bool {
     if progress.nudges == MAX_NUDGES {
         return false;
     }
     progress.nudges += 1;
-    kernel.nudge(&mut progress.seed);
+    if let Some(b) = best.take()
+        && stashed.is_none_or(|s| objective.worse(&s, &b))
+    {
+        objective.stash_best();
+        *stashed = Some(b);
+    }
+    objective.nudge(&mut progress.seed);
     progress.lambda = settings.damping;
     progress.scaled = false;
     progress.step_scale = 1.0;

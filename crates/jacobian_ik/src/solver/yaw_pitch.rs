@@ -5,8 +5,9 @@
 
 use glam::{Mat3, Quat, Vec2, Vec3};
 
+use super::reach::Kernel;
 use super::settings::{Method, SolverSettings};
-use super::solve_loop::{Kernel, Progress, clamp_length, nudge_free, step_scale};
+use super::solve_loop::{Poses, Progress, clamp_length, nudge_free, step_scale};
 use crate::chain::half_angle_sin_cos;
 use crate::{Chain, DAMPING_FLOOR, wrap_angle};
 
@@ -191,6 +192,8 @@ pub(crate) struct Planar<const N: usize> {
     lengths: [f32; N],
     angles: [f32; N],
     best: [f32; N],
+    /// The best angles before a nudge left them.
+    stash: [f32; N],
     start: [f32; N],
     plane: Plane,
     /// Pitch joint `k`'s column: radial `dr[k]`, vertical `ds[k]` (the first `N − 1` are used).
@@ -210,6 +213,7 @@ impl<const N: usize> Planar<N> {
             lengths,
             angles,
             best: angles,
+            stash: angles,
             start: angles,
             plane: Plane::default(),
             dr: [0.0; N],
@@ -332,24 +336,6 @@ impl<const N: usize> Kernel for Planar<N> {
         self.step_in_plane(self.plane.split(e), settings, progress);
     }
 
-    #[inline(always)]
-    fn keep_best(&mut self) {
-        self.best = self.angles;
-    }
-
-    #[inline(always)]
-    fn restore_best(&mut self) {
-        self.angles = self.best;
-    }
-
-    fn restore_start(&mut self) {
-        self.angles = self.start;
-    }
-
-    fn nudge(&mut self, seed: &mut u32) {
-        nudge_free(&mut self.angles, seed);
-    }
-
     /// The damped least-squares step, with the yaw's part done in closed form when the goal is
     /// more than `max_angle_step` round the yaw axis from the effector (as from a random start):
     /// the linearised yaw step would take several clamped iterations to get there, while
@@ -396,6 +382,34 @@ impl<const N: usize> Kernel for Planar<N> {
         self.step_in_plane((in_plane.x, in_plane.y, 0.0), settings, progress);
         self.angles[0] = wrap_angle(self.angles[0] + gap);
         true
+    }
+}
+
+impl<const N: usize> Poses for Planar<N> {
+    #[inline(always)]
+    fn keep_best(&mut self) {
+        self.best = self.angles;
+    }
+
+    #[inline(always)]
+    fn restore_best(&mut self) {
+        self.angles = self.best;
+    }
+
+    fn stash_best(&mut self) {
+        self.stash = self.best;
+    }
+
+    fn restore_stash(&mut self) {
+        self.angles = self.stash;
+    }
+
+    fn restore_start(&mut self) {
+        self.angles = self.start;
+    }
+
+    fn nudge(&mut self, seed: &mut u32) {
+        nudge_free(&mut self.angles, seed);
     }
 }
 
@@ -530,7 +544,8 @@ mod tests {
     /// 3-D columns), for both methods, plain and column-normalized, and its stuck test.
     #[test]
     fn planar_steps_match_the_general_steps() {
-        use crate::solver::solve_loop::{Kernel, Progress, is_stuck};
+        use crate::solver::reach::Kernel;
+        use crate::solver::solve_loop::{Progress, is_stuck};
         use crate::{damped_least_squares_step, jacobian_transpose_step};
 
         let mut arm = Chain::arm([1.0, 0.8, 0.6]);
@@ -639,7 +654,8 @@ mod tests {
     /// a goal close round the axis, or the transpose, take the plain step.
     #[test]
     fn a_goal_far_round_the_axis_turns_the_yaw_onto_it() {
-        use crate::solver::solve_loop::{Kernel, Progress};
+        use crate::solver::reach::Kernel;
+        use crate::solver::solve_loop::Progress;
 
         let mut arm = Chain::arm([1.0, 0.8, 0.6]);
         let shape = YawPitch::detect(&arm).expect("the arm has the yaw-pitch shape");

@@ -636,3 +636,92 @@ fn random_trees_and_goals_never_go_wrong() {
         );
     }
 }
+
+#[test]
+fn stop_reasons_agree_with_the_drawn_pose() {
+    // Every method, random trees with goals the tree meets together, some pushed out of reach,
+    // some joints limited with a start outside the limits, some frozen. Checked on the pose the
+    // skeleton is left in, in `f64`: `Converged` means every goal of non-zero weight is within
+    // tolerance; `Unreachable` needs a goal out of its effector's reach; a solve of reachable
+    // goals that is not `Converged` has not met them all; `IterationBudget` improved on the
+    // start (reachable goals); limited joints end inside their limits, frozen ones where they
+    // were.
+    let mut rng = Rng::new(91);
+    let tolerance = 1e-4;
+    for case in 0..1_000 {
+        let n = 2 + (rng.next_u64() % 10) as usize;
+        let k = 1 + (rng.next_u64() % 3) as usize;
+        let mut skeleton = random_skeleton(&mut rng, n, k);
+        let mut goals = reachable_goals(&mut rng, &skeleton, false);
+        if rng.next_u64().is_multiple_of(3) {
+            let g = &mut goals[(rng.next_u64() % k as u64) as usize];
+            g.position = skeleton.root.translation + g.position * rng.range(2.0, 1e4);
+        }
+        for joint in &mut skeleton.joints {
+            match rng.next_u64() % 5 {
+                0 => {
+                    let (a, b) = (rng.range(-3.0, 0.0), rng.range(0.0, 3.0));
+                    *joint = joint.with_limits(a, b);
+                }
+                1 => *joint = joint.with_weight(0.0),
+                _ => {}
+            }
+        }
+        let method = Method::ALL[case % Method::ALL.len()];
+        let mut solver = SkeletonSolver::new(SolverSettings {
+            method,
+            tolerance,
+            max_iterations: 200,
+            ..SolverSettings::default()
+        });
+        let before = skeleton.clone();
+        let report = solver.solve(&mut skeleton, &goals).unwrap();
+        let label = format!("case {case} {method:?}: {report:?}");
+        let frames = skeleton.effector_frames();
+        let distances: Vec<f64> = goals
+            .iter()
+            .zip(&frames)
+            .map(|(g, f)| g.position.as_dvec3().distance(f.translation.as_dvec3()))
+            .collect();
+        let weighted = |k: &usize| goals[*k].weight > 0.0;
+        let scale = |k: usize| 1.0 + 1e-6 * goals[k].position.length() as f64;
+        let surely_met = (0..k)
+            .filter(weighted)
+            .all(|k| distances[k] <= f64::from(tolerance) * 0.999);
+        let possibly_met = (0..k)
+            .filter(weighted)
+            .all(|k| distances[k] <= f64::from(tolerance) * 1.001 * scale(k));
+        let mut joint_frames = vec![Frame::IDENTITY; n];
+        skeleton.joint_frames(&mut joint_frames);
+        let out_of_reach = (0..k).filter(weighted).any(|k| {
+            let (top, reach) = skeleton.reach(k);
+            let base = joint_frames[top].translation.as_dvec3();
+            goals[k].position.as_dvec3().distance(base) > f64::from(reach) * (1.0 - 1e-6)
+        });
+        match report.stop {
+            StopReason::Converged => assert!(possibly_met, "{label}: {distances:?}"),
+            StopReason::Unreachable => assert!(out_of_reach, "{label}: {distances:?}"),
+            // Far out of reach the distance to the goal itself can round to the start's while
+            // the distance to the nearest point in reach, which the loop minimizes, falls.
+            StopReason::IterationBudget if !out_of_reach => {
+                assert!(report.error < report.initial_error, "{label}");
+            }
+            StopReason::IterationBudget => {}
+            StopReason::Stalled => {}
+        }
+        if !out_of_reach && surely_met {
+            assert_eq!(report.stop, StopReason::Converged, "{label}: {distances:?}");
+        }
+        assert!(report.error <= report.initial_error, "{label}");
+        for (i, (joint, was)) in skeleton.joints.iter().zip(&before.joints).enumerate() {
+            if joint.weight == 0.0 {
+                assert_eq!(joint.angle, was.angle, "{label}: frozen joint {i}");
+            } else if let Some(l) = joint.limits {
+                assert!(
+                    l.contains(joint.angle),
+                    "{label}: joint {i} past its limits"
+                );
+            }
+        }
+    }
+}

@@ -314,27 +314,48 @@ fn check_arrived(o: &FreeOutcome) -> Result<(), TestCaseError> {
 /// How often a free chain gets there (a reachable target converged, an unreachable one at the
 /// closest pose) within 500 iterations, over the same 1,000 deterministic cases each run: the
 /// closed-form arm solved by damped least squares nearly always does.
-#[test]
-fn damped_least_squares_gets_the_arm_there() {
+/// How many of the same 1,000 deterministic cases a method gets there on one kind of chain.
+fn arrival_rate(general: bool, method: Method) -> (u32, u32) {
     let mut runner = proptest::test_runner::TestRunner::deterministic();
     let (mut arrived, mut total) = (0, 0);
     while total < 1_000 {
         let (lengths, _, root, direction, start, distance, seed) =
             case().new_tree(&mut runner).expect("a case").current();
         let outcome = free_case(
-            &lengths,
-            false,
-            root,
-            direction,
-            start,
-            distance,
-            seed,
-            Method::DampedLeastSquares,
+            &lengths, general, root, direction, start, distance, seed, method,
         );
         let Some(outcome) = outcome else { continue };
         total += 1;
         check_truthful(&outcome).expect("the stop reason tells the truth");
         arrived += u32::from(check_arrived(&outcome).is_ok());
     }
+    (arrived, total)
+}
+
+#[test]
+fn damped_least_squares_gets_the_arm_there() {
+    let (arrived, total) = arrival_rate(false, Method::DampedLeastSquares);
     assert!(arrived >= 990, "{arrived} of {total} got there");
+}
+
+/// The rates RELIABILITY.md records, for every method on both kinds of chain (printed; run with
+/// `--nocapture` to see them). Each stop reason is checked as it goes; no rate is asserted but
+/// the arm's above.
+#[test]
+fn arrival_rates_of_every_method() {
+    for general in [false, true] {
+        for method in Method::ALL {
+            let (arrived, total) = arrival_rate(general, method);
+            let chain = if general {
+                "general chain"
+            } else {
+                "closed-form arm"
+            };
+            println!(
+                "{chain:16} {:34} {arrived:5} of {total} got there",
+                method.name()
+            );
+            assert!(arrived > 0, "{chain} {method:?}: none of {total} got there");
+        }
+    }
 }
