@@ -17,11 +17,9 @@
 
 use glam::{BVec4A, Mat3, Vec3, Vec4};
 
+use super::rules::{decayed, lengthened, overshot, progressed, shortened};
 use super::settings::Method;
-use super::solve_loop::{
-    ReachLimits, STALL_ITERATIONS, budget_stop, decayed, lengthened, overshot, progressed,
-    shortened,
-};
+use super::solve_loop::{ReachLimits, STALL_ITERATIONS, budget_stop};
 use super::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::chain::half_angle_polynomials;
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};

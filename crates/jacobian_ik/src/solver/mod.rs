@@ -6,6 +6,7 @@ mod batch;
 mod general;
 mod reach;
 mod report;
+mod rules;
 mod settings;
 mod solve_loop;
 mod yaw_pitch;
