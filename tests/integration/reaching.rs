@@ -289,3 +289,46 @@ fn a_scaled_parent_scales_the_arm_and_the_report_is_in_world_units() {
         }
     }
 }
+
+#[test]
+fn an_arm_that_cannot_get_closer_reports_stalled_every_step() {
+    // The base and shoulder held by tight limits, the elbow and wrist frozen: the target is
+    // within the bones' reach but not the joints'. Once the first steps have done what they
+    // can, the error stays where it is, and the report must say so (`Stalled`), not "still
+    // approaching" for ever; the joints stay inside their limits.
+    let mut app = create_app(Duration::from_millis(16));
+    let settings = IkSettings::default();
+    let arm = spawn_arm(app.world_mut(), ORIGIN, settings);
+    for (k, &entity) in arm.joints.iter().enumerate() {
+        let mut joint = app.world_mut().get_mut::<Joint>(entity).unwrap();
+        if k < 2 {
+            joint.limits = Some(AngleLimits::new(-0.1, 0.1));
+        } else {
+            joint.weight = 0.0;
+        }
+    }
+    app.world_mut().spawn((
+        Transform::from_translation(TARGET),
+        IkTarget::new(arm.effector),
+    ));
+    fixed_steps(&mut app, 5);
+    let mut last = None;
+    for step in 0..10 {
+        fixed_steps(&mut app, 1);
+        let world = app.world();
+        let report = report(world, arm.effector);
+        assert_eq!(
+            report.status,
+            IkStatus::Stopped(StopReason::Stalled),
+            "step {step}: {report:?}"
+        );
+        assert!(report.error > settings.tolerance, "{report:?}");
+        if let Some(last) = last {
+            assert_eq!(report.error, last, "step {step}: the pose moved");
+        }
+        last = Some(report.error);
+        for (k, angle) in angles(world, &arm).into_iter().enumerate().take(2) {
+            assert!((-0.1..=0.1).contains(&angle), "joint {k} at {angle}");
+        }
+    }
+}
