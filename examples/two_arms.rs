@@ -145,7 +145,11 @@ fn setup(
             ))
             .id();
         let twist = commands
-            .spawn((Joint::new(Vec3::Y), ChildOf(shoulder)))
+            .spawn((
+                Joint::new(Vec3::Y),
+                Visibility::default(),
+                ChildOf(shoulder),
+            ))
             .id();
         bone_mesh(&mut commands, &upper_mesh, twist, Vec3::X * x, 0.5);
         let elbow = commands
