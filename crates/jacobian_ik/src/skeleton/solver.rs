@@ -5,7 +5,9 @@ use nalgebra::{DMatrix, DVector};
 
 use super::dense::{dense_step, rotation_error, set_block, set_row_block};
 use super::{EffectorError, Goal, Skeleton};
-use crate::solver::{Objective, Poses, Progress, ReachLimits, Sample, clamp_length, nudge, run};
+use crate::solver::{
+    Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, nudge, run,
+};
 use crate::{Frame, IkError, SolverSettings, StopReason};
 
 /// What a skeleton solve did.
@@ -122,16 +124,7 @@ impl SkeletonSolver {
             goal.validate(index)?;
         }
         let settings = self.settings;
-        // A start outside the limits (limits turned on with a joint past them) is brought
-        // inside first: the best pose the loop keeps must be one the limits allow. Frozen
-        // joints stay where they are.
-        for joint in &mut skeleton.joints {
-            if let Some(limits) = joint.limits
-                && joint.weight > 0.0
-            {
-                joint.angle = limits.clamp(joint.angle);
-            }
-        }
+        clamp_into_limits(&mut skeleton.joints);
         self.prepare(skeleton, goals);
         angles_into(skeleton, &mut self.start);
         self.best.clone_from(&self.start);

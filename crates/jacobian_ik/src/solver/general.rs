@@ -4,7 +4,7 @@ use glam::Vec3;
 
 use super::reach::Kernel;
 use super::settings::{Method, SolverSettings};
-use super::solve_loop::{Poses, Progress, is_stuck, nudge, step_scale};
+use super::solve_loop::{Poses, Progress, clamp_into_limits, is_stuck, nudge, step_scale};
 use super::yaw_pitch::YawPitch;
 use crate::{
     Chain, Frame, adaptive_damped_step, damped_least_squares_step, jacobian_transpose_step,
@@ -64,13 +64,7 @@ impl<'a> General<'a> {
         free_chain: bool,
     ) -> Self {
         if !free_chain {
-            for joint in &mut chain.joints {
-                if let Some(limits) = joint.limits
-                    && joint.weight > 0.0
-                {
-                    joint.angle = limits.clamp(joint.angle);
-                }
-            }
+            clamp_into_limits(&mut chain.joints);
         }
         let n = chain.len();
         work.reserve(n);

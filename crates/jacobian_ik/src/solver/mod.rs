@@ -20,7 +20,7 @@ pub use report::{SolveReport, StopReason};
 pub use settings::{Method, SolverSettings};
 use solve_loop::Outcome;
 pub(crate) use solve_loop::{
-    Objective, Poses, Progress, ReachLimits, Sample, clamp_length, nudge, run,
+    Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, nudge, run,
 };
 use yaw_pitch::{Planar, YawPitch};
 

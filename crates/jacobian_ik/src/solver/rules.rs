@@ -16,7 +16,7 @@ const SIGNIFICANT: f32 = 1e-4;
 /// The loop's arithmetic, for one solve (`f32`, with `bool` tests) or for four side by side
 /// (`Vec4` and its masks, the SIMD lanes): the rules below are written once for both, so a lane
 /// decides exactly as its single solve would.
-pub(crate) trait Lanes:
+pub(crate) trait LaneMath:
     Copy
     + core::ops::Add<Output = Self>
     + core::ops::Sub<Output = Self>
@@ -37,7 +37,7 @@ pub(crate) trait Lanes:
     fn splat(value: f32) -> Self;
 }
 
-impl Lanes for f32 {
+impl LaneMath for f32 {
     type Mask = bool;
     #[inline(always)]
     fn lt(self, other: Self) -> bool {
@@ -61,7 +61,7 @@ impl Lanes for f32 {
     }
 }
 
-impl Lanes for glam::Vec4 {
+impl LaneMath for glam::Vec4 {
     type Mask = glam::BVec4A;
     #[inline(always)]
     fn lt(self, other: Self) -> glam::BVec4A {
@@ -87,36 +87,36 @@ impl Lanes for glam::Vec4 {
 
 /// Whether `error` improves on `on` by more than rounding.
 #[inline(always)]
-pub(crate) fn improves<L: Lanes>(error: L, on: L, noise: L) -> L::Mask {
+pub(crate) fn improves<L: LaneMath>(error: L, on: L, noise: L) -> L::Mask {
     error.lt(on * (1.0 - SIGNIFICANT) - noise)
 }
 
 /// Whether an iteration made progress: removed at least [`PROGRESS`] of the best error.
 #[inline(always)]
-pub(crate) fn progressed<L: Lanes>(error: L, best: L) -> L::Mask {
+pub(crate) fn progressed<L: LaneMath>(error: L, best: L) -> L::Mask {
     error.lt(best * (1.0 - PROGRESS))
 }
 
 /// Whether the linearisation overshot: the error grew past rounding since the last iteration.
 #[inline(always)]
-pub(crate) fn overshot<L: Lanes>(error: L, previous: L, noise: L) -> L::Mask {
+pub(crate) fn overshot<L: LaneMath>(error: L, previous: L, noise: L) -> L::Mask {
     error.gt(previous * (1.0 + SIGNIFICANT) + noise)
 }
 
 /// The line search's step after an overshoot.
 #[inline(always)]
-pub(crate) fn shortened<L: Lanes>(step_scale: L) -> L {
+pub(crate) fn shortened<L: LaneMath>(step_scale: L) -> L {
     step_scale * BACKTRACK
 }
 
 /// The line search's step after an accepted iteration: longer again, up to a full step.
 #[inline(always)]
-pub(crate) fn lengthened<L: Lanes>(step_scale: L) -> L {
+pub(crate) fn lengthened<L: LaneMath>(step_scale: L) -> L {
     (step_scale / BACKTRACK).min(L::splat(1.0))
 }
 
 /// A stalled damped solve's next `λ`, not below `min`.
 #[inline(always)]
-pub(crate) fn decayed<L: Lanes>(lambda: L, min: L) -> L {
+pub(crate) fn decayed<L: LaneMath>(lambda: L, min: L) -> L {
     (lambda * DAMPING_DECAY).max(min)
 }

@@ -401,6 +401,19 @@ pub(crate) fn nudge(joints: &mut [crate::Joint], seed: &mut u32) {
     }
 }
 
+/// Brings every limited joint that may move inside its limits (a start from before the limits
+/// were turned on); frozen joints (weight 0) stay where they are. A solve's best pose must be
+/// one the limits allow.
+pub(crate) fn clamp_into_limits(joints: &mut [crate::Joint]) {
+    for joint in joints {
+        if let Some(limits) = joint.limits
+            && joint.weight > 0.0
+        {
+            joint.angle = limits.clamp(joint.angle);
+        }
+    }
+}
+
 /// [`nudge`] for free joints (no limits, weight 1) given as their angles.
 pub(crate) fn nudge_free(angles: &mut [f32], seed: &mut u32) {
     for angle in angles {
