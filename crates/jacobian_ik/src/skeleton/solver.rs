@@ -397,8 +397,8 @@ impl Objective for Stacked<'_> {
     fn step(&mut self, _at: &Sample<()>, _settings: &SolverSettings, progress: &Progress) {
         self.solver.step(
             self.skeleton,
-            progress.lambda,
-            progress.step_scale,
+            progress.control.lambda,
+            progress.control.step_scale,
             progress.free_chain,
         );
     }

@@ -8,18 +8,19 @@
 //! the single solve leaves idle. A lane whose arm is done takes the next arm at once, so lanes
 //! do not wait for the slowest of four.
 //!
-//! Each lane runs the loop of [`Solver::solve`] for its arm with the same tests, in the same
-//! order: the error, the best pose, the tolerance and iteration budget, the backtracking line
-//! search, the step clamp, lower damping after two slow iterations, and the closed-form yaw turn
-//! when the goal is far round the base axis. The rarer remedies (column scaling, nudges) are not
-//! vectorised: a lane that would need them hands its arm to [`Solver::solve`] from the start,
-//! which then solves it exactly as alone.
+//! Each lane runs the loop of [`Solver::solve`] for its arm: the best pose, the line search and
+//! the damping schedule are the same [`Control`] the single solve's loop moves, here one per
+//! lane (`Control<Vec4>`), called in the same order with the same tests (the tolerance and the
+//! iteration budget, the step clamp, and the closed-form yaw turn when the goal is far round the
+//! base axis). The rarer remedies (column scaling, nudges) are not vectorised: a lane that would
+//! need them hands its arm to [`Solver::solve`] from the start, which then solves it exactly as
+//! alone.
 
 use glam::{BVec4A, Mat3, Vec3, Vec4};
 
-use super::rules::{decayed, lengthened, overshot, progressed, shortened};
+use super::rules::Control;
 use super::settings::Method;
-use super::solve_loop::{ReachLimits, STALL_ITERATIONS, budget_stop};
+use super::solve_loop::{ReachLimits, budget_stop};
 use super::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::chain::half_angle_polynomials;
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
@@ -159,12 +160,9 @@ struct Lanes<'c, const N: usize> {
     best_angles: [Vec4; N],
     goal: [Vec4; 3],
     best_effector: [Vec4; 3],
-    best_error: Vec4,
-    previous_error: Vec4,
+    /// The loop's control, one solve per lane.
+    control: Control<Vec4>,
     initial_error: Vec4,
-    step_scale: Vec4,
-    lambda: Vec4,
-    slow: Vec4,
     iterations: Vec4,
     // Per arm: the limits its reach sets.
     max_error: Vec4,
@@ -174,8 +172,6 @@ struct Lanes<'c, const N: usize> {
     active: BVec4A,
     /// Lanes not yet evaluated once.
     fresh: BVec4A,
-    /// Lanes back at the best pose after an overshoot.
-    retrying: BVec4A,
     // The solver's settings.
     tolerance: f32,
     max_iterations: f32,
@@ -201,19 +197,14 @@ impl<'c, const N: usize> Lanes<'c, N> {
             best_angles: [Vec4::ZERO; N],
             goal: [Vec4::ZERO; 3],
             best_effector: [Vec4::ZERO; 3],
-            best_error: Vec4::INFINITY,
-            previous_error: Vec4::INFINITY,
+            control: Control::new(Vec4::ZERO),
             initial_error: Vec4::ZERO,
-            step_scale: Vec4::ONE,
-            lambda: Vec4::ZERO,
-            slow: Vec4::ZERO,
             iterations: Vec4::ZERO,
             max_error: Vec4::ZERO,
             min_lambda: Vec4::ZERO,
             noise: Vec4::ZERO,
             active: BVec4A::FALSE,
             fresh: BVec4A::FALSE,
-            retrying: BVec4A::FALSE,
             tolerance: settings.tolerance,
             max_iterations: settings.max_iterations as f32,
             damping: settings.damping,
@@ -245,18 +236,13 @@ impl<'c, const N: usize> Lanes<'c, N> {
         for (axis, goal) in self.goal.iter_mut().zip(job.goal.to_array()) {
             axis[lane] = goal;
         }
-        self.best_error[lane] = f32::INFINITY;
-        self.previous_error[lane] = f32::INFINITY;
-        self.step_scale[lane] = 1.0;
-        self.lambda[lane] = self.damping;
-        self.slow[lane] = 0.0;
+        self.control.start(lane, self.damping);
         self.iterations[lane] = 0.0;
         self.max_error[lane] = job.limits.max_error;
         self.min_lambda[lane] = job.limits.min_lambda;
         self.noise[lane] = job.limits.noise;
         self.active.set(lane, true);
         self.fresh.set(lane, true);
-        self.retrying.set(lane, false);
         self.slots[lane] = Some(Slot { index, chain, job });
     }
 
@@ -308,14 +294,14 @@ impl<'c, const N: usize> Lanes<'c, N> {
             let report = SolveReport {
                 iterations: self.iterations[lane] as u32,
                 initial_error: self.initial_error[lane],
-                error: self.best_error[lane],
+                error: self.control.best_error[lane],
                 stop: if ended.converged.test(lane) {
                     StopReason::Converged
                 } else {
                     budget_stop(
                         self.iterations[lane] as u32,
                         self.initial_error[lane],
-                        self.best_error[lane],
+                        self.control.best_error[lane],
                         self.noise[lane],
                     )
                 },
@@ -325,8 +311,9 @@ impl<'c, const N: usize> Lanes<'c, N> {
         }
     }
 
-    /// One pass of the solve loop over the lanes (see `run` in `solver`): evaluate, test, and
-    /// step the lanes still going. Returns the lanes that ended.
+    /// One pass of the solve loop over the lanes (as `run` in `solve_loop`, through the same
+    /// [`Control`]): evaluate, test, and step the lanes still going. Returns the lanes that
+    /// ended.
     #[inline]
     fn iterate(&mut self) -> Ended {
         let active = self.active;
@@ -340,45 +327,28 @@ impl<'c, const N: usize> Lanes<'c, N> {
         self.initial_error = Vec4::select(self.fresh, error, self.initial_error);
         self.fresh = BVec4A::FALSE;
 
-        let improved = progressed(error, self.best_error);
-        let better = active & error.cmplt(self.best_error);
-        self.best_error = Vec4::select(better, error, self.best_error);
+        let converged = active & error.cmple(Vec4::splat(self.tolerance));
+        let record = self.control.record(error, converged, active);
         for (best, angle) in self.best_angles.iter_mut().zip(&self.angles) {
-            *best = Vec4::select(better, *angle, *best);
+            *best = Vec4::select(record.kept, *angle, *best);
         }
         for (best, effector) in self.best_effector.iter_mut().zip(&plane.effector) {
-            *best = Vec4::select(better, *effector, *best);
+            *best = Vec4::select(record.kept, *effector, *best);
         }
-        let converged = active & error.cmple(Vec4::splat(self.tolerance));
         let budget = active & !converged & self.iterations.cmpge(Vec4::splat(self.max_iterations));
         let mut going = active & !(converged | budget);
         self.iterations += Vec4::select(going, Vec4::ONE, Vec4::ZERO);
 
         // The linearisation overshot: back to the best pose, half the step.
-        let overshoot = going & overshot(error, self.previous_error, self.noise);
-        self.step_scale = Vec4::select(overshoot, shortened(self.step_scale), self.step_scale);
+        let overshoot = self.control.search(error, &record, going, self.noise);
         for (angle, best) in self.angles.iter_mut().zip(&self.best_angles) {
             *angle = Vec4::select(overshoot, *best, *angle);
         }
-        self.previous_error = Vec4::select(overshoot, self.best_error, self.previous_error);
         let accepted = going & !overshoot;
-        let fresh_step = accepted & !self.retrying;
-        self.step_scale = Vec4::select(fresh_step, lengthened(self.step_scale), self.step_scale);
-        self.slow = Vec4::select(
-            fresh_step,
-            Vec4::select(improved, Vec4::ZERO, self.slow + 1.0),
-            self.slow,
-        );
-        self.retrying = overshoot | (self.retrying & !accepted);
-        self.previous_error = Vec4::select(accepted, error, self.previous_error);
 
         // Two slow iterations: lower the damping; past its floor the solve needs column
         // scaling or a nudge, which it gets alone.
-        let stalled = accepted & self.slow.cmpge(Vec4::splat(STALL_ITERATIONS as f32));
-        self.slow = Vec4::select(stalled, Vec4::ZERO, self.slow);
-        let damp = stalled & self.lambda.cmpgt(self.min_lambda);
-        self.lambda = Vec4::select(damp, decayed(self.lambda, self.min_lambda), self.lambda);
-        let alone = stalled & !damp;
+        let alone = self.control.stall(accepted, BVec4A::TRUE, self.min_lambda);
         going &= !alone;
         self.active = going;
         let stepping = accepted & !alone;
@@ -453,7 +423,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
                 }
                 let (along, across, r) = (along[lane], across[lane], r[lane]);
                 let distance = (along * along + across * across).sqrt();
-                let near = AXIS_CLEARANCE * self.lambda[lane];
+                let near = AXIS_CLEARANCE * self.control.lambda[lane];
                 if distance <= near || r.abs() <= near {
                     continue;
                 }
@@ -486,7 +456,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
         }
         let tt = r * r;
         let trace = a + d + tt;
-        let lambda2 = (self.lambda * self.lambda).max(DAMPING_FLOOR * trace / 3.0);
+        let lambda2 = (self.control.lambda * self.control.lambda).max(DAMPING_FLOOR * trace / 3.0);
         let mut minors = Vec4::ZERO;
         for i in 0..N - 1 {
             for j in i + 1..N - 1 {
@@ -516,8 +486,8 @@ impl<'c, const N: usize> Lanes<'c, N> {
         let largest = delta.iter().fold(Vec4::ZERO, |m, d| m.max(d.abs()));
         let scale = Vec4::select(
             largest.cmpgt(Vec4::splat(max)),
-            self.step_scale * max / largest,
-            self.step_scale,
+            self.control.step_scale * max / largest,
+            self.control.step_scale,
         );
         let moving = stepping & sound;
         for (angle, d) in self.angles.iter_mut().zip(delta) {

@@ -154,8 +154,14 @@ fn general_step(
     if !progress.scaled && progress.free_chain {
         // Nothing to hold, weigh or rescale: the step on the columns as they are.
         let delta = &mut work.delta[..n];
-        method_step(settings, &work.columns[..n], e, progress.lambda, delta);
-        let scale = step_scale(delta, progress.step_scale, settings.max_angle_step);
+        method_step(
+            settings,
+            &work.columns[..n],
+            e,
+            progress.control.lambda,
+            delta,
+        );
+        let scale = step_scale(delta, progress.control.step_scale, settings.max_angle_step);
         for (joint, d) in chain.joints.iter_mut().zip(delta.iter()) {
             joint.angle = joint.admissible_angle(joint.angle + d * scale);
         }
@@ -185,9 +191,15 @@ fn general_step(
         for (((out, c), s), h) in effective.iter_mut().zip(columns).zip(&*scales).zip(&*held) {
             *out = if *h { Vec3::ZERO } else { *c * *s };
         }
-        method_step(settings, effective, remaining, progress.lambda, delta);
+        method_step(
+            settings,
+            effective,
+            remaining,
+            progress.control.lambda,
+            delta,
+        );
         delta.iter_mut().zip(&*scales).for_each(|(d, s)| *d *= s);
-        let scale = step_scale(delta, progress.step_scale, settings.max_angle_step);
+        let scale = step_scale(delta, progress.control.step_scale, settings.max_angle_step);
         let mut crossed = false;
         for (((joint, d), h), c) in chain
             .joints
@@ -229,7 +241,7 @@ fn general_step(
             // help by moving in: the error left points inward for it. Then it takes its own
             // one-joint damped step inward (otherwise the solve could settle where the held
             // joint should have moved, short of a constrained minimum).
-            let lambda2 = progress.lambda * progress.lambda;
+            let lambda2 = progress.control.lambda * progress.control.lambda;
             for ((joint, h), c) in chain.joints.iter_mut().zip(&*held).zip(columns) {
                 let Some(limits) = joint.limits else { continue };
                 if !*h || joint.weight == 0.0 {
@@ -237,7 +249,7 @@ fn general_step(
                 }
                 let d = c.dot(residual) / (c.length_squared() + lambda2).max(f32::MIN_POSITIVE);
                 let d = d.clamp(-settings.max_angle_step, settings.max_angle_step)
-                    * progress.step_scale;
+                    * progress.control.step_scale;
                 let inward = (joint.angle >= limits.max && d < 0.0)
                     || (joint.angle <= limits.min && d > 0.0);
                 if inward && d.is_finite() {

@@ -1,9 +1,13 @@
 //! The solve loop's rules, written once for one solve (`f32`) and for four side by side (`Vec4`,
 //! the SIMD lanes): what counts as progress, as an overshoot, how the line search and the
-//! damping move.
+//! damping move, and the [`Control`] state they move. The loop in
+//! [`solve_loop`](super::solve_loop) and the lanes in [`batch`](super::batch) both run their
+//! iterations through [`Control`], so a lane decides exactly as its single solve would.
 
 /// An iteration "makes progress" when it removes at least this fraction of the error.
 const PROGRESS: f32 = 0.3;
+/// Iterations of too little progress before the solver reacts (lower `λ`, or another remedy).
+const STALL_ITERATIONS: u32 = 2;
 /// What a stalled damped solve multiplies its `λ` by.
 const DAMPING_DECAY: f32 = 0.1;
 /// What the line search multiplies the step by after an overshoot (and divides it by, up to a
@@ -23,18 +27,28 @@ pub(crate) trait LaneMath:
     + core::ops::Mul<f32, Output = Self>
     + core::ops::Div<f32, Output = Self>
 {
-    /// The outcome of a comparison: one `bool`, or one per lane.
-    type Mask;
+    /// The outcome of a comparison: one `bool`, or one per lane (`Default` is all false).
+    type Mask: Copy
+        + Default
+        + core::ops::BitAnd<Output = Self::Mask>
+        + core::ops::BitOr<Output = Self::Mask>
+        + core::ops::Not<Output = Self::Mask>;
     /// `self < other`.
     fn lt(self, other: Self) -> Self::Mask;
     /// `self > other`.
     fn gt(self, other: Self) -> Self::Mask;
+    /// `self >= other`.
+    fn ge(self, other: Self) -> Self::Mask;
     /// The smaller of the two.
     fn min(self, other: Self) -> Self;
     /// The larger of the two.
     fn max(self, other: Self) -> Self;
     /// `value` in every lane.
     fn splat(value: f32) -> Self;
+    /// `if mask { a } else { b }`, lane by lane.
+    fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+    /// Whether the mask holds in any lane (the rules skip work no lane needs).
+    fn any(mask: Self::Mask) -> bool;
 }
 
 impl LaneMath for f32 {
@@ -48,6 +62,10 @@ impl LaneMath for f32 {
         self > other
     }
     #[inline(always)]
+    fn ge(self, other: Self) -> bool {
+        self >= other
+    }
+    #[inline(always)]
     fn min(self, other: Self) -> Self {
         f32::min(self, other)
     }
@@ -58,6 +76,14 @@ impl LaneMath for f32 {
     #[inline(always)]
     fn splat(value: f32) -> Self {
         value
+    }
+    #[inline(always)]
+    fn select(mask: bool, a: Self, b: Self) -> Self {
+        if mask { a } else { b }
+    }
+    #[inline(always)]
+    fn any(mask: bool) -> bool {
+        mask
     }
 }
 
@@ -72,6 +98,10 @@ impl LaneMath for glam::Vec4 {
         self.cmpgt(other)
     }
     #[inline(always)]
+    fn ge(self, other: Self) -> glam::BVec4A {
+        self.cmpge(other)
+    }
+    #[inline(always)]
     fn min(self, other: Self) -> Self {
         glam::Vec4::min(self, other)
     }
@@ -82,6 +112,14 @@ impl LaneMath for glam::Vec4 {
     #[inline(always)]
     fn splat(value: f32) -> Self {
         glam::Vec4::splat(value)
+    }
+    #[inline(always)]
+    fn select(mask: glam::BVec4A, a: Self, b: Self) -> Self {
+        glam::Vec4::select(mask, a, b)
+    }
+    #[inline(always)]
+    fn any(mask: glam::BVec4A) -> bool {
+        mask.any()
     }
 }
 
@@ -119,4 +157,128 @@ pub(crate) fn lengthened<L: LaneMath>(step_scale: L) -> L {
 #[inline(always)]
 pub(crate) fn decayed<L: LaneMath>(lambda: L, min: L) -> L {
     (lambda * DAMPING_DECAY).max(min)
+}
+
+/// The state the loop's control moves from iteration to iteration, for one solve or one per
+/// lane: the error to beat, the line search, the damping schedule.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Control<L: LaneMath> {
+    /// The smallest error seen since the start or the last nudge.
+    pub(crate) best_error: L,
+    /// The error of the last pose accepted (the line search's reference).
+    pub(crate) previous_error: L,
+    /// The damping `λ` of the next step.
+    pub(crate) lambda: L,
+    /// The line search's fraction of a full step.
+    pub(crate) step_scale: L,
+    /// Accepted iterations in a row that made too little progress (a count, held as `L`).
+    slow: L,
+    /// The last iteration was undone; this one starts again from the best pose.
+    retrying: L::Mask,
+}
+
+/// What one evaluation of a pose means to the control (see [`Control::record`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Record<M> {
+    /// The pose is the new best: the solve keeps it.
+    pub(crate) kept: M,
+    /// It removed at least [`PROGRESS`] of the best error.
+    pub(crate) progressed: M,
+}
+
+impl<L: LaneMath> Control<L> {
+    /// A solve's start: nothing seen, a full step, damping `lambda`.
+    #[inline(always)]
+    pub(crate) fn new(lambda: L) -> Self {
+        Self {
+            best_error: L::splat(f32::INFINITY),
+            previous_error: L::splat(f32::INFINITY),
+            lambda,
+            step_scale: L::splat(1.0),
+            slow: L::splat(0.0),
+            retrying: L::Mask::default(),
+        }
+    }
+
+    /// Takes in the error of the pose just evaluated, for the solves in `active`: a pose that
+    /// beats the best one, or that `arrived` (met a stop test), is kept.
+    #[inline(always)]
+    pub(crate) fn record(
+        &mut self,
+        error: L,
+        arrived: L::Mask,
+        active: L::Mask,
+    ) -> Record<L::Mask> {
+        let progressed = progressed(error, self.best_error);
+        let kept = active & (error.lt(self.best_error) | arrived);
+        self.best_error = L::select(kept, error, self.best_error);
+        Record { kept, progressed }
+    }
+
+    /// The backtracking line search, for the solves in `going` (not stopped): an error grown
+    /// past rounding since the last accepted pose is an overshoot (the solve goes back to its
+    /// best pose and halves the step; returned), any other pose is accepted (and, unless it is
+    /// the retry after an overshoot, lets the next step be longer and counts toward a stall
+    /// when it made too little progress).
+    #[inline(always)]
+    pub(crate) fn search(
+        &mut self,
+        error: L,
+        record: &Record<L::Mask>,
+        going: L::Mask,
+        noise: L,
+    ) -> L::Mask {
+        let overshoot = going & overshot(error, self.previous_error, noise);
+        if L::any(overshoot) {
+            self.step_scale = L::select(overshoot, shortened(self.step_scale), self.step_scale);
+            self.previous_error = L::select(overshoot, self.best_error, self.previous_error);
+        }
+        let accepted = going & !overshoot;
+        let fresh = accepted & !self.retrying;
+        if L::any(fresh) {
+            self.step_scale = L::select(fresh, lengthened(self.step_scale), self.step_scale);
+            let slow = L::select(record.progressed, L::splat(0.0), self.slow + L::splat(1.0));
+            self.slow = L::select(fresh, slow, self.slow);
+        }
+        self.retrying = overshoot | (self.retrying & !accepted);
+        self.previous_error = L::select(accepted, error, self.previous_error);
+        overshoot
+    }
+
+    /// The stall test, for the solves in `accepted`: after [`STALL_ITERATIONS`] slow ones, a
+    /// solve that is `damped` with `λ` above `min_lambda` lowers it. Returns the stalled solves
+    /// that did not lower `λ`: they need another remedy.
+    #[inline(always)]
+    pub(crate) fn stall(&mut self, accepted: L::Mask, damped: L::Mask, min_lambda: L) -> L::Mask {
+        let stalled = accepted & self.slow.ge(L::splat(STALL_ITERATIONS as f32));
+        if !L::any(stalled) {
+            return stalled;
+        }
+        self.slow = L::select(stalled, L::splat(0.0), self.slow);
+        let lowered = stalled & damped & self.lambda.gt(min_lambda);
+        self.lambda = L::select(lowered, decayed(self.lambda, min_lambda), self.lambda);
+        stalled & !lowered
+    }
+
+    /// A fresh start from a nudged pose: damping `lambda`, a full step, nothing seen.
+    #[inline(always)]
+    pub(crate) fn restart(&mut self, lambda: L) {
+        self.lambda = lambda;
+        self.step_scale = L::splat(1.0);
+        self.previous_error = L::splat(f32::INFINITY);
+        self.best_error = L::splat(f32::INFINITY);
+    }
+}
+
+impl Control<glam::Vec4> {
+    /// A new solve in lane `lane`: nothing seen, a full step, damping `lambda`.
+    #[inline(always)]
+    pub(crate) fn start(&mut self, lane: usize, lambda: f32) {
+        self.best_error[lane] = f32::INFINITY;
+        self.previous_error[lane] = f32::INFINITY;
+        self.lambda[lane] = lambda;
+        self.step_scale[lane] = 1.0;
+        self.slow[lane] = 0.0;
+        self.retrying.set(lane, false);
+    }
 }

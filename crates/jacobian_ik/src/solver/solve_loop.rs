@@ -5,12 +5,10 @@
 use glam::Vec3;
 
 use super::report::StopReason;
-use super::rules::{decayed, improves, lengthened, overshot, progressed, shortened};
+use super::rules::{Control, improves};
 use super::settings::SolverSettings;
 use crate::wrap_angle;
 
-/// Iterations of too little progress before the solver reacts (lower `λ`, or nudge the pose).
-pub(crate) const STALL_ITERATIONS: u32 = 2;
 /// Iterations without any improvement of the best error after which, with every other remedy
 /// tried, the pose is nudged even if the gradient is not quite zero (a near-saddle).
 pub(crate) const STAGNANT_ITERATIONS: u32 = 6;
@@ -24,19 +22,14 @@ pub(crate) const MAX_NUDGES: u32 = 8;
 /// Largest nudge per joint, radians.
 const NUDGE: f32 = 0.3;
 
-/// Where the solve loop stands: the error it must beat and how it adapts.
+/// Where the solve loop stands: the [`Control`] every solve shares with the SIMD lanes (the
+/// error to beat, the line search, the damping), and the remedies only a single solve has.
 pub(crate) struct Progress {
-    pub(crate) best_error: f32,
-    pub(crate) previous_error: f32,
-    pub(crate) lambda: f32,
-    pub(crate) step_scale: f32,
+    pub(crate) control: Control<f32>,
     /// Solve in column-normalized joint coordinates (each column scaled to unit length).
     pub(crate) scaled: bool,
-    slow: u32,
     /// Iterations since the best error last improved at all.
     stagnant: u32,
-    /// The last iteration was undone; this one starts again from the best pose.
-    retrying: bool,
     nudges: u32,
     seed: u32,
     /// No joint has limits or a weight other than 1: every step is the method's step as it is.
@@ -47,14 +40,9 @@ impl Progress {
     /// A solve's start: damping `λ`, a full step, no remedies tried yet.
     pub(crate) fn new(lambda: f32, free_chain: bool) -> Self {
         Self {
-            best_error: f32::INFINITY,
-            previous_error: f32::INFINITY,
-            lambda,
-            step_scale: 1.0,
+            control: Control::new(lambda),
             scaled: false,
-            slow: 0,
             stagnant: 0,
-            retrying: false,
             nudges: 0,
             seed: 0x9E37_79B9,
             free_chain,
@@ -207,57 +195,38 @@ pub(crate) fn run<O: Objective>(
         if initial.is_none() {
             initial = Some(sample);
         }
-        let improved = progressed(error, progress.best_error);
-        if improves(error, progress.best_error, noise) {
+        if improves(error, progress.control.best_error, noise) {
             progress.stagnant = 0;
         } else {
             progress.stagnant += 1;
         }
-        let kept = error < progress.best_error;
-        if kept {
-            progress.best_error = error;
+        let arrived = sample.arrived.is_some();
+        let record = progress.control.record(error, arrived, true);
+        if record.kept {
             best = Some(sample);
             objective.keep_best();
         }
         // Out of reach, the best any pose can do is `|t − base| − reach` from the target;
         // within tolerance of that is as close as such a target gets (waiting for the goal
         // itself would spend every iteration creeping along the singular, fully stretched
-        // pose).
+        // pose). The pose that met the stop test is the one to leave, even where another has
+        // as small an error (out of reach, the pose nearest the goal need not be the one at
+        // the reach sphere's closest point; a skeleton's weighted error can tie or beat a pose
+        // that misses one goal): `record` keeps it.
         if let Some(stop) = sample.arrived {
-            if !kept {
-                // The pose that met the stop test is the one to leave, even where another has
-                // as small an error (out of reach, the pose nearest the goal need not be the
-                // one at the reach sphere's closest point; a skeleton's weighted error can tie
-                // or beat a pose that misses one goal).
-                progress.best_error = error;
-                best = Some(sample);
-                objective.keep_best();
-            }
             break stop;
         }
         if iterations >= settings.max_iterations {
             let start = initial.map_or(f32::NAN, |s| s.error);
-            break budget_stop(iterations, start, progress.best_error, noise);
+            break budget_stop(iterations, start, progress.control.best_error, noise);
         }
         iterations += 1;
-        if overshot(error, progress.previous_error, noise) {
+        if progress.control.search(error, &record, true, noise) {
             // The linearisation overshot: undo, and retry a shorter step from the best pose
             // (a backtracking line search).
-            progress.step_scale = shortened(progress.step_scale);
             objective.restore_best();
-            progress.previous_error = progress.best_error;
-            progress.retrying = true;
             continue;
         }
-        if progress.retrying {
-            // Back at the best pose after an overshoot: not a sign of a stall.
-            progress.retrying = false;
-        } else {
-            // The last step was accepted: let the next one be longer again.
-            progress.step_scale = lengthened(progress.step_scale);
-            progress.slow = if improved { 0 } else { progress.slow + 1 };
-        }
-        progress.previous_error = error;
 
         objective.jacobian(&sample);
         // A stationary pose out of reach is the closest, the farthest (the chain stretched
@@ -265,20 +234,19 @@ pub(crate) fn run<O: Objective>(
         // them apart, a nudge can. The pose is the closest once a nudge from it finds nothing
         // better.
         if objective.stationary_out_of_reach(&sample, tolerance) {
-            if probed.is_finite() && !improves(progress.best_error, probed, noise) {
+            if probed.is_finite() && !improves(progress.control.best_error, probed, noise) {
                 break StopReason::Unreachable;
             }
-            probed = progress.best_error;
+            probed = progress.control.best_error;
             if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
                 break objective.out_of_nudges();
             }
             continue;
         }
-        if progress.slow >= STALL_ITERATIONS {
-            progress.slow = 0;
-            if settings.method.is_damped() && progress.lambda > limits.min_lambda {
-                progress.lambda = decayed(progress.lambda, limits.min_lambda);
-            } else if !progress.scaled && objective.can_scale_columns() {
+        let damped = settings.method.is_damped();
+        let remedy = progress.control.stall(true, damped, limits.min_lambda);
+        if remedy {
+            if !progress.scaled && objective.can_scale_columns() {
                 progress.scaled = true;
             } else if objective.stuck(&sample) || progress.stagnant >= STAGNANT_ITERATIONS {
                 if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
@@ -352,11 +320,8 @@ fn nudge_out<O: Objective>(
         *stashed = Some(b);
     }
     objective.nudge(&mut progress.seed);
-    progress.lambda = settings.damping;
+    progress.control.restart(settings.damping);
     progress.scaled = false;
-    progress.step_scale = 1.0;
-    progress.previous_error = f32::INFINITY;
-    progress.best_error = f32::INFINITY;
     true
 }
 

@@ -260,7 +260,7 @@ impl<const N: usize> Planar<N> {
                 &dr[..N - 1],
                 &ds[..N - 1],
                 e,
-                progress.lambda,
+                progress.control.lambda,
                 &mut delta,
             );
             for (d, s) in delta.iter_mut().zip(scales) {
@@ -274,11 +274,11 @@ impl<const N: usize> Planar<N> {
                 dr,
                 ds,
                 e,
-                progress.lambda,
+                progress.control.lambda,
                 &mut delta,
             );
         }
-        let scale = step_scale(&delta, progress.step_scale, settings.max_angle_step);
+        let scale = step_scale(&delta, progress.control.step_scale, settings.max_angle_step);
         for (angle, d) in self.angles.iter_mut().zip(delta) {
             *angle = wrap_angle(*angle + d * scale);
         }
@@ -368,7 +368,7 @@ impl<const N: usize> Kernel for Planar<N> {
         // the arm over it, not by spinning the base round (and the effector's side of the axis
         // is not well defined there).
         let distance = (along * along + across * across).sqrt();
-        let near = AXIS_CLEARANCE * progress.lambda;
+        let near = AXIS_CLEARANCE * progress.control.lambda;
         if distance <= near || self.plane.r.abs() <= near {
             return false;
         }
