@@ -53,6 +53,7 @@ fn arm_rig(settings: IkSettings) -> IkRig {
         ],
         effector: "tip".into(),
         settings,
+        layer: None,
     }
 }
 

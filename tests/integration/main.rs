@@ -1,8 +1,10 @@
 //! Integration tests of the `bevy_jacobian_ik` plugin, one binary with one module per concern.
-//! Most run headless on `MinimalPlugins`, `TransformPlugin` and manual time; `skinning` loads the
-//! arm model with Bevy's asset and glTF plugins (no renderer), and `render` draws it on a real
-//! Vulkan adapter (Mesa's software one in CI).
+//! Most run headless on `MinimalPlugins`, `TransformPlugin` and manual time; `animation` adds
+//! Bevy's animation and asset plugins, `skinning` loads the arm model with Bevy's asset and glTF
+//! plugins (no renderer), and `render` draws it on a real Vulkan adapter (Mesa's software one in
+//! CI).
 
+mod animation;
 mod bad_input;
 mod common;
 mod fixed_schedule;

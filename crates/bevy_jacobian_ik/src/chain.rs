@@ -163,6 +163,22 @@ impl IkChain {
         self.parent_to_world
             .transform_point3(self.chain.effector_position())
     }
+
+    /// The effector's world position with every joint turned by `weight` of its angle: the
+    /// pose drawn for a chain layered at that blend weight (see [`JointLayer`](crate::JointLayer)).
+    #[must_use]
+    pub fn blended_effector_world(&self, weight: f32) -> Vec3 {
+        let mut frame = self.chain.root;
+        for joint in &self.chain.joints {
+            let turned = jacobian_ik::Joint {
+                angle: joint.angle * weight,
+                ..*joint
+            };
+            frame = frame.mul_frame(&turned.local_frame());
+        }
+        self.parent_to_world
+            .transform_point3(frame.transform_point(self.chain.effector))
+    }
 }
 
 /// Why a chain could not be solved this step.

@@ -36,7 +36,7 @@ use jacobian_ik::{Method, SolverSettings, StopReason};
 /// ```
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq, Deref, DerefMut)]
 #[reflect(Component, Default, Debug, PartialEq)]
-#[require(Transform, JointPose)]
+#[require(Transform, JointPose, JointLayer)]
 #[component(on_add = capture_rest_pose)]
 pub struct Joint(pub jacobian_ik::Joint);
 
@@ -106,6 +106,9 @@ fn capture_rest_pose(mut world: DeferredWorld, context: HookContext) {
             current: rotation,
         };
     }
+    if let Some(mut layer) = world.get_mut::<JointLayer>(context.entity) {
+        layer.base = rotation;
+    }
 }
 
 /// The joint's rotation after the last two solver steps, which rendering interpolates between.
@@ -125,6 +128,160 @@ impl Default for JointPose {
         Self {
             previous: Quat::IDENTITY,
             current: Quat::IDENTITY,
+        }
+    }
+}
+
+/// A joint's part in a chain layered over an animation ([`IkLayer`]); on every [`Joint`], kept
+/// by the plugin.
+///
+/// While its chain has an [`IkLayer`], the joint's rotation each frame is
+/// `base * Quat::from_axis_angle(axis, weight * angle)`: the IK's turn, scaled by the blend
+/// weight, on top of the rotation the animation gave the bone this frame (which replaces the
+/// joint's [`rest`](jacobian_ik::Joint::rest)). For a hinge that is the slerp from the animated
+/// rotation to the fully solved one by `weight`.
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
+pub struct JointLayer {
+    /// The rotation under the IK's turn: what the animation (or anything other than the plugin)
+    /// last wrote into the bone's `Transform`. A bone nothing else writes keeps the base it had.
+    pub base: Quat,
+    /// How much of the IK's turn is drawn, from the chain's [`IkLayer::weight`] (`0` while the
+    /// chain has no target or is disabled: the animation alone).
+    pub weight: f32,
+    /// Whether the joint is on a layered chain (then the plugin writes its rotation every frame,
+    /// after the animation, and the fixed schedule and interpolation leave it alone).
+    pub active: bool,
+}
+
+impl Default for JointLayer {
+    fn default() -> Self {
+        Self {
+            base: Quat::IDENTITY,
+            weight: 0.0,
+            active: false,
+        }
+    }
+}
+
+impl JointLayer {
+    /// The rotation drawn for `joint` while layered (see the type's docs); the base itself,
+    /// to the bit, at weight 0.
+    #[must_use]
+    pub fn rotation(&self, joint: &Joint) -> Quat {
+        if self.weight == 0.0 {
+            return self.base;
+        }
+        let angle = if self.weight == 1.0 {
+            joint.angle
+        } else {
+            joint.angle * self.weight
+        };
+        jacobian_ik::Joint {
+            rest: self.base,
+            angle,
+            ..joint.0
+        }
+        .local_rotation()
+    }
+}
+
+/// Layers a chain's IK over whatever else poses its bones (Bevy's `AnimationPlayer`, a
+/// procedural system): put it on the [`IkEffector`].
+///
+/// Such a chain is solved once per rendered frame, in `PostUpdate` after Bevy's animation
+/// ([`AnimationSystems`](bevy::app::AnimationSystems)) and before transform propagation,
+/// instead of in the plugin's fixed schedule. Each joint's base is the rotation the animation
+/// gave its bone that frame (see [`JointLayer`]); the IK's turn goes on top, warm-started from
+/// the last frame's, and is written every frame, so no frame shows the animation alone and
+/// nothing drifts. The world above the chain and the target are read after the animation too,
+/// so the [`IkReport`] measures the pose that is drawn that frame.
+///
+/// [`weight`](Self::weight) blends the IK in: `0` draws the animated pose exactly (bit for bit),
+/// `1` the solved pose, anything between the slerp of each joint from one to the other (the
+/// report then measures the blended pose, while its status is the solve's). A chain without a
+/// target, or disabled, draws the animation. [`fade_to`](Self::fade_to) moves the weight over
+/// time; removing the component hands the bones back to the fixed-schedule solve.
+///
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_jacobian_ik::prelude::*;
+///
+/// let mut layer = IkLayer::default();
+/// assert_eq!(layer.weight, 1.0);
+/// layer.fade_to(0.0, 0.5); // out over half a second
+/// ```
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
+#[require(IkEffector)]
+pub struct IkLayer {
+    /// How much of the IK is drawn over the animation, in `[0, 1]` (clamped when applied).
+    pub weight: f32,
+    /// A fade in progress: the weight moves toward it every frame.
+    pub fade: Option<IkFade>,
+}
+
+/// A change of [`IkLayer::weight`] over time.
+#[derive(Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Debug, PartialEq)]
+pub struct IkFade {
+    /// The weight the fade ends at.
+    pub to: f32,
+    /// How fast the weight moves toward it, per second (of `Time<Virtual>`).
+    pub per_second: f32,
+}
+
+impl Default for IkLayer {
+    /// Full IK over the animation.
+    fn default() -> Self {
+        Self::new(1.0)
+    }
+}
+
+impl IkLayer {
+    /// A layer drawing `weight` of the IK over the animation.
+    #[must_use]
+    pub fn new(weight: f32) -> Self {
+        Self { weight, fade: None }
+    }
+
+    /// Moves the weight to `weight` linearly over `seconds` (at once when `seconds` is not
+    /// positive).
+    pub fn fade_to(&mut self, weight: f32, seconds: f32) {
+        let weight = weight.clamp(0.0, 1.0);
+        if seconds > 0.0 && seconds.is_finite() {
+            let per_second = (weight - self.weight).abs() / seconds;
+            self.fade = Some(IkFade {
+                to: weight,
+                per_second,
+            });
+        } else {
+            self.weight = weight;
+            self.fade = None;
+        }
+    }
+
+    /// Advances a fade by `seconds`.
+    pub fn advance(&mut self, seconds: f32) {
+        let Some(fade) = self.fade else {
+            return;
+        };
+        let step = fade.per_second * seconds;
+        if !(step.is_finite()) || (fade.to - self.weight).abs() <= step {
+            self.weight = fade.to;
+            self.fade = None;
+        } else {
+            self.weight += step.copysign(fade.to - self.weight);
+        }
+    }
+
+    /// The weight as drawn: clamped to `[0, 1]`, `0` when not finite.
+    #[must_use]
+    pub fn drawn_weight(&self) -> f32 {
+        if self.weight.is_finite() {
+            self.weight.clamp(0.0, 1.0)
+        } else {
+            0.0
         }
     }
 }

@@ -7,12 +7,13 @@ use bevy::tasks::{ComputeTaskPool, ParallelSliceMut};
 use jacobian_ik::{Goal, Skeleton, SkeletonSolver, StopReason};
 
 use crate::chain::{ChainProblem, ChainState};
-use crate::systems::{warn_once, world_error};
+use crate::systems::{Pass, warn_once, world_error};
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus};
 
-/// The groups of this step and the scratch that finds them, kept to reuse their buffers.
-#[derive(Resource, Default)]
-pub(crate) struct IkGroups {
+/// The groups of this step and the scratch that finds them, kept to reuse their buffers; one
+/// per [`Pass`] (a group is made of the chains of one pass).
+#[derive(Resource)]
+pub(crate) struct IkGroups<P: Pass> {
     groups: Vec<Group>,
     /// Union-find over the chains with targets: each one's representative.
     leaders: Vec<usize>,
@@ -20,6 +21,20 @@ pub(crate) struct IkGroups {
     owner: EntityHashMap<usize>,
     /// Per set leader, the index of its group this step.
     slots: Vec<usize>,
+    pass: core::marker::PhantomData<P>,
+}
+
+impl<P: Pass> Default for IkGroups<P> {
+    fn default() -> Self {
+        Self {
+            groups: Vec::new(),
+            leaders: Vec::new(),
+            members: Vec::new(),
+            owner: EntityHashMap::default(),
+            slots: Vec::new(),
+            pass: core::marker::PhantomData,
+        }
+    }
 }
 
 #[derive(Default)]
@@ -50,7 +65,7 @@ fn find(leaders: &mut [usize], mut i: usize) -> usize {
 }
 
 /// The effectors' chains as grouping reads them.
-type Members<'w, 's> = Query<
+type Members<'w, 's, F> = Query<
     'w,
     's,
     (
@@ -59,16 +74,21 @@ type Members<'w, 's> = Query<
         &'static mut IkChain,
         &'static ChainState,
     ),
+    F,
 >;
 
 /// Finds the chains to solve together and builds each group's skeleton and goals.
-pub(crate) fn group_chains(mut chains: Members, mut groups: ResMut<IkGroups>) {
+pub(crate) fn group_chains<P: Pass>(
+    mut chains: Members<P::Effectors>,
+    mut groups: ResMut<IkGroups<P>>,
+) {
     let IkGroups {
         groups,
         leaders,
         members,
         owner,
         slots,
+        ..
     } = &mut *groups;
     members.clear();
     owner.clear();
@@ -134,7 +154,7 @@ pub(crate) fn group_chains(mut chains: Members, mut groups: ResMut<IkGroups>) {
 
 impl Group {
     /// The skeleton and goals from the member chains (each already rebuilt this step).
-    fn build(&mut self, chains: &mut Members) {
+    fn build<F: bevy::ecs::query::QueryFilter>(&mut self, chains: &mut Members<F>) {
         self.index.clear();
         self.goals.clear();
         let skeleton = &mut self.skeleton;
@@ -194,9 +214,9 @@ impl Group {
 
 /// Solves every group (in parallel: each touches only its own skeleton and solver), then hands
 /// the angles and reports back to its chains.
-pub(crate) fn solve_groups(
-    mut chains: Query<(&IkSettings, &mut IkChain, &mut ChainState, &mut IkReport)>,
-    mut groups: ResMut<IkGroups>,
+pub(crate) fn solve_groups<P: Pass>(
+    mut chains: Query<(&IkSettings, &mut IkChain, &mut ChainState, &mut IkReport), P::Effectors>,
+    mut groups: ResMut<IkGroups<P>>,
 ) {
     let groups = &mut groups.groups;
     for group in groups.iter_mut() {

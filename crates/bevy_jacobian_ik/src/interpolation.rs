@@ -4,7 +4,7 @@
 use bevy::app::RunFixedMainLoopSystems;
 use bevy::prelude::*;
 
-use crate::JointPose;
+use crate::{JointLayer, JointPose};
 
 /// Interpolates rendered joint rotations between the last two solver steps (see
 /// [`IkInterpolation`]); [`IkPlugin`](crate::IkPlugin) adds it.
@@ -50,21 +50,32 @@ fn interpolation_enabled(interpolation: Res<IkInterpolation>) -> bool {
 }
 
 /// Before the fixed steps: put the solved rotation back, so fixed-schedule code sees it.
-fn restore_solved_rotations(mut joints: Query<(&JointPose, &mut Transform)>) {
-    joints.par_iter_mut().for_each(|(pose, mut transform)| {
-        if transform.rotation != pose.current {
-            transform.rotation = pose.current;
-        }
-    });
+/// (Joints layered over an animation are drawn once per frame, not interpolated.)
+fn restore_solved_rotations(mut joints: Query<(&JointPose, &JointLayer, &mut Transform)>) {
+    joints
+        .par_iter_mut()
+        .for_each(|(pose, layer, mut transform)| {
+            if !layer.active && transform.rotation != pose.current {
+                transform.rotation = pose.current;
+            }
+        });
 }
 
 /// After the fixed steps: show the rotation part-way between the last two solver steps.
-fn interpolate_rotations(time: Res<Time<Fixed>>, mut joints: Query<(&JointPose, &mut Transform)>) {
+fn interpolate_rotations(
+    time: Res<Time<Fixed>>,
+    mut joints: Query<(&JointPose, &JointLayer, &mut Transform)>,
+) {
     let t = time.overstep_fraction();
-    joints.par_iter_mut().for_each(|(pose, mut transform)| {
-        let rotation = pose.previous.slerp(pose.current, t);
-        if transform.rotation != rotation {
-            transform.rotation = rotation;
-        }
-    });
+    joints
+        .par_iter_mut()
+        .for_each(|(pose, layer, mut transform)| {
+            if layer.active {
+                return;
+            }
+            let rotation = pose.previous.slerp(pose.current, t);
+            if transform.rotation != rotation {
+                transform.rotation = rotation;
+            }
+        });
 }

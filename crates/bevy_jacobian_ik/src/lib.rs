@@ -7,6 +7,7 @@ mod components;
 mod gizmos;
 mod groups;
 mod interpolation;
+mod layer;
 mod plugin;
 #[cfg(feature = "gltf")]
 mod rig;
@@ -16,7 +17,10 @@ mod structure;
 mod systems;
 
 pub use chain::{ChainProblem, IkChain};
-pub use components::{IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointPose};
+pub use components::{
+    IkEffector, IkFade, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointLayer,
+    JointPose,
+};
 #[cfg(feature = "gizmos")]
 pub use gizmos::{IkGizmoGroup, IkGizmos, IkGizmosPlugin};
 pub use interpolation::{IkInterpolation, IkInterpolationPlugin};
@@ -33,8 +37,9 @@ pub use skinning::{SkinningSummary, skinned_mesh_from_weights};
 /// Everything a game needs: `use bevy_jacobian_ik::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        AngleLimits, IkChain, IkEffector, IkInterpolation, IkPlugin, IkReport, IkSettings,
-        IkStatus, IkSystems, IkTarget, Joint, JointPose, Method, SolverSettings, StopReason,
+        AngleLimits, IkChain, IkEffector, IkInterpolation, IkLayer, IkPlugin, IkReport, IkSettings,
+        IkStatus, IkSystems, IkTarget, Joint, JointLayer, JointPose, Method, SolverSettings,
+        StopReason,
     };
     #[cfg(feature = "gizmos")]
     pub use crate::{IkGizmos, IkGizmosPlugin};

@@ -1,19 +1,22 @@
 //! [`IkPlugin`]: the components' registration, the solver's system sets and systems.
 
+use bevy::app::AnimationSystems;
 use bevy::ecs::intern::Interned;
 use bevy::ecs::schedule::ScheduleLabel;
 use bevy::prelude::*;
 use bevy::transform::TransformSystems;
 use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
 
+use crate::systems::{Fixed, Layered};
 use crate::{
-    IkChain, IkEffector, IkInterpolationPlugin, IkReport, IkSettings, IkStatus, IkTarget, Joint,
-    JointPose, groups, structure, systems,
+    IkChain, IkEffector, IkFade, IkInterpolationPlugin, IkLayer, IkReport, IkSettings, IkStatus,
+    IkTarget, Joint, JointLayer, JointPose, groups, layer, structure, systems,
 };
 
 /// Adds inverse kinematics: every step of its schedule (by default each [`FixedUpdate`]), each
 /// [`IkEffector`] reaches for the [`IkTarget`] that names it, and the chain's [`Joint`]
-/// transforms are written.
+/// transforms are written. Chains layered over an animation ([`IkLayer`]) are solved each frame
+/// instead, in `PostUpdate` after the animation ([`IkSystems::Layered`]).
 ///
 /// # Example
 /// ```
@@ -69,6 +72,11 @@ pub enum IkSystems {
     Writeback,
     /// Empty: a hook for systems that read the solved pose in the same schedule.
     Last,
+    /// The chains layered over an animation ([`IkLayer`]), prepared, solved and written in one
+    /// go each frame: in `PostUpdate`, after [`AnimationSystems`] (and after
+    /// [`Last`](Self::Last) when the plugin's schedule is `PostUpdate` too), before
+    /// [`TransformSystems::Propagate`].
+    Layered,
 }
 
 impl Plugin for IkPlugin {
@@ -86,12 +94,18 @@ impl Plugin for IkPlugin {
             .register_type::<IkStatus>()
             .register_type::<StopReason>()
             .register_type::<IkChain>()
-            .init_resource::<groups::IkGroups>()
+            .register_type::<IkLayer>()
+            .register_type::<IkFade>()
+            .register_type::<JointLayer>()
+            .init_resource::<groups::IkGroups<Fixed>>()
+            .init_resource::<groups::IkGroups<Layered>>()
             // What the systems keep on joints and effectors. Registered here rather than in the
             // components' `require` so that the components do not depend on the systems' files.
             .register_required_components::<Joint, structure::JointSeen>()
             .register_required_components::<IkEffector, IkChain>()
             .add_plugins(structure::build)
+            .add_observer(layer::on_layer_added)
+            .add_observer(layer::on_layer_removed)
             .configure_sets(
                 self.schedule,
                 (
@@ -108,19 +122,49 @@ impl Plugin for IkPlugin {
                 self.schedule,
                 (
                     (
-                        structure::watch_joints,
-                        systems::prepare_chains,
-                        groups::group_chains,
+                        structure::watch_joints::<Fixed>,
+                        systems::prepare_chains::<Fixed>,
+                        groups::group_chains::<Fixed>,
                     )
                         .chain()
                         .in_set(IkSystems::Prepare),
-                    (systems::solve_chains, groups::solve_groups)
+                    (
+                        systems::solve_chains::<Fixed>,
+                        groups::solve_groups::<Fixed>,
+                    )
                         .chain()
                         .in_set(IkSystems::Solve),
-                    (systems::write_joint_angles, systems::apply_joint_rotations)
+                    (
+                        systems::write_joint_angles::<Fixed>,
+                        systems::apply_joint_rotations::<Fixed>,
+                    )
                         .chain()
                         .in_set(IkSystems::Writeback),
                 ),
+            )
+            .configure_sets(
+                PostUpdate,
+                IkSystems::Layered
+                    .after(AnimationSystems)
+                    .after(IkSystems::Last)
+                    .before(TransformSystems::Propagate),
+            )
+            .add_systems(
+                PostUpdate,
+                (
+                    layer::fade_layers,
+                    structure::watch_joints::<Layered>,
+                    systems::prepare_chains::<Layered>,
+                    layer::take_animated_pose,
+                    groups::group_chains::<Layered>,
+                    systems::solve_chains::<Layered>,
+                    groups::solve_groups::<Layered>,
+                    systems::write_joint_angles::<Layered>,
+                    layer::draw_layers,
+                    systems::apply_joint_rotations::<Layered>,
+                )
+                    .chain()
+                    .in_set(IkSystems::Layered),
             );
         if !app.is_plugin_added::<IkInterpolationPlugin>() {
             app.add_plugins(IkInterpolationPlugin);

@@ -6,7 +6,7 @@ use bevy::mesh::skinning::SkinnedMesh;
 use bevy::prelude::*;
 use bevy::world_serialization::{WorldAssetRoot, WorldInstanceReady};
 
-use crate::{AngleLimits, IkEffector, IkSettings, Joint};
+use crate::{AngleLimits, IkEffector, IkLayer, IkSettings, Joint};
 
 /// One bone of an [`IkRig`]: the name of its node in the model, and how it turns.
 #[derive(Reflect, Debug, Clone, PartialEq)]
@@ -93,6 +93,9 @@ pub struct IkRig {
     pub effector: String,
     /// Solver settings for the chain.
     pub settings: IkSettings,
+    /// Layer the chain over the model's animation, with this [`IkLayer`] (see there): the
+    /// effector gets it when the rig binds.
+    pub layer: Option<IkLayer>,
 }
 
 impl IkRig {
@@ -103,7 +106,16 @@ impl IkRig {
             joints: joints.into_iter().collect(),
             effector: effector.into(),
             settings: IkSettings::default(),
+            layer: None,
         }
+    }
+
+    /// This rig layered over the model's animation at blend weight `weight` (an animated
+    /// character: see [`IkLayer`]).
+    #[must_use]
+    pub fn over_animation(mut self, weight: f32) -> Self {
+        self.layer = Some(IkLayer::new(weight));
+        self
     }
 }
 
@@ -334,6 +346,9 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
             IkEffector::default().with_max_joints(joints.len() as u32),
             rig.settings,
         ));
+        if let Some(layer) = rig.layer {
+            commands.entity(effector).insert(layer);
+        }
         *status = IkRigStatus::Bound { joints, effector };
     }
 }

@@ -26,7 +26,8 @@ use bevy::ecs::change_detection::Tick;
 use bevy::ecs::system::SystemChangeTick;
 use bevy::prelude::*;
 
-use crate::{IkEffector, IkTarget, Joint};
+use crate::systems::Pass;
+use crate::{IkEffector, IkTarget, Joint, JointLayer};
 
 /// Counts the edits after which every chain is rebuilt (see the module docs).
 #[derive(Resource, Default, Debug)]
@@ -34,15 +35,15 @@ pub(crate) struct IkStructure {
     pub(crate) generation: u64,
     /// Bumped when an [`IkTarget`] is removed (a new or changed one is seen by its tick).
     pub(crate) targets: u64,
-    /// The tick of the plugin's last write of joint angles.
-    angles_written: Tick,
+    /// The tick of the plugin's last write of joint angles, in each pass (fixed, layered).
+    angles_written: [Tick; 2],
 }
 
 impl IkStructure {
-    /// Notes the tick of this step's angle write-back (the writing system's own tick, which is
-    /// what the joints it changed carry; see [`watch_joints`]).
-    pub(crate) fn note_angles_written(&mut self, ticks: &SystemChangeTick) {
-        self.angles_written = ticks.this_run();
+    /// Notes the tick of this step's angle write-back in one pass (the writing system's own
+    /// tick, which is what the joints it changed carry; see [`watch_joints`]).
+    pub(crate) fn note_angles_written(&mut self, layered: bool, ticks: &SystemChangeTick) {
+        self.angles_written[usize::from(layered)] = ticks.this_run();
     }
 }
 
@@ -59,19 +60,23 @@ impl Default for JointSeen {
     }
 }
 
-/// Bumps the generation when a joint was changed by someone else or its bone changed length.
-pub(crate) fn watch_joints(
+/// Bumps the generation when a joint of this pass was changed by someone else or its bone
+/// changed length. (Each pass looks at its own joints, which only its own write-back changes.)
+pub(crate) fn watch_joints<P: Pass>(
     // A translation can only change with the `Transform`'s tick: joints whose `Joint` and
     // `Transform` are both untouched are skipped on their ticks alone.
-    mut joints: Query<(Ref<Joint>, &Transform, &mut JointSeen), Touched>,
+    mut joints: Query<(Ref<Joint>, &JointLayer, &Transform, &mut JointSeen), Touched>,
     mut structure: ResMut<IkStructure>,
 ) {
     let written = structure.angles_written;
     let changed = AtomicBool::new(false);
     joints
         .par_iter_mut()
-        .for_each(|(joint, transform, mut seen)| {
-            let foreign = joint.is_changed() && joint.last_changed() != written;
+        .for_each(|(joint, layer, transform, mut seen)| {
+            if layer.active != P::LAYERED {
+                return;
+            }
+            let foreign = joint.is_changed() && !written.contains(&joint.last_changed());
             // (A NaN never equals itself: a broken translation counts as a change whenever it
             // is looked at; the solver then reports it.)
             let moved = seen.offset != transform.translation;
@@ -124,7 +129,7 @@ pub(crate) fn on_target_removed(_event: On<Remove, IkTarget>, mut structure: Res
     structure.targets += 1;
 }
 
-/// Registers the resource and the observers.
+/// Registers the resource and the observers (the layer's are in `layer`).
 pub(crate) fn build(app: &mut App) {
     app.init_resource::<IkStructure>()
         .add_observer(on_link::<Insert>)

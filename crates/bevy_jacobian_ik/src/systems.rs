@@ -1,13 +1,43 @@
-//! The solver systems: gather the chains and targets, solve, write the joints back.
+//! The solver systems: gather the chains and targets, solve, write the joints back. They run in
+//! two passes over disjoint chains: [`Fixed`], in the plugin's schedule, and [`Layered`], each
+//! frame after the animation, for chains with an [`IkLayer`].
 
 use bevy::ecs::entity::EntityHashMap;
+use bevy::ecs::query::QueryFilter;
 use bevy::ecs::system::SystemChangeTick;
 use bevy::prelude::*;
 use jacobian_ik::StopReason;
 
 use crate::chain::{ChainProblem, ChainState, Claim, Hierarchy, placed_in_world};
 use crate::structure::IkStructure;
-use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointPose};
+use crate::{
+    IkChain, IkEffector, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointLayer,
+    JointPose,
+};
+
+/// Which chains a run of the systems solves.
+pub(crate) trait Pass: Send + Sync + 'static {
+    /// The effectors of this pass.
+    type Effectors: QueryFilter + 'static;
+    /// The chains layered over an animation (their joints' [`JointLayer`] is active).
+    const LAYERED: bool;
+}
+
+/// The chains the plugin alone drives, solved in its schedule (each fixed update by default).
+pub(crate) struct Fixed;
+
+/// The chains with an [`IkLayer`], solved each frame after the animation.
+pub(crate) struct Layered;
+
+impl Pass for Fixed {
+    type Effectors = Without<IkLayer>;
+    const LAYERED: bool = false;
+}
+
+impl Pass for Layered {
+    type Effectors = With<IkLayer>;
+    const LAYERED: bool = true;
+}
 
 /// Which target each effector reaches, and how many name it: worked out again only when a target
 /// or an effector came, went or changed (see `structure`), and handed to each chain then.
@@ -42,8 +72,9 @@ type Effectors = (
 /// Gathers each chain (rebuilt from the hierarchy's `Transform`s when something it is built from
 /// changed, else kept from the last step; see `structure`) and its target's position, the world
 /// above the chain and the target composed fresh from `Transform`s.
-pub(crate) fn prepare_chains(
-    mut effectors: Query<Effectors>,
+pub(crate) fn prepare_chains<P: Pass>(
+    mut effectors: Query<Effectors, P::Effectors>,
+    all_effectors: Query<(), With<IkEffector>>,
     targets: Query<(Entity, &IkTarget)>,
     changed_targets: Query<(), Changed<IkTarget>>,
     hierarchy: Hierarchy,
@@ -67,7 +98,11 @@ pub(crate) fn prepare_chains(
         for (target, named) in &targets {
             let effector = &named.effector;
             if !effectors.contains(*effector) {
-                if warned_dangling.insert(target, *effector) != Some(*effector) {
+                // Either the other pass's, or no effector at all (one pass warns).
+                if !P::LAYERED
+                    && !all_effectors.contains(*effector)
+                    && warned_dangling.insert(target, *effector) != Some(*effector)
+                {
                     warn!(
                         "IkTarget on {target} names {effector}, which is not an IkEffector (or was despawned); \
                          to fix this, point it at an entity with IkEffector"
@@ -201,14 +236,17 @@ pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
 }
 
 /// Solves every chain that has a target, in parallel; the chains are independent.
-pub(crate) fn solve_chains(
-    mut effectors: Query<(
-        Entity,
-        &IkSettings,
-        &mut IkChain,
-        &mut ChainState,
-        &mut IkReport,
-    )>,
+pub(crate) fn solve_chains<P: Pass>(
+    mut effectors: Query<
+        (
+            Entity,
+            &IkSettings,
+            &mut IkChain,
+            &mut ChainState,
+            &mut IkReport,
+        ),
+        P::Effectors,
+    >,
 ) {
     effectors
         .par_iter_mut()
@@ -272,13 +310,13 @@ pub(crate) fn world_error(chain: &IkChain, uniform_scale: Option<f32>, error: f3
 }
 
 /// Copies solved angles into the chains' [`Joint`]s.
-pub(crate) fn write_joint_angles(
-    effectors: Query<(&IkChain, &ChainState)>,
+pub(crate) fn write_joint_angles<P: Pass>(
+    effectors: Query<(&IkChain, &ChainState), P::Effectors>,
     mut joints: Query<&mut Joint>,
     ticks: SystemChangeTick,
     mut structure: ResMut<IkStructure>,
 ) {
-    structure.note_angles_written(&ticks);
+    structure.note_angles_written(P::LAYERED, &ticks);
     for (chain, state) in &effectors {
         if !state.solved {
             continue;
@@ -296,12 +334,32 @@ pub(crate) fn write_joint_angles(
 }
 
 /// Turns every joint's angle into its `Transform` rotation, and shifts the interpolation pair.
-pub(crate) fn apply_joint_rotations(
-    mut joints: Query<(Ref<Joint>, &mut Transform, &mut JointPose)>,
+/// The layered pass writes the rotation of every joint of a layered chain, every frame (the
+/// animation wrote the bone since); the fixed pass leaves those joints alone.
+pub(crate) fn apply_joint_rotations<P: Pass>(
+    mut joints: Query<(Ref<Joint>, &JointLayer, &mut Transform, &mut JointPose)>,
 ) {
     joints
         .par_iter_mut()
-        .for_each(|(joint, mut transform, mut pose)| {
+        .for_each(|(joint, layer, mut transform, mut pose)| {
+            if layer.active != P::LAYERED {
+                return;
+            }
+            if P::LAYERED {
+                let rotation = layer.rotation(&joint);
+                let length_squared = rotation.length_squared();
+                if !length_squared.is_finite() || length_squared < 1e-12 {
+                    return;
+                }
+                // Unit already, to rounding (the base is a unit rotation, the turn too); the
+                // base itself at weight 0, to the bit.
+                pose.previous = rotation;
+                pose.current = rotation;
+                if transform.rotation != rotation {
+                    transform.rotation = rotation;
+                }
+                return;
+            }
             if pose.previous != pose.current {
                 pose.previous = pose.current;
             }

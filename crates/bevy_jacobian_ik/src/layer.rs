@@ -1,0 +1,105 @@
+//! IK layered over an animation: the systems of the [`Layered`](crate::systems::Layered) pass
+//! that the fixed pass does not have (the blend weight's fade, the animated pose under each
+//! joint, the blend drawn), and the hand-back when a chain stops being layered.
+
+use bevy::prelude::*;
+
+use crate::chain::ChainState;
+use crate::structure::IkStructure;
+use crate::{IkChain, IkLayer, IkReport, IkStatus, Joint, JointLayer, JointPose};
+
+/// Moves every fading [`IkLayer`]'s weight by this frame's time.
+pub(crate) fn fade_layers(time: Res<Time>, mut layers: Query<&mut IkLayer>) {
+    let seconds = time.delta_secs();
+    for mut layer in &mut layers {
+        if layer.fade.is_some() {
+            layer.advance(seconds);
+        }
+    }
+}
+
+/// Takes each layered joint's base from its bone as the animation left it this frame, and puts
+/// it under the chain's solve (in place of the joint's rest pose).
+///
+/// A rotation other than the one the plugin last drew was written by someone else this frame:
+/// it is the new base. A bone that nothing else wrote keeps its base (the joint's rest, when it
+/// was not layered before), so the IK's turn is never applied on top of itself.
+pub(crate) fn take_animated_pose(
+    mut effectors: Query<(&mut IkChain, &mut ChainState), With<IkLayer>>,
+    mut joints: Query<(&Joint, &Transform, &JointPose, &mut JointLayer)>,
+) {
+    for (mut chain, mut state) in &mut effectors {
+        let chain = &mut *chain;
+        for (&entity, solver_joint) in chain.joints.iter().zip(&mut chain.chain.joints) {
+            let Ok((joint, transform, pose, mut layer)) = joints.get_mut(entity) else {
+                continue;
+            };
+            let layer = &mut *layer;
+            if transform.rotation != pose.current {
+                layer.base = transform.rotation;
+            } else if !layer.active {
+                layer.base = joint.rest;
+            }
+            layer.active = true;
+            solver_joint.rest = layer.base;
+        }
+        // The effector moved with the animation: the solve starts from this frame's pose.
+        state.effector_local = None;
+    }
+}
+
+/// Hands each layered chain's blend weight to its joints, and measures the pose that will be
+/// drawn when it is a blend (weight below 1) rather than the solved pose.
+pub(crate) fn draw_layers(
+    mut effectors: Query<(&IkChain, &IkLayer, &mut IkReport)>,
+    mut joints: Query<&mut JointLayer>,
+) {
+    for (chain, layer, mut report) in &mut effectors {
+        // No target, disabled: the animation alone. A chain that could not be solved keeps
+        // its last good turn over the animation.
+        let weight = match report.status {
+            IkStatus::Stopped(_) | IkStatus::Invalid => layer.drawn_weight(),
+            IkStatus::NoTarget | IkStatus::Disabled => 0.0,
+        };
+        for &entity in &chain.joints {
+            if let Ok(mut joint) = joints.get_mut(entity)
+                && joint.weight != weight
+            {
+                joint.weight = weight;
+            }
+        }
+        if weight < 1.0
+            && matches!(report.status, IkStatus::Stopped(_))
+            && let Some(target) = chain.target
+        {
+            let drawn = chain.blended_effector_world(weight);
+            report.error = drawn.distance(target);
+        }
+    }
+}
+
+/// A chain stops being layered: its joints go back to the fixed-schedule solve, which rebuilds
+/// the chain with the joints' rest poses and writes their rotations at the next step.
+pub(crate) fn on_layer_removed(
+    event: On<Remove, IkLayer>,
+    chains: Query<&IkChain>,
+    mut joints: Query<(&mut Joint, &mut JointLayer)>,
+    mut structure: ResMut<IkStructure>,
+) {
+    structure.generation += 1;
+    let Ok(chain) = chains.get(event.entity) else {
+        return;
+    };
+    for &entity in &chain.joints {
+        if let Ok((mut joint, mut layer)) = joints.get_mut(entity) {
+            layer.active = false;
+            layer.weight = 0.0;
+            joint.set_changed();
+        }
+    }
+}
+
+/// A chain becomes layered: rebuilt, so that nothing of the fixed pass's is kept.
+pub(crate) fn on_layer_added(_event: On<Insert, IkLayer>, mut structure: ResMut<IkStructure>) {
+    structure.generation += 1;
+}
