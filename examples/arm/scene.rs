@@ -45,15 +45,16 @@ impl OrbitCamera {
 
 fn arm_rig(settings: IkSettings) -> IkRig {
     IkRig {
-        joints: vec![
-            RigJoint::new("base", Vec3::Y),
-            RigJoint::new("shoulder", Vec3::Z),
-            RigJoint::new("elbow", Vec3::Z),
-            RigJoint::new("wrist", Vec3::Z),
-        ],
-        effector: "tip".into(),
         settings,
-        layer: None,
+        ..IkRig::new(
+            [
+                RigJoint::new("base", Vec3::Y),
+                RigJoint::new("shoulder", Vec3::Z),
+                RigJoint::new("elbow", Vec3::Z),
+                RigJoint::new("wrist", Vec3::Z),
+            ],
+            "tip",
+        )
     }
 }
 

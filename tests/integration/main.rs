@@ -13,5 +13,6 @@ mod model;
 mod reaching;
 mod reflection;
 mod render;
+mod rigs;
 mod skeletons;
 mod skinning;

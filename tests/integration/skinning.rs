@@ -228,7 +228,14 @@ fn bad_model_files_are_reported_and_the_app_keeps_running() {
                 rig.joints[2].name = "forearm".into();
                 rig
             },
-            |e| *e == RigError::MissingBone("forearm".into()),
+            |e| {
+                // The nearest names the model has come with it, and all of them are its bones.
+                matches!(e, RigError::MissingBone { name, closest }
+                    if name == "forearm" && !closest.is_empty() && closest.len() <= 3
+                        && closest.iter().all(|c| arm_model::JOINT_NAMES.contains(&c.as_str())
+                            || c == arm_model::TIP_NAME || c.starts_with("arm"))
+                        && closest.iter().all(|c| e.to_string().contains(&format!("{c:?}"))))
+            },
         ),
         (
             "arm.glb",
@@ -250,8 +257,19 @@ fn bad_model_files_are_reported_and_the_app_keeps_running() {
             panic!("{file}: expected a failure, got {status:?}");
         };
         assert!(expected(error), "{file}: unexpected error {error}");
-        assert!(!error.to_string().is_empty());
+        // One readable message: no backtrace, whatever RUST_BACKTRACE says.
+        let message = error.to_string();
+        assert!(!message.is_empty());
+        assert!(!message.to_lowercase().contains("backtrace"), "{message}");
     }
+    // A bone listed twice is said so (not that it is "not below" itself).
+    let mut rig = arm_rig();
+    rig.joints[2] = rig.joints[1].clone();
+    let (_, status) = spawn_model(&mut app, "arm.glb", rig);
+    assert_eq!(
+        status,
+        IkRigStatus::Failed(RigError::RepeatedBone("shoulder".into()))
+    );
     // Out of order bones are caught too.
     let mut rig = arm_rig();
     rig.joints.swap(1, 2);

@@ -14,10 +14,25 @@ use crate::{AngleLimits, IkEffector, IkLayer, IkSettings, Joint};
 pub struct RigJoint {
     /// The bone's [`Name`] (the glTF node name).
     pub name: String,
-    /// Rotation axis in the bone's rest frame.
+    /// Rotation axis, in the bone's own frame unless [`space`](Self::space) says otherwise.
     pub axis: Vec3,
     /// Optional angle limits, radians from the rest pose.
     pub limits: Option<AngleLimits>,
+    /// The frame [`axis`](Self::axis) is given in.
+    pub space: AxisSpace,
+}
+
+/// The frame a [`RigJoint`]'s axis is given in.
+#[derive(Reflect, Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[reflect(Debug, PartialEq, Default)]
+pub enum AxisSpace {
+    /// The bone's own frame at rest (the frame the [`Joint`] turns in). A model file's bone
+    /// frames are whatever its author's tool left, so this is rarely a round axis.
+    #[default]
+    Bone,
+    /// The model's frame: the frame of the entity holding the [`IkRig`], at the pose the model
+    /// has when the rig binds (its rest pose). Converted once, at binding, into the bone's frame.
+    Model,
 }
 
 impl RigJoint {
@@ -28,6 +43,17 @@ impl RigJoint {
             name: name.into(),
             axis,
             limits: None,
+            space: AxisSpace::Bone,
+        }
+    }
+
+    /// A bone named `name` turning about `axis` given in the model's frame (world up, say,
+    /// for a hip that turns the leg about the vertical), whatever the bone's own frame is.
+    #[must_use]
+    pub fn in_model_space(name: impl Into<String>, axis: Vec3) -> Self {
+        Self {
+            space: AxisSpace::Model,
+            ..Self::new(name, axis)
         }
     }
 
@@ -96,6 +122,11 @@ pub struct IkRig {
     /// Layer the chain over the model's animation, with this [`IkLayer`] (see there): the
     /// effector gets it when the rig binds.
     pub layer: Option<IkLayer>,
+    /// Where the effector point is in the frame of the [`effector`](Self::effector) node: zero
+    /// for the node itself. Otherwise (a palm ahead of the wrist bone, a sole under the ankle)
+    /// the [`IkEffector`] goes on a new child entity of that node, at this offset; the node may
+    /// then be the chain's last joint.
+    pub effector_offset: Vec3,
 }
 
 impl IkRig {
@@ -107,7 +138,16 @@ impl IkRig {
             effector: effector.into(),
             settings: IkSettings::default(),
             layer: None,
+            effector_offset: Vec3::ZERO,
         }
+    }
+
+    /// This rig with its effector point at `offset` in the effector node's frame (see
+    /// [`effector_offset`](Self::effector_offset)).
+    #[must_use]
+    pub fn with_effector_offset(mut self, offset: Vec3) -> Self {
+        self.effector_offset = offset;
+        self
     }
 
     /// This rig layered over the model's animation at blend weight `weight` (an animated
@@ -157,9 +197,21 @@ pub enum RigError {
     LoadFailed(String),
     /// The model has no bone (node) of this name.
     #[error(
-        "the model has no node named {0:?}; to fix this, use the names of its bones (as they appear in Blender's outliner)"
+        "the model has no node named {name:?}{}; to fix this, use the names of its bones (as they appear in Blender's outliner; Bevy names unnamed nodes GltfNode0, GltfNode1, …)",
+        closest_names(.closest)
     )]
-    MissingBone(String),
+    MissingBone {
+        /// The name the rig asked for.
+        name: String,
+        /// The names in the model nearest to it (fewest edits, case aside), best first, at
+        /// most three.
+        closest: Vec<String>,
+    },
+    /// The rig lists one bone twice.
+    #[error(
+        "the rig lists the bone {0:?} twice; each RigJoint turns a bone of its own about one axis"
+    )]
+    RepeatedBone(String),
     /// The named bones do not form one chain, parent before child.
     #[error(
         "{child:?} is not below {parent:?}; list the rig's bones from the top of the chain down"
@@ -186,6 +238,48 @@ pub enum RigError {
     NoSkin,
 }
 
+fn closest_names(closest: &[String]) -> String {
+    if closest.is_empty() {
+        return String::new();
+    }
+    let list: Vec<String> = closest.iter().map(|n| format!("{n:?}")).collect();
+    format!(" (the nearest names it has: {})", list.join(", "))
+}
+
+/// The (at most three) names nearest to `name` among `names`, by edit distance ignoring case.
+fn nearest_names<'a>(name: &str, names: impl Iterator<Item = &'a str>) -> Vec<String> {
+    let wanted = name.to_lowercase();
+    let mut scored: Vec<(usize, &str)> = names
+        .map(|n| (strsim::levenshtein(&wanted, &n.to_lowercase()), n))
+        .collect();
+    scored.sort_unstable();
+    scored.dedup_by(|a, b| a.1 == b.1);
+    scored
+        .into_iter()
+        .take(3)
+        .map(|(_, n)| n.to_owned())
+        .collect()
+}
+
+/// A loader's message without the backtrace Bevy's errors carry (with `RUST_BACKTRACE` set):
+/// its lines up to the first frame (`   1: some::function`) or backtrace heading after the first.
+fn without_backtrace(message: &str) -> String {
+    let frame = |line: &str| {
+        let line = line.trim_start();
+        let digits = line.bytes().take_while(u8::is_ascii_digit).count();
+        (digits > 0 && line[digits..].starts_with(": "))
+            || line.to_lowercase().contains("backtrace")
+    };
+    // The first line is the message itself, whatever it says.
+    let mut lines = message.lines();
+    let kept: Vec<&str> = lines
+        .next()
+        .into_iter()
+        .chain(lines.take_while(|line| !frame(line)))
+        .collect();
+    kept.join("\n").trim_end().to_owned()
+}
+
 /// Binds [`IkRig`]s to the bones of their spawned models, each `PreUpdate`;
 /// [`IkPlugin`](crate::IkPlugin) adds it (with the `gltf` feature).
 pub struct IkRigPlugin;
@@ -195,6 +289,7 @@ impl Plugin for IkRigPlugin {
         app.register_type::<IkRig>()
             .register_type::<IkRigStatus>()
             .register_type::<RigJoint>()
+            .register_type::<AxisSpace>()
             .add_observer(mark_spawned)
             .add_systems(PreUpdate, bind_rigs);
     }
@@ -216,6 +311,7 @@ struct ModelView<'w, 's> {
     descendants: Query<'w, 's, &'static Children>,
     names: Query<'w, 's, &'static Name>,
     parents: Query<'w, 's, &'static ChildOf>,
+    transforms: Query<'w, 's, &'static Transform>,
     skins: Query<'w, 's, &'static SkinnedMesh>,
     /// Absent in apps without `AssetPlugin`; rigs then bind hierarchies spawned by hand.
     assets: Option<Res<'w, AssetServer>>,
@@ -239,6 +335,7 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
         descendants,
         names,
         parents,
+        transforms,
         skins,
         assets,
     } = model;
@@ -263,13 +360,23 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
             fail(&mut status, rig_entity, error);
             continue;
         }
+        if let Some(repeated) = rig.joints.iter().enumerate().find_map(|(i, j)| {
+            rig.joints[..i]
+                .iter()
+                .any(|k| k.name == j.name)
+                .then_some(j)
+        }) {
+            let error = RigError::RepeatedBone(repeated.name.clone());
+            fail(&mut status, rig_entity, error);
+            continue;
+        }
         if let (Some(root), Some(assets)) = (root, &assets)
             && let LoadState::Failed(error) = assets.load_state(root.id())
         {
             fail(
                 &mut status,
                 rig_entity,
-                RigError::LoadFailed(error.to_string()),
+                RigError::LoadFailed(without_backtrace(&error.to_string())),
             );
             continue;
         }
@@ -301,17 +408,28 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
         let (Some(effector), None) = (effector, missing.clone()) else {
             // Names can only be declared missing once the model is fully spawned.
             if spawned && let Some(name) = missing {
-                fail(&mut status, rig_entity, RigError::MissingBone(name));
+                let here = descendants
+                    .iter_descendants(rig_entity)
+                    .filter_map(|e| names.get(e).ok())
+                    .map(Name::as_str);
+                let closest = nearest_names(&name, here);
+                fail(
+                    &mut status,
+                    rig_entity,
+                    RigError::MissingBone { name, closest },
+                );
             }
             continue;
         };
-        // Parent before child, all the way to the effector.
+        // Parent before child, all the way to the effector (which may be the last joint's own
+        // node, when the effector point is a child entity made below).
+        let own_node = joints.contains(&effector);
         let chain: Vec<(&str, Entity)> = rig
             .joints
             .iter()
             .map(|j| j.name.as_str())
             .zip(joints.iter().copied())
-            .chain([(rig.effector.as_str(), effector)])
+            .chain((!own_node).then_some((rig.effector.as_str(), effector)))
             .collect();
         if let Some(pair) = chain
             .windows(2)
@@ -337,11 +455,39 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
                 continue;
             }
         }
+        if own_node && joints.last() != Some(&effector) {
+            let error = RigError::NotAChain {
+                parent: rig
+                    .joints
+                    .last()
+                    .map_or_else(String::new, |j| j.name.clone()),
+                child: rig.effector.clone(),
+            };
+            fail(&mut status, rig_entity, error);
+            continue;
+        }
         for (joint, &entity) in rig.joints.iter().zip(&joints) {
-            let mut component = Joint::new(joint.axis);
+            let axis = match joint.space {
+                AxisSpace::Bone => joint.axis,
+                AxisSpace::Model => {
+                    rotation_below(rig_entity, entity, &parents, &transforms).inverse() * joint.axis
+                }
+            };
+            let mut component = Joint::new(axis);
             component.limits = joint.limits;
             commands.entity(entity).insert(component);
         }
+        let effector = if own_node || rig.effector_offset != Vec3::ZERO {
+            commands
+                .spawn((
+                    Name::new(format!("{} (IK effector)", rig.effector)),
+                    Transform::from_translation(rig.effector_offset),
+                    ChildOf(effector),
+                ))
+                .id()
+        } else {
+            effector
+        };
         commands.entity(effector).insert((
             IkEffector::default().with_max_joints(joints.len() as u32),
             rig.settings,
@@ -351,6 +497,28 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
         }
         *status = IkRigStatus::Bound { joints, effector };
     }
+}
+
+/// The rotation of `bone`'s frame in the frame of `root` (an ancestor), from the `Transform`s
+/// between them: what turns a vector in the bone's frame into the model's.
+fn rotation_below(
+    root: Entity,
+    bone: Entity,
+    parents: &Query<&ChildOf>,
+    transforms: &Query<&Transform>,
+) -> Quat {
+    let mut rotation = Quat::IDENTITY;
+    let mut node = bone;
+    while node != root {
+        if let Ok(transform) = transforms.get(node) {
+            rotation = transform.rotation * rotation;
+        }
+        match parents.get(node) {
+            Ok(parent) => node = parent.parent(),
+            Err(_) => break,
+        }
+    }
+    rotation.normalize()
 }
 
 fn fail(status: &mut IkRigStatus, rig: Entity, error: RigError) {

@@ -148,6 +148,10 @@ pub fn rig(data: &[u8]) {
                     "{error}"
                 ),
                 RigError::NotAChain { .. } => {}
+                RigError::RepeatedBone(name) => assert!(
+                    rig.joints.iter().filter(|j| &j.name == name).count() >= 2,
+                    "{error}"
+                ),
                 other => panic!("a hand-spawned hierarchy cannot fail with {other}"),
             }
         }
@@ -155,7 +159,20 @@ pub fn rig(data: &[u8]) {
             assert!(rig.joints.iter().all(valid_bone) && !rig.joints.is_empty());
             assert_eq!(joints.len(), rig.joints.len());
             let mut chain: Vec<usize> = joints.iter().map(|&e| index_of(e)).collect();
-            chain.push(index_of(*effector));
+            match entities.iter().position(|&x| x == *effector) {
+                Some(i) => chain.push(i),
+                None => {
+                    // The effector names the last joint's own node: the effector point is a
+                    // child entity made below it.
+                    let parent = app
+                        .world()
+                        .get::<ChildOf>(*effector)
+                        .expect("the effector point hangs below a bone")
+                        .parent();
+                    assert_eq!(Some(&parent), joints.last());
+                    assert_eq!(nodes[index_of(parent)].name, Some(rig.effector.as_str()));
+                }
+            }
             for (k, &i) in chain.iter().enumerate() {
                 assert!(below(&nodes, rig_node, i), "bone {k} is not below the rig");
                 let want = rig.joints.get(k).map_or(rig.effector.as_str(), |j| &j.name);

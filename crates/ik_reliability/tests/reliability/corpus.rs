@@ -49,9 +49,13 @@ fn gltf_seeds_bind_or_fail_for_the_right_reason() {
         seed("seed-unskinned.gltf"),
         IkRigStatus::Failed(RigError::NoSkin)
     );
-    assert_eq!(
-        seed("seed-renamed.gltf"),
-        IkRigStatus::Failed(RigError::MissingBone("elbow".into()))
+    assert!(
+        matches!(
+            seed("seed-renamed.gltf"),
+            IkRigStatus::Failed(RigError::MissingBone { name, .. }) if name == "elbow"
+        ),
+        "{:?}",
+        seed("seed-renamed.gltf")
     );
     for broken in [
         "seed-garbage.glb",
@@ -82,7 +86,8 @@ fn files_that_panic_inside_bevys_loader_are_a_clear_rig_error() {
         let data = std::fs::read(dir.join(name)).expect("a committed file");
         let status = ik_reliability::fuzz::load_and_bind(&data);
         assert!(
-            matches!(&status, IkRigStatus::Failed(RigError::LoadFailed(m)) if m.contains("panicked")),
+            matches!(&status, IkRigStatus::Failed(RigError::LoadFailed(m))
+                if m.contains("panicked") && !m.to_lowercase().contains("backtrace")),
             "{name}: {status:?}"
         );
     }
