@@ -20,6 +20,21 @@ use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_jacobian_ik::prelude::*;
 use support::Headless;
 
+/// Two arms on one torso, each hand reaching for its own drone.
+#[derive(clap::Parser, Debug)]
+#[command(
+    name = "two_arms",
+    about = "bevy_jacobian_ik: two effectors on one skeleton, solved together",
+    after_help = "No mouse controls: the drones fly on their own; the panel sets the method, \
+                  each hand's weight and the right hand's orientation goal.\n\n\
+                  Without a display, run it under Xvfb: \
+                  xvfb-run -a cargo run --example two_arms -- --screenshot two_arms.png"
+)]
+struct Cli {
+    #[command(flatten)]
+    common: support::CommonArgs,
+}
+
 #[derive(Resource, Default)]
 struct Options {
     method: Method,
@@ -27,21 +42,14 @@ struct Options {
 }
 
 impl Options {
-    fn parse(mut args: impl Iterator<Item = String>) -> Result<Self, String> {
-        let mut options = Options::default();
+    fn from_cli(cli: &Cli) -> Self {
+        let mut headless = cli.common.headless();
         // Nothing to wait for: the scene is built by hand at startup.
-        options.headless.ready = true;
-        while let Some(flag) = args.next() {
-            match flag.as_str() {
-                "--method" => options.method = support::parse_method(args.next())?,
-                other => {
-                    if !options.headless.parse_flag(other, &mut args)? {
-                        return Err(format!("unknown flag {other}"));
-                    }
-                }
-            }
+        headless.ready = true;
+        Self {
+            method: cli.common.method.into(),
+            headless,
         }
-        Ok(options)
     }
 }
 
@@ -53,17 +61,8 @@ struct Hand {
 }
 
 fn main() {
-    let options = match Options::parse(std::env::args().skip(1)) {
-        Ok(options) => options,
-        Err(message) => {
-            eprintln!(
-                "{message}\n\nusage: cargo run --example two_arms -- [FLAGS]\n{}\n{}",
-                support::METHOD_USAGE,
-                support::HEADLESS_USAGE
-            );
-            std::process::exit(2);
-        }
-    };
+    let options = Options::from_cli(&<Cli as clap::Parser>::parse());
+    support::require_display("two_arms");
     App::new()
         .add_plugins(DefaultPlugins.set(WindowPlugin {
             primary_window: Some(Window {

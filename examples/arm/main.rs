@@ -23,13 +23,8 @@ use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
 use bevy_jacobian_ik::prelude::*;
 
 fn main() {
-    let options = match cli::Options::parse(std::env::args().skip(1)) {
-        Ok(options) => options,
-        Err(message) => {
-            eprintln!("{message}\n\n{}", cli::usage());
-            std::process::exit(2);
-        }
-    };
+    let options = cli::Options::from_cli(<cli::Cli as clap::Parser>::parse());
+    support::require_display("arm");
     let mut app = App::new();
     app.add_plugins(
         DefaultPlugins

@@ -1,6 +1,6 @@
-//! What the examples share: the method names their `--method` flag takes, the flags for headless
-//! runs (`--screenshot`, `--frames`) and the system that serves them, the stage (ground, sun,
-//! ambient light), and the drone, a gameplay entity flying a path of its own.
+//! What the examples share: the flags every one takes (`--method`, and `--screenshot` and
+//! `--frames` for headless runs, parsed with clap) and the system that serves them, the stage
+//! (ground, sun, ambient light), and the drone, a gameplay entity flying a path of its own.
 //!
 //! Each example includes it with `#[path = "../support/mod.rs"] mod support;` (or `"support/mod.rs"`
 //! from a single-file example).
@@ -11,35 +11,66 @@ use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
 use bevy_jacobian_ik::prelude::*;
 
-/// The usage lines of the flags in [`Headless`].
-pub const HEADLESS_USAGE: &str = "\
-  --screenshot FILE      once the scene is drawn, save a PNG and exit
-  --frames N             exit after N frames (a smoke run)";
+/// The solver a `--method` value names.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MethodArg {
+    /// Jacobian transpose, Buss's step size α
+    Jt,
+    /// Damped least squares
+    Dls,
+    /// Damped least squares with λ only near singular poses
+    Adaptive,
+    /// Selectively damped least squares (Buss & Kim)
+    Sdls,
+    /// The pseudo-inverse, for comparison
+    Pinv,
+}
 
-/// The usage line of `--method`.
-pub const METHOD_USAGE: &str = "\
-  --method M             solver: jt (Jacobian transpose), dls (damped least squares, the
-                         default), adaptive (adaptive damping), sdls (selectively damped),
-                         pinv (pseudo-inverse)";
-
-/// The name a method goes by on the command line.
-pub fn method_flag(method: Method) -> &'static str {
-    match method {
-        Method::JacobianTranspose => "jt",
-        Method::DampedLeastSquares => "dls",
-        Method::AdaptiveDampedLeastSquares => "adaptive",
-        Method::SelectivelyDampedLeastSquares => "sdls",
-        Method::PseudoInverse => "pinv",
+impl From<MethodArg> for Method {
+    fn from(method: MethodArg) -> Self {
+        match method {
+            MethodArg::Jt => Method::JacobianTranspose,
+            MethodArg::Dls => Method::DampedLeastSquares,
+            MethodArg::Adaptive => Method::AdaptiveDampedLeastSquares,
+            MethodArg::Sdls => Method::SelectivelyDampedLeastSquares,
+            MethodArg::Pinv => Method::PseudoInverse,
+        }
     }
 }
 
-/// The method a `--method` value names.
-pub fn parse_method(value: Option<String>) -> Result<Method, String> {
-    let value = value.unwrap_or_default();
-    Method::ALL
-        .into_iter()
-        .find(|m| method_flag(*m) == value)
-        .ok_or_else(|| format!("--method takes jt, dls, adaptive, sdls or pinv, got {value:?}"))
+/// The flags every example takes: the method, and the headless runs'.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CommonArgs {
+    /// The solver
+    #[arg(long, value_enum, value_name = "M", default_value_t = MethodArg::Dls)]
+    pub method: MethodArg,
+    /// Once the scene is drawn, save a PNG here and exit
+    #[arg(long, value_name = "FILE")]
+    pub screenshot: Option<PathBuf>,
+    /// Exit after N frames (a smoke run)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub frames: Option<u32>,
+}
+
+impl CommonArgs {
+    /// The headless-run settings these flags ask for (not ready yet).
+    pub fn headless(&self) -> Headless {
+        Headless {
+            screenshot: self.screenshot.clone(),
+            frames: self.frames,
+            ready: false,
+        }
+    }
+}
+
+/// Exits with one line when there is no display to open a window on (the examples use X11).
+pub fn require_display(example: &str) {
+    if std::env::var_os("DISPLAY").is_none_or(|d| d.is_empty()) {
+        eprintln!(
+            "error: the {example} example needs a display (DISPLAY is not set); without one, run it under Xvfb: xvfb-run -a cargo run --example {example} -- --screenshot {example}.png"
+        );
+        std::process::exit(1);
+    }
 }
 
 /// The headless-run flags, and when the scene is ready to be photographed.
@@ -52,32 +83,6 @@ pub struct Headless {
     /// Set by the example once everything it shows is spawned (a model bound, say); the
     /// screenshot is taken [`SETTLE_FRAMES`] after.
     pub ready: bool,
-}
-
-impl Headless {
-    /// Takes `flag` (and its value from `args`) if it is one of these flags: `Ok(true)` when it
-    /// was.
-    pub fn parse_flag(
-        &mut self,
-        flag: &str,
-        args: &mut impl Iterator<Item = String>,
-    ) -> Result<bool, String> {
-        match flag {
-            "--screenshot" => {
-                self.screenshot = Some(args.next().ok_or("--screenshot needs a file name")?.into());
-            }
-            "--frames" => {
-                let value = args.next().ok_or("--frames needs a number")?;
-                self.frames = Some(
-                    value
-                        .parse()
-                        .map_err(|e| format!("--frames {value}: {e}"))?,
-                );
-            }
-            _ => return Ok(false),
-        }
-        Ok(true)
-    }
 }
 
 /// Frames to wait, once the scene is ready, before a screenshot: software renderers need about

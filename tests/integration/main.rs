@@ -2,12 +2,13 @@
 //! Most run headless on `MinimalPlugins`, `TransformPlugin` and manual time; `animation` adds
 //! Bevy's animation and asset plugins, `skinning` loads the arm model with Bevy's asset and glTF
 //! plugins (no renderer), and `render` draws it on a real Vulkan adapter (Mesa's software one in
-//! CI).
+//! CI); `flags` runs the built examples' command lines.
 
 mod animation;
 mod bad_input;
 mod common;
 mod fixed_schedule;
+mod flags;
 mod kept_chains;
 mod model;
 mod reaching;

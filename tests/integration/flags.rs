@@ -1,0 +1,123 @@
+//! The examples' command lines, run as a user runs them: `--help` on stdout with exit 0 and the
+//! mouse controls, values outside the panel's ranges rejected with the range, and one clear
+//! line (no backtrace) where there is no display.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+use std::sync::Once;
+
+/// The built example `name` (building the examples once, when this binary was built alone).
+fn example(name: &str) -> PathBuf {
+    static BUILD: Once = Once::new();
+    let dir = std::env::current_exe()
+        .expect("the test binary's path")
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("target/<profile>/deps")
+        .join("examples");
+    let path = dir.join(name);
+    if !path.exists() {
+        BUILD.call_once(|| {
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            let status = Command::new(cargo)
+                .args(["build", "--examples"])
+                .status()
+                .expect("cargo runs");
+            assert!(status.success(), "the examples build");
+        });
+    }
+    assert!(path.exists(), "{} was not built", path.display());
+    path
+}
+
+/// Runs the example with `args` and no display.
+fn run(name: &str, args: &[&str]) -> Output {
+    Command::new(example(name))
+        .args(args)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("the example starts")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[test]
+fn help_goes_to_stdout_with_the_mouse_controls_and_exit_0() {
+    for name in ["arm", "two_arms"] {
+        let out = run(name, &["--help"]);
+        assert_eq!(out.status.code(), Some(0), "{name}: {}", text(&out.stderr));
+        let help = text(&out.stdout);
+        for word in [
+            "--method",
+            "jt",
+            "sdls",
+            "--screenshot",
+            "--frames",
+            "xvfb-run",
+        ] {
+            assert!(help.contains(word), "{name} --help lacks {word}:\n{help}");
+        }
+    }
+    let help = text(&run("arm", &["--help"]).stdout);
+    for word in ["Mouse", "drag", "--damping", "--lengths", "0.4 to 1.5"] {
+        assert!(help.contains(word), "arm --help lacks {word}:\n{help}");
+    }
+}
+
+#[test]
+fn values_outside_the_panels_ranges_are_rejected_with_the_range() {
+    let cases: [(&[&str], &str); 7] = [
+        (&["--damping", "-1"], "outside 0 to 1"),
+        (&["--target", "5,0,0"], "outside -3 to 3"),
+        (&["--lengths", "2,0.5,0.5"], "outside 0.4 to 1.5"),
+        (&["--pose", "1,2"], "takes 4 comma-separated numbers"),
+        (
+            &["--method", "foo"],
+            "possible values: jt, dls, adaptive, sdls, pinv",
+        ),
+        (&["--frames", "0"], "--frames"),
+        (&["--bogus"], "unexpected argument '--bogus'"),
+    ];
+    for (args, expected) in cases {
+        let out = run("arm", args);
+        let error = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {error}");
+        assert!(error.contains(expected), "{args:?}: {error}");
+        assert!(!error.contains("Some("), "{args:?}: {error}");
+    }
+    let out = run("two_arms", &["--method", "foo"]);
+    assert_eq!(out.status.code(), Some(2));
+    // Values inside the ranges pass the parser (and then stop at the missing display).
+    let out = run(
+        "arm",
+        &[
+            "--damping",
+            "0",
+            "--target",
+            "-3,0,3",
+            "--lengths",
+            "0.4,1.5,1",
+            "--pose",
+            "-3.1,0,0,3.1",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+}
+
+#[test]
+fn without_a_display_the_examples_say_so_in_one_line() {
+    for name in ["arm", "two_arms"] {
+        let out = run(name, &[]);
+        let error = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {error}");
+        assert_eq!(error.trim().lines().count(), 1, "{name}: {error}");
+        assert!(
+            error.contains("needs a display") && error.contains("xvfb-run"),
+            "{error}"
+        );
+        assert!(!error.contains("panicked"), "{error}");
+    }
+}
