@@ -360,6 +360,14 @@ fn fading_out_or_disabling_hands_the_bones_back_to_the_animation() {
         if frame >= 60 {
             let report = disabled.world().get::<IkReport>(rig_off.hand).unwrap();
             assert_eq!(report.status, IkStatus::Disabled);
+            // Not solved, but measured on the pose drawn: the animation's.
+            let drawn = world_position(&disabled, rig_off.hand)
+                .distance(world_position(&disabled, rig_off.target));
+            assert!(
+                (report.error - drawn).abs() <= 1e-5,
+                "frame {frame}: {} vs {drawn}",
+                report.error
+            );
             for (ours, theirs) in all(&rig_off).into_iter().zip(all(&plain)) {
                 assert_eq!(
                     bits(&transform(&disabled, ours)),

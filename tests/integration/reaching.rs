@@ -332,3 +332,47 @@ fn an_arm_that_cannot_get_closer_reports_stalled_every_step() {
         }
     }
 }
+
+#[test]
+fn a_disabled_chain_reports_the_distance_of_the_pose_it_is_drawn_in() {
+    let mut app = create_app(Duration::from_millis(16));
+    let arm = spawn_arm(app.world_mut(), ORIGIN, IkSettings::default());
+    let target = app
+        .world_mut()
+        .spawn((
+            Transform::from_translation(TARGET),
+            IkTarget::new(arm.effector),
+        ))
+        .id();
+    fixed_steps(&mut app, 5);
+    assert!(report(app.world(), arm.effector).converged());
+    // IK off, the target moves away, a joint is posed by hand: nothing is solved, and the
+    // report says how far the drawn hand is.
+    app.world_mut()
+        .get_mut::<IkSettings>(arm.effector)
+        .unwrap()
+        .enabled = false;
+    app.world_mut()
+        .get_mut::<Transform>(target)
+        .unwrap()
+        .translation = Vec3::new(-1.0, 0.4, 1.0);
+    app.world_mut()
+        .get_mut::<Joint>(arm.joints[2])
+        .unwrap()
+        .angle = 0.7;
+    fixed_steps(&mut app, 2);
+    let report = report(app.world(), arm.effector);
+    assert_eq!(report.status, IkStatus::Disabled);
+    assert_eq!(report.iterations, 0);
+    let drawn = effector_position(app.world(), arm.effector);
+    let distance = drawn.distance(Vec3::new(-1.0, 0.4, 1.0));
+    assert!(
+        distance > 1.0,
+        "the hand stayed where IK left it, far from the new target"
+    );
+    assert!(
+        (report.error - distance).abs() < 1e-5,
+        "report {} vs drawn {distance}",
+        report.error
+    );
+}

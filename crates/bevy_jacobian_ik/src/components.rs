@@ -490,8 +490,9 @@ pub struct IkReport {
     pub status: IkStatus,
     /// Iterations the last step took.
     pub iterations: u32,
-    /// Distance from the effector to the target after the last step (world units), or NaN when
-    /// there was nothing to measure.
+    /// Distance from the effector to the target after the last step (world units), in the pose
+    /// that is drawn (also when the chain is [`Disabled`](IkStatus::Disabled) and not solved),
+    /// or NaN when there was nothing to measure.
     pub error: f32,
     /// Angle between the effector's and the target's rotation after the last step (radians),
     /// for an orientation target ([`IkTarget::with_rotation`]); NaN otherwise.

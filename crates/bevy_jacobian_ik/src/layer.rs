@@ -69,7 +69,7 @@ pub(crate) fn draw_layers(
             }
         }
         if weight < 1.0
-            && matches!(report.status, IkStatus::Stopped(_))
+            && matches!(report.status, IkStatus::Stopped(_) | IkStatus::Disabled)
             && let Some(target) = chain.target
         {
             let drawn = chain.blended_effector_world(weight);

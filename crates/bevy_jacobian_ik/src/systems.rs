@@ -219,7 +219,14 @@ pub(crate) fn prepare_chains<P: Pass>(
                 }
             }
             if !config.enabled {
+                // Not solved, but measured: the pose as it is drawn (the joints' own angles),
+                // from the target.
                 report.status = IkStatus::Disabled;
+                report.iterations = 0;
+                report.rotation_error = f32::NAN;
+                report.error = chain
+                    .target
+                    .map_or(f32::NAN, |t| chain.effector_world().distance(t));
                 state.target_local = None;
             } else if state.target_local.is_none() {
                 report.status = IkStatus::NoTarget;
