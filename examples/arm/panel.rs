@@ -1,9 +1,10 @@
-//! The control panel: solver, bones, target, readouts, error plot and view toggles.
+//! The control panel (solver, bones, target, readouts and the error plot, in sections that
+//! collapse) and the view toggles in a small window of their own, top right; both fit 1280×720.
 
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
 use bevy_jacobian_ik::prelude::*;
-use egui_plot::{Legend, Line, Plot, PlotPoints};
+use egui_plot::{HLine, Legend, Line, LineStyle, Plot, PlotPoints};
 
 use crate::scene::TargetMarker;
 use crate::views::{Demo, HISTORY_SECONDS};
@@ -32,6 +33,7 @@ pub fn panel(
     mut contexts: EguiContexts,
     mut demo: ResMut<Demo>,
     reports: Query<&IkReport>,
+    globals: Query<&GlobalTransform>,
     mut targets: Query<&mut Transform, With<TargetMarker>>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
@@ -42,10 +44,17 @@ pub fn panel(
         .resizable(false)
         .show(ctx, |ui| {
             egui::ScrollArea::vertical()
-                .min_scrolled_height(640.0)
+                .min_scrolled_height(650.0)
                 .max_height(660.0)
-                .show(ui, |ui| sections(ui, demo, &reports, &mut targets));
+                .scroll_bar_visibility(egui::scroll_area::ScrollBarVisibility::VisibleWhenNeeded)
+                .show(ui, |ui| {
+                    sections(ui, demo, &reports, &globals, &mut targets)
+                });
         });
+    egui::Window::new("View")
+        .anchor(egui::Align2::RIGHT_TOP, [-12.0, 12.0])
+        .resizable(false)
+        .show(ctx, |ui| view_toggles(ui, demo));
     Ok(())
 }
 
@@ -53,9 +62,24 @@ fn sections(
     ui: &mut egui::Ui,
     demo: &mut Demo,
     reports: &Query<&IkReport>,
+    globals: &Query<&GlobalTransform>,
     targets: &mut Query<&mut Transform, With<TargetMarker>>,
 ) {
-    ui.heading("Solver");
+    egui::CollapsingHeader::new("Solver")
+        .default_open(true)
+        .show(ui, |ui| solver_section(ui, demo));
+    egui::CollapsingHeader::new("Bones")
+        .default_open(true)
+        .show(ui, |ui| bones_section(ui, demo));
+    egui::CollapsingHeader::new("Target")
+        .default_open(true)
+        .show(ui, |ui| target_section(ui, demo, targets));
+    egui::CollapsingHeader::new("Readouts")
+        .default_open(true)
+        .show(ui, |ui| readouts_section(ui, demo, reports, globals));
+}
+
+fn solver_section(ui: &mut egui::Ui, demo: &mut Demo) {
     egui::ComboBox::from_label("method")
         .selected_text(demo.method.name())
         .show_ui(ui, |ui| {
@@ -76,14 +100,16 @@ fn sections(
     )
     .on_hover_text(
         "λ of damped least squares (the most λ of the adaptive kind): larger is smoother near singular poses but slower to converge",
-    );
+    )
+    .on_disabled_hover_text("Only damped least squares (plain or adaptive) has a damping λ");
     ui.add_enabled(
         demo.method == Method::AdaptiveDampedLeastSquares,
         egui::Slider::new(&mut demo.singular_threshold, 0.01..=1.0).text("threshold ε"),
     )
     .on_hover_text(
         "Adaptive damping sets in when the smallest singular value of J is below ε (metres)",
-    );
+    )
+    .on_disabled_hover_text("Only adaptive damped least squares has a threshold ε");
     ui.add(egui::Slider::new(&mut demo.iterations, 1..=100).text("iterations / step"))
                 .on_hover_text("Solver iterations per fixed update (64 per second); each step continues from the last pose");
     ui.add(
@@ -101,16 +127,19 @@ fn sections(
     {
         demo.reset = true;
     }
+}
 
-    ui.separator();
-    ui.heading("Bones");
+fn bones_section(ui: &mut egui::Ui, demo: &mut Demo) {
     let names = ["θ0 base yaw", "θ1 shoulder", "θ2 elbow", "θ3 wrist"];
     for (angle, name) in demo.angles.iter_mut().zip(names) {
         ui.add_enabled(
             !demo.ik,
             egui::Slider::new(angle, -std::f32::consts::PI..=std::f32::consts::PI).text(name),
         )
-        .on_hover_text("Joint angle in radians; with IK on it shows the solver's live value");
+        .on_hover_text("Joint angle in radians")
+        .on_disabled_hover_text(
+            "With IK on the solver drives the joints (this shows its live value): turn IK off to set them by hand",
+        );
     }
     ui.checkbox(&mut demo.limits, "joint limits")
         .on_hover_text("Limit each joint's angle (base ±2, shoulder −0.3..1.7, elbow −2.3..0.4, wrist −1.6..1.2 rad); the solver holds a joint at its limit and lets the others make up for it. The gizmos draw the allowed arcs");
@@ -126,17 +155,23 @@ fn sections(
                 );
         }
     });
-    for (length, name) in demo
-        .lengths
-        .iter_mut()
-        .zip(["l0 upper arm", "l1 forearm", "l2 hand"])
-    {
-        ui.add(egui::Slider::new(length, 0.4..=1.5).text(name))
-                    .on_hover_text("Bone length in metres: the skeleton and the skinned mesh follow, and so does the solver");
-    }
+    ui.collapsing("bone lengths", |ui| {
+        for (length, name) in demo
+            .lengths
+            .iter_mut()
+            .zip(["l0 upper arm", "l1 forearm", "l2 hand"])
+        {
+            ui.add(egui::Slider::new(length, 0.4..=1.5).text(name))
+                .on_hover_text("Bone length in metres: the skeleton and the skinned mesh follow, and so does the solver");
+        }
+    });
+}
 
-    ui.separator();
-    ui.heading("Target");
+fn target_section(
+    ui: &mut egui::Ui,
+    demo: &mut Demo,
+    targets: &mut Query<&mut Transform, With<TargetMarker>>,
+) {
     ui.checkbox(&mut demo.follow, "follow the drone")
         .on_hover_text("Attach the IkTarget to the drone, a gameplay entity flying a loop");
     if let Ok(mut target) = targets.single_mut() {
@@ -152,9 +187,28 @@ fn sections(
                     }
                 });
     }
+}
 
-    ui.separator();
-    ui.heading("Readouts");
+fn readouts_section(
+    ui: &mut egui::Ui,
+    demo: &mut Demo,
+    reports: &Query<&IkReport>,
+    globals: &Query<&GlobalTransform>,
+) {
+    // The solver knows nothing of the floor: say so when the drawn arm goes through it.
+    let below = demo.main.as_ref().is_some_and(|arm| {
+        arm.joints
+            .iter()
+            .chain([&arm.effector])
+            .filter_map(|e| globals.get(*e).ok())
+            .any(|g| g.translation().y < -0.01)
+    });
+    if below {
+        ui.colored_label(
+            egui::Color32::YELLOW,
+            "The arm passes below the floor: the solver does not know the floor is there",
+        );
+    }
     for (arm, label) in [
         (&demo.main, demo.method.name()),
         (&demo.other, demo.other_method().name()),
@@ -165,9 +219,13 @@ fn sections(
         if std::ptr::eq(arm, &demo.other) && !demo.compare {
             continue;
         }
+        let iterations = match report.iterations {
+            1 => "1 iteration".to_owned(),
+            n => format!("{n} iterations"),
+        };
         ui.label(format!(
-                    "{label}: error {:.2e} m, {} iterations, {}",
-                    report.error, report.iterations, report.status
+                    "{label}: error {:.2e} m, {iterations}, {}",
+                    report.error, report.status
                 ))
                 .on_hover_text("Distance from the effector to the target after the last fixed step, iterations it took, and the solver's verdict");
     }
@@ -179,18 +237,25 @@ fn sections(
             .map(|s| [s[0] - now, s[index].max(1e-7).log10()])
             .collect()
     };
+    let tolerance = demo.tolerance.max(1e-7).log10();
     Plot::new("error")
-                .height(120.0)
+                .height(110.0)
                 .legend(Legend::default())
                 .include_x(-HISTORY_SECONDS)
                 .include_x(0.0)
                 .include_y(-6.0)
                 .include_y(0.0)
-                .y_axis_label("log₁₀ error")
+                .y_axis_label("log₁₀ error (m)")
+                .x_axis_label("time (s)")
                 .allow_drag(false)
                 .allow_zoom(false)
                 .allow_scroll(false)
                 .show(ui, |plot| {
+                    plot.hline(
+                        HLine::new("tolerance", tolerance)
+                            .style(LineStyle::dashed_loose())
+                            .color(egui::Color32::GRAY),
+                    );
                     plot.line(Line::new(demo.method.name(), series(1)));
                     if demo.compare {
                         plot.line(Line::new(demo.other_method().name(), series(2)));
@@ -198,9 +263,9 @@ fn sections(
                 })
                 .response
                 .on_hover_text("Effector error over the last seconds (log scale): move the target and watch JT and DLS converge");
+}
 
-    ui.separator();
-    ui.heading("View");
+fn view_toggles(ui: &mut egui::Ui, demo: &mut Demo) {
     ui.checkbox(&mut demo.compare, "compare methods")
         .on_hover_text("A translucent second arm solved by the other method for the same target");
     ui.checkbox(&mut demo.gizmos, "skeleton gizmos")
