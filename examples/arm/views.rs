@@ -194,8 +194,24 @@ pub fn apply_demo_settings(
     mut interpolation: ResMut<IkInterpolation>,
     mut gizmos: ResMut<IkGizmos>,
     mut meshes: ResMut<Assets<Mesh>>,
+    mut compared: Local<bool>,
 ) {
     interpolation.enabled = demo.interpolation;
+    // Switched on, the twin starts from the main arm's pose, so the two methods race from the
+    // same start; hidden, it is not solved at all.
+    if demo.compare
+        && !*compared
+        && let (Some(main), Some(other)) = (&demo.main, &demo.other)
+    {
+        for (&from, &to) in main.joints.iter().zip(&other.joints) {
+            let angle = joints.get(from).map(|j| j.angle);
+            if let (Ok(angle), Ok(mut joint)) = (angle, joints.get_mut(to)) {
+                joint.angle = angle;
+            }
+        }
+        demo.history.clear();
+    }
+    *compared = demo.compare && demo.other.is_some();
     gizmos.enabled = demo.gizmos;
     for mut visibility in &mut compare {
         *visibility = if demo.compare {
@@ -232,6 +248,7 @@ pub fn apply_demo_settings(
     };
     let joint_weights = demo.joint_weights;
     let limits = demo.limits;
+    let compare_shown = demo.compare;
     let Demo {
         main,
         other,
@@ -251,7 +268,8 @@ pub fn apply_demo_settings(
                     tolerance: demo_settings.tolerance,
                     ..s.solver
                 },
-                enabled: demo_settings.ik,
+                // The twin solves only while it is shown.
+                enabled: demo_settings.ik && (k == 0 || compare_shown),
             };
             if *s != wanted {
                 *s = wanted;

@@ -14,7 +14,9 @@ use crate::{IkChain, IkEffector, Joint};
 pub struct IkGizmoGroup;
 
 /// Draws every chain with [`Gizmos`]: add it next to [`IkPlugin`](crate::IkPlugin) (it needs
-/// Bevy's gizmo rendering, which `DefaultPlugins` brings). Configure it with [`IkGizmos`].
+/// Bevy's gizmo rendering, which `DefaultPlugins` brings). Configure it with [`IkGizmos`]. A
+/// chain whose effector is hidden (its `InheritedVisibility`, from a hidden model, say) is not
+/// drawn.
 pub struct IkGizmosPlugin;
 
 impl Plugin for IkGizmosPlugin {
@@ -81,7 +83,15 @@ impl Default for IkGizmos {
 
 fn draw_chains(
     config: Res<IkGizmos>,
-    chains: Query<(&IkChain, &ChainState, &GlobalTransform), With<IkEffector>>,
+    chains: Query<
+        (
+            &IkChain,
+            &ChainState,
+            &GlobalTransform,
+            Option<&InheritedVisibility>,
+        ),
+        With<IkEffector>,
+    >,
     joints: Query<(&GlobalTransform, &Joint)>,
     mut gizmos: Gizmos<IkGizmoGroup>,
 ) {
@@ -89,7 +99,11 @@ fn draw_chains(
     let bone_color = Color::srgb(0.3, 0.8, 1.0);
     let effector_color = Color::srgb(0.2, 1.0, 0.4);
     let target_color = Color::srgb(1.0, 0.3, 0.3);
-    for (chain, state, effector_global) in &chains {
+    for (chain, state, effector_global, visibility) in &chains {
+        // A hidden arm (its effector's visibility, inherited from the model) draws no gizmos.
+        if visibility.is_some_and(|v| !v.get()) {
+            continue;
+        }
         let effector = effector_global.translation();
         let mut previous: Option<Vec3> = None;
         for &entity in chain.joints() {
