@@ -4,7 +4,9 @@
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
 use bevy_jacobian_ik::prelude::*;
-use egui_plot::{HLine, Legend, Line, LineStyle, Plot, PlotPoints};
+use egui_plot::{
+    AxisHints, Corner, HLine, Legend, Line, LineStyle, Plot, PlotPoints, uniform_grid_spacer,
+};
 
 use crate::scene::TargetMarker;
 use crate::views::{Demo, HISTORY_SECONDS};
@@ -96,7 +98,9 @@ fn solver_section(ui: &mut egui::Ui, demo: &mut Demo) {
     );
     ui.add_enabled(
         damped || demo.compare,
-        egui::Slider::new(&mut demo.damping, 0.0..=1.0).text("damping λ"),
+        egui::Slider::new(&mut demo.damping, 0.0..=1.0)
+            .fixed_decimals(2)
+            .text("damping λ"),
     )
     .on_hover_text(
         "λ of damped least squares (the most λ of the adaptive kind): larger is smoother near singular poses but slower to converge",
@@ -104,7 +108,9 @@ fn solver_section(ui: &mut egui::Ui, demo: &mut Demo) {
     .on_disabled_hover_text("Only damped least squares (plain or adaptive) has a damping λ");
     ui.add_enabled(
         demo.method == Method::AdaptiveDampedLeastSquares,
-        egui::Slider::new(&mut demo.singular_threshold, 0.01..=1.0).text("threshold ε"),
+        egui::Slider::new(&mut demo.singular_threshold, 0.01..=1.0)
+            .fixed_decimals(2)
+            .text("threshold ε"),
     )
     .on_hover_text(
         "Adaptive damping sets in when the smallest singular value of J is below ε (metres)",
@@ -134,7 +140,9 @@ fn bones_section(ui: &mut egui::Ui, demo: &mut Demo) {
     for (angle, name) in demo.angles.iter_mut().zip(names) {
         ui.add_enabled(
             !demo.ik,
-            egui::Slider::new(angle, -std::f32::consts::PI..=std::f32::consts::PI).text(name),
+            egui::Slider::new(angle, -std::f32::consts::PI..=std::f32::consts::PI)
+                .fixed_decimals(2)
+                .text(name),
         )
         .on_hover_text("Joint angle in radians")
         .on_disabled_hover_text(
@@ -149,10 +157,14 @@ fn bones_section(ui: &mut egui::Ui, demo: &mut Demo) {
                 .iter_mut()
                 .zip(["w0 base", "w1 shoulder", "w2 elbow", "w3 wrist"])
         {
-            ui.add(egui::Slider::new(weight, 0.0..=1.0).text(name))
-                .on_hover_text(
-                    "How readily the solver turns this joint: 1 normal, smaller stiffer, 0 frozen",
-                );
+            ui.add(
+                egui::Slider::new(weight, 0.0..=1.0)
+                    .fixed_decimals(2)
+                    .text(name),
+            )
+            .on_hover_text(
+                "How readily the solver turns this joint: 1 normal, smaller stiffer, 0 frozen",
+            );
         }
     });
     ui.collapsing("bone lengths", |ui| {
@@ -161,7 +173,7 @@ fn bones_section(ui: &mut egui::Ui, demo: &mut Demo) {
             .iter_mut()
             .zip(["l0 upper arm", "l1 forearm", "l2 hand"])
         {
-            ui.add(egui::Slider::new(length, 0.4..=1.5).text(name))
+            ui.add(egui::Slider::new(length, 0.4..=1.5).fixed_decimals(2).text(name))
                 .on_hover_text("Bone length in metres: the skeleton and the skinned mesh follow, and so does the solver");
         }
     });
@@ -178,7 +190,7 @@ fn target_section(
         ui.add_enabled_ui(!demo.follow, |ui| {
                     let mut position = target.translation.to_array();
                     for (value, axis) in position.iter_mut().zip(["x", "y", "z"]) {
-                        ui.add(egui::Slider::new(value, -3.0..=3.0).text(axis))
+                        ui.add(egui::Slider::new(value, -3.0..=3.0).fixed_decimals(2).text(axis))
                             .on_hover_text("Target position in metres; you can also drag the red sphere with the left mouse button");
                     }
                     let position = Vec3::from_array(position);
@@ -239,20 +251,27 @@ fn readouts_section(
     };
     let tolerance = demo.tolerance.max(1e-7).log10();
     Plot::new("error")
-                .height(110.0)
-                .legend(Legend::default())
+                .height(120.0)
+                // Top left, above the errors that matter (headroom over 1 m).
+                .legend(Legend::default().position(Corner::LeftTop).background_alpha(0.6))
                 .include_x(-HISTORY_SECONDS)
                 .include_x(0.0)
                 .include_y(-6.0)
-                .include_y(0.0)
-                .y_axis_label("log₁₀ error (m)")
-                .x_axis_label("time (s)")
+                .include_y(1.0)
+                // A line every second and every decade, labelled every two of each: the
+                // default spacing labels only "0" at this size.
+                .x_grid_spacer(uniform_grid_spacer(|_| [1.0, 2.0, 6.0]))
+                .y_grid_spacer(uniform_grid_spacer(|_| [1.0, 2.0, 6.0]))
+                .custom_x_axes(vec![AxisHints::new_x().label("time (s)").label_spacing(30.0..=40.0)])
+                .custom_y_axes(vec![
+                    AxisHints::new_y().label("log₁₀ error (m)").label_spacing(14.0..=20.0),
+                ])
                 .allow_drag(false)
                 .allow_zoom(false)
                 .allow_scroll(false)
                 .show(ui, |plot| {
                     plot.hline(
-                        HLine::new("tolerance", tolerance)
+                        HLine::new("", tolerance)
                             .style(LineStyle::dashed_loose())
                             .color(egui::Color32::GRAY),
                     );
@@ -262,7 +281,7 @@ fn readouts_section(
                     }
                 })
                 .response
-                .on_hover_text("Effector error over the last seconds (log scale): move the target and watch JT and DLS converge");
+                .on_hover_text("Effector error over the last seconds (log scale), the dashed line the tolerance: move the target and watch JT and DLS converge");
 }
 
 fn view_toggles(ui: &mut egui::Ui, demo: &mut Demo) {

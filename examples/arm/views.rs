@@ -18,6 +18,8 @@ pub const MODEL_LENGTHS: [f32; 3] = [1.0, 0.8, 0.6];
 /// base that cannot turn all the way round, a shoulder that cannot dip far below horizontal, an
 /// elbow and a wrist that bend one way further than the other.
 pub const JOINT_LIMITS: [(f32, f32); 4] = [(-2.0, 2.0), (-0.3, 1.7), (-2.3, 0.4), (-1.6, 1.2)];
+/// The pose the arms start in without `--pose`.
+pub const START_ANGLES: [f32; 4] = [0.0, 0.6, -0.9, -0.5];
 /// Seconds of error history in the plot.
 pub const HISTORY_SECONDS: f64 = 6.0;
 
@@ -52,6 +54,8 @@ pub struct Demo {
     /// Whether the joints carry [`JOINT_LIMITS`].
     pub limits: bool,
     pub start_target: Vec3,
+    /// The pose the arms start in (`--pose`, or [`START_ANGLES`]).
+    pub start_angles: [f32; 4],
     pub reset: bool,
     pub main: Option<ArmHandles>,
     pub other: Option<ArmHandles>,
@@ -80,7 +84,8 @@ impl Demo {
             manipulability: options.ellipsoid,
             compare: options.compare,
             lengths: options.lengths.unwrap_or(MODEL_LENGTHS),
-            angles: options.pose.unwrap_or([0.0, 0.6, -0.9, -0.5]),
+            angles: options.pose.unwrap_or(START_ANGLES),
+            start_angles: options.pose.unwrap_or(START_ANGLES),
             joint_weights: [1.0; 4],
             limits: options.limits,
             start_target: options.target,
@@ -105,6 +110,13 @@ impl Demo {
     }
 }
 
+/// Whether the compare twin was shown last frame, and whether it has ever been.
+#[derive(Default)]
+pub struct CompareState {
+    shown: bool,
+    raced: bool,
+}
+
 type BoundRig = (Entity, &'static IkRigStatus, Has<MainArm>, Has<CompareArm>);
 
 /// When a rig binds: remember its entities, give its skin stretchable proxies, make the twin
@@ -117,10 +129,11 @@ pub fn on_rig_bound(
     children: Query<&Children>,
     mut skins: Query<(
         &mut SkinnedMesh,
-        &Mesh3d,
+        &mut Mesh3d,
         &mut MeshMaterial3d<StandardMaterial>,
     )>,
     mut materials: ResMut<Assets<StandardMaterial>>,
+    mut meshes: ResMut<Assets<Mesh>>,
     mut joints: Query<&mut Joint>,
 ) {
     for (root, status, is_main, is_compare) in &rigs {
@@ -140,9 +153,14 @@ pub fn on_rig_bound(
             .collect();
         let mut mesh = None;
         for entity in children.iter_descendants(root) {
-            let Ok((mut skin, mesh3d, mut material)) = skins.get_mut(entity) else {
+            let Ok((mut skin, mut mesh3d, mut material)) = skins.get_mut(entity) else {
                 continue;
             };
+            // The main arm's own copy of the mesh: the weight view recolours it alone, not the
+            // twin loaded from the same file.
+            if is_main && let Some(own) = meshes.get(&mesh3d.0).cloned() {
+                mesh3d.0 = meshes.add(own);
+            }
             for joint in &mut skin.joints {
                 if let Some(k) = bound.iter().position(|b| b == joint) {
                     *joint = proxies[k];
@@ -153,6 +171,9 @@ pub fn on_rig_bound(
                 material.0 = materials.add(StandardMaterial {
                     base_color: Color::srgba(0.3, 0.85, 1.0, 0.45),
                     alpha_mode: AlphaMode::Blend,
+                    // Behind the main arm where the two coincide (the pedestal, a shared bone):
+                    // the twin shows only where its pose differs, without z-fighting stripes.
+                    depth_bias: -2e4,
                     ..original
                 });
             }
@@ -194,24 +215,34 @@ pub fn apply_demo_settings(
     mut interpolation: ResMut<IkInterpolation>,
     mut gizmos: ResMut<IkGizmos>,
     mut meshes: ResMut<Assets<Mesh>>,
-    mut compared: Local<bool>,
+    mut compared: Local<CompareState>,
 ) {
     interpolation.enabled = demo.interpolation;
     // Switched on, the twin starts from the main arm's pose, so the two methods race from the
-    // same start; hidden, it is not solved at all.
+    // same start; hidden, it is not solved at all. The first time (at start with `--compare`)
+    // both arms go back to the start pose: the main arm may have solved while the twin's model
+    // was still loading, and a twin that starts converged shows nothing.
     if demo.compare
-        && !*compared
+        && !compared.shown
         && let (Some(main), Some(other)) = (&demo.main, &demo.other)
     {
-        for (&from, &to) in main.joints.iter().zip(&other.joints) {
-            let angle = joints.get(from).map(|j| j.angle);
-            if let (Ok(angle), Ok(mut joint)) = (angle, joints.get_mut(to)) {
-                joint.angle = angle;
+        for (k, (&from, &to)) in main.joints.iter().zip(&other.joints).enumerate() {
+            let angle = if compared.raced {
+                joints.get(from).map(|j| j.angle).ok()
+            } else {
+                Some(demo.start_angles[k])
+            };
+            let restart = (!compared.raced).then_some(from);
+            for entity in [Some(to), restart].into_iter().flatten() {
+                if let (Some(angle), Ok(mut joint)) = (angle, joints.get_mut(entity)) {
+                    joint.angle = angle;
+                }
             }
         }
+        compared.raced = true;
         demo.history.clear();
     }
-    *compared = demo.compare && demo.other.is_some();
+    compared.shown = demo.compare && demo.other.is_some();
     gizmos.enabled = demo.gizmos;
     for mut visibility in &mut compare {
         *visibility = if demo.compare {
