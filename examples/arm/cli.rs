@@ -56,6 +56,9 @@ pub struct Cli {
     /// Draw the manipulability ellipsoid
     #[arg(long)]
     ellipsoid: bool,
+    /// Print the panel's controls as these flags set it up, one per line, and exit (no window)
+    #[arg(long)]
+    list_controls: bool,
 }
 
 #[derive(Resource, Debug, Clone)]
@@ -72,6 +75,7 @@ pub struct Options {
     pub lengths: Option<[f32; 3]>,
     pub gizmos: bool,
     pub ellipsoid: bool,
+    pub list_controls: bool,
     pub headless: Headless,
 }
 
@@ -90,6 +94,7 @@ impl Default for Options {
             lengths: None,
             gizmos: false,
             ellipsoid: false,
+            list_controls: false,
             headless: Headless::default(),
         }
     }
@@ -111,6 +116,7 @@ impl Options {
             lengths: cli.lengths,
             gizmos: cli.gizmos,
             ellipsoid: cli.ellipsoid,
+            list_controls: cli.list_controls,
             headless: cli.common.headless(),
         }
     }

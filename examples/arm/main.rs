@@ -24,7 +24,34 @@ use bevy_jacobian_ik::prelude::*;
 
 fn main() {
     let options = cli::Options::from_cli(<cli::Cli as clap::Parser>::parse());
+    if options.list_controls {
+        for line in list_controls(&options) {
+            println!("{line}");
+        }
+        return;
+    }
     support::require_display("arm");
+    // A screenshot's controls go beside it, so that a test can tell when the panel in a
+    // committed screenshot is no longer the code's.
+    if let Some(path) = &options.headless.screenshot {
+        let flags: Vec<String> = std::env::args()
+            .skip(1)
+            .scan(false, |skip, arg| {
+                let keep = !*skip && arg != "--screenshot";
+                *skip = arg == "--screenshot";
+                Some(keep.then_some(arg))
+            })
+            .flatten()
+            .collect();
+        let mut text = format!("# arm {}\n", flags.join(" "));
+        for line in list_controls(&options) {
+            text.push_str(&line);
+            text.push('\n');
+        }
+        if let Err(error) = std::fs::write(path.with_extension("controls"), text) {
+            warn!("could not write the screenshot's controls: {error}");
+        }
+    }
     let mut app = App::new();
     app.add_plugins(
         DefaultPlugins
@@ -66,6 +93,17 @@ fn main() {
             support::screenshot_and_exit,
         ),
     )
-    .add_systems(EguiPrimaryContextPass, panel::panel);
+    .add_systems(EguiPrimaryContextPass, panel::panel)
+    .add_systems(Last, views::print_readouts_on_exit);
     app.run();
+}
+
+/// The panel's controls as `options` set it up (see [`panel::controls`]).
+fn list_controls(options: &cli::Options) -> Vec<String> {
+    let mut demo = views::Demo::from_options(options);
+    let mut scene = panel::PanelScene {
+        target: Some(options.target),
+        ..Default::default()
+    };
+    panel::controls(&mut demo, &mut scene)
 }

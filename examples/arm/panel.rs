@@ -31,15 +31,75 @@ fn method_help(method: Method) -> &'static str {
     }
 }
 
+/// What the panel shows of the world: gathered before it is drawn, so that drawing needs no
+/// ECS access (and `--list-controls` can draw it without a world).
+#[derive(Default)]
+pub struct PanelScene {
+    /// The main arm's report, then the twin's.
+    pub reports: [Option<IkReport>; 2],
+    /// Whether a joint or the effector of the main arm is drawn below the floor.
+    pub below_floor: bool,
+    /// The target's position; the panel's sliders may move it.
+    pub target: Option<Vec3>,
+}
+
 pub fn panel(
     mut contexts: EguiContexts,
     mut demo: ResMut<Demo>,
     reports: Query<&IkReport>,
     globals: Query<&GlobalTransform>,
     mut targets: Query<&mut Transform, With<TargetMarker>>,
+    mut warmed: Local<bool>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
+    if !*warmed {
+        *warmed = true;
+        warm_glyphs(ctx);
+    }
     let demo = &mut *demo;
+    let report = |arm: &Option<crate::views::ArmHandles>| {
+        arm.as_ref()
+            .and_then(|a| reports.get(a.effector).ok())
+            .copied()
+    };
+    // The solver knows nothing of the floor: say so when the drawn arm goes through it.
+    let below_floor = demo.main.as_ref().is_some_and(|arm| {
+        arm.joints
+            .iter()
+            .chain([&arm.effector])
+            .filter_map(|e| globals.get(*e).ok())
+            .any(|g| g.translation().y < -0.01)
+    });
+    let mut scene = PanelScene {
+        reports: [report(&demo.main), report(&demo.other)],
+        below_floor,
+        target: targets.single().ok().map(|t| t.translation),
+    };
+    draw(ctx, demo, &mut scene);
+    if let (Some(position), Ok(mut target)) = (scene.target, targets.single_mut())
+        && position != target.translation
+    {
+        target.translation = position;
+    }
+    Ok(())
+}
+
+/// Every character the panel can show, in every text style, laid out once so that egui puts
+/// their glyphs in its font atlas on the first frame: a glyph first needed later (a new status
+/// word) would otherwise be drawn before its atlas update arrives, blank for a frame.
+fn warm_glyphs(ctx: &egui::Context) {
+    let mut text: String = (' '..='~').collect();
+    text.push_str("λεθ₀₁₂₃⁰¹²³⁴⁵⁶⁷⁸⁹⁻ᵀ⁺ΔαΣ²≤≥±·×−–—…⟨⟩→←↑↓⏷⏵⏶");
+    let styles = ctx.global_style().text_styles.clone();
+    ctx.fonts_mut(|fonts| {
+        for font in styles.values() {
+            fonts.layout_no_wrap(text.clone(), font.clone(), egui::Color32::WHITE);
+        }
+    });
+}
+
+/// The two windows.
+pub fn draw(ctx: &egui::Context, demo: &mut Demo, scene: &mut PanelScene) {
     egui::Window::new("bevy_jacobian_ik")
         .default_pos([12.0, 12.0])
         .default_width(300.0)
@@ -49,24 +109,15 @@ pub fn panel(
                 .min_scrolled_height(650.0)
                 .max_height(660.0)
                 .scroll_bar_visibility(egui::scroll_area::ScrollBarVisibility::VisibleWhenNeeded)
-                .show(ui, |ui| {
-                    sections(ui, demo, &reports, &globals, &mut targets)
-                });
+                .show(ui, |ui| sections(ui, demo, scene));
         });
     egui::Window::new("View")
         .anchor(egui::Align2::RIGHT_TOP, [-12.0, 12.0])
         .resizable(false)
         .show(ctx, |ui| view_toggles(ui, demo));
-    Ok(())
 }
 
-fn sections(
-    ui: &mut egui::Ui,
-    demo: &mut Demo,
-    reports: &Query<&IkReport>,
-    globals: &Query<&GlobalTransform>,
-    targets: &mut Query<&mut Transform, With<TargetMarker>>,
-) {
+fn sections(ui: &mut egui::Ui, demo: &mut Demo, scene: &mut PanelScene) {
     egui::CollapsingHeader::new("Solver")
         .default_open(true)
         .show(ui, |ui| solver_section(ui, demo));
@@ -75,10 +126,10 @@ fn sections(
         .show(ui, |ui| bones_section(ui, demo));
     egui::CollapsingHeader::new("Target")
         .default_open(true)
-        .show(ui, |ui| target_section(ui, demo, targets));
+        .show(ui, |ui| target_section(ui, demo, &mut scene.target));
     egui::CollapsingHeader::new("Readouts")
         .default_open(true)
-        .show(ui, |ui| readouts_section(ui, demo, reports, globals));
+        .show(ui, |ui| readouts_section(ui, demo, scene));
 }
 
 fn solver_section(ui: &mut egui::Ui, demo: &mut Demo) {
@@ -179,66 +230,37 @@ fn bones_section(ui: &mut egui::Ui, demo: &mut Demo) {
     });
 }
 
-fn target_section(
-    ui: &mut egui::Ui,
-    demo: &mut Demo,
-    targets: &mut Query<&mut Transform, With<TargetMarker>>,
-) {
+fn target_section(ui: &mut egui::Ui, demo: &mut Demo, target: &mut Option<Vec3>) {
     ui.checkbox(&mut demo.follow, "follow the drone")
         .on_hover_text("Attach the IkTarget to the drone, a gameplay entity flying a loop");
-    if let Ok(mut target) = targets.single_mut() {
+    if let Some(target) = target {
         ui.add_enabled_ui(!demo.follow, |ui| {
-                    let mut position = target.translation.to_array();
+                    let mut position = target.to_array();
                     for (value, axis) in position.iter_mut().zip(["x", "y", "z"]) {
                         ui.add(egui::Slider::new(value, -3.0..=3.0).fixed_decimals(2).text(axis))
                             .on_hover_text("Target position in metres; you can also drag the red sphere with the left mouse button");
                     }
-                    let position = Vec3::from_array(position);
-                    if position != target.translation {
-                        target.translation = position;
-                    }
+                    *target = Vec3::from_array(position);
                 });
     }
 }
 
-fn readouts_section(
-    ui: &mut egui::Ui,
-    demo: &mut Demo,
-    reports: &Query<&IkReport>,
-    globals: &Query<&GlobalTransform>,
-) {
-    // The solver knows nothing of the floor: say so when the drawn arm goes through it.
-    let below = demo.main.as_ref().is_some_and(|arm| {
-        arm.joints
-            .iter()
-            .chain([&arm.effector])
-            .filter_map(|e| globals.get(*e).ok())
-            .any(|g| g.translation().y < -0.01)
-    });
-    if below {
+fn readouts_section(ui: &mut egui::Ui, demo: &mut Demo, scene: &PanelScene) {
+    if scene.below_floor {
         ui.colored_label(
             egui::Color32::YELLOW,
             "The arm passes below the floor: the solver does not know the floor is there",
         );
     }
-    for (arm, label) in [
-        (&demo.main, demo.method.name()),
-        (&demo.other, demo.other_method().name()),
-    ] {
-        let Some(report) = arm.as_ref().and_then(|a| reports.get(a.effector).ok()) else {
+    let labels = [demo.method.name(), demo.other_method().name()];
+    for (k, (report, label)) in scene.reports.iter().zip(labels).enumerate() {
+        let Some(report) = report else {
             continue;
         };
-        if std::ptr::eq(arm, &demo.other) && !demo.compare {
+        if k == 1 && !demo.compare {
             continue;
         }
-        let iterations = match report.iterations {
-            1 => "1 iteration".to_owned(),
-            n => format!("{n} iterations"),
-        };
-        ui.label(format!(
-                    "{label}: error {:.2e} m, {iterations}, {}",
-                    report.error, report.status
-                ))
+        ui.label(crate::views::readout(label, report))
                 .on_hover_text("Distance from the effector to the target after the last fixed step, iterations it took, and the solver's verdict");
     }
     let now = demo.history.back().map_or(0.0, |s| s[0]);
@@ -299,4 +321,57 @@ fn view_toggles(ui: &mut egui::Ui, demo: &mut Demo) {
         .on_hover_text(
             "The ellipsoid of JJᵀ at the effector: it flattens as the arm nears a singular pose",
         );
+}
+
+/// The panel's controls as `role: label` lines, in the order they are drawn: the panel drawn
+/// off screen (an egui context of its own at 1280×720, no window, no GPU) and its AccessKit
+/// tree read back. Plain text is left out (the readouts change every frame); what a user can
+/// click, drag or open stays, with its label.
+pub fn controls(demo: &mut Demo, scene: &mut PanelScene) -> Vec<String> {
+    use egui::accesskit::{Node, NodeId, Role};
+    let ctx = egui::Context::default();
+    ctx.enable_accesskit();
+    let input = egui::RawInput {
+        screen_rect: Some(egui::Rect::from_min_size(
+            egui::Pos2::ZERO,
+            egui::vec2(1280.0, 720.0),
+        )),
+        ..Default::default()
+    };
+    // Windows settle their size over the first passes.
+    let mut update = None;
+    for _ in 0..3 {
+        let mut output = ctx.run_ui(input.clone(), |ui| draw(ui.ctx(), demo, scene));
+        // Nothing is rendered: the font atlas uploads are dropped.
+        output.textures_delta.clear();
+        update = output.platform_output.accesskit_update;
+    }
+    let Some(update) = update else {
+        return Vec::new();
+    };
+    let nodes: std::collections::HashMap<NodeId, &Node> =
+        update.nodes.iter().map(|(id, node)| (*id, node)).collect();
+    let mut lines = Vec::new();
+    let mut stack = update
+        .tree
+        .as_ref()
+        .map(|t| t.root)
+        .into_iter()
+        .collect::<Vec<_>>();
+    while let Some(id) = stack.pop() {
+        let Some(node) = nodes.get(&id) else { continue };
+        // A label of its own, or that of the text it is labelled by (a combo box's).
+        let label = node.label().map(str::to_owned).unwrap_or_else(|| {
+            node.labelled_by()
+                .iter()
+                .filter_map(|by| nodes.get(by).and_then(|n| n.label().or(n.value())))
+                .collect::<Vec<_>>()
+                .join(" ")
+        });
+        if !label.is_empty() && !matches!(node.role(), Role::Label | Role::Unknown) {
+            lines.push(format!("{:?}: {label}", node.role()));
+        }
+        stack.extend(node.children().iter().rev());
+    }
+    lines
 }

@@ -76,16 +76,21 @@ pub fn setup(
     support::spawn_stage(&mut commands, &mut meshes, &mut materials, 10.0);
 
     let arm = GltfAssetLabel::Scene(0).from_asset("arm.glb");
-    let settings = IkSettings::from(options.method).with_damping(options.damping);
+    // The settings the panel will keep them at, from the first step: the twin (the other
+    // method) solves only while compare mode shows it.
+    let settings = |method: Method, enabled: bool| IkSettings {
+        enabled,
+        ..IkSettings::from(method).with_damping(options.damping)
+    };
     commands.spawn((
         MainArm,
         WorldAssetRoot(assets.load(arm.clone())),
-        arm_rig(settings),
+        arm_rig(settings(options.method, options.ik)),
     ));
     commands.spawn((
         CompareArm,
         WorldAssetRoot(assets.load(arm)),
-        arm_rig(settings),
+        arm_rig(settings(demo.other_method(), options.ik && options.compare)),
         Visibility::Hidden,
     ));
 

@@ -400,7 +400,11 @@ fn apply_weight_view(demo: &mut Demo, meshes: &mut Assets<Mesh>) {
             .map(|(j, w)| {
                 let mut c = [0.0, 0.0, 0.0, 1.0];
                 for k in 0..4 {
-                    let bone = BONE_COLORS[usize::from(j[k]).min(3)];
+                    // A knuckle or the tip is coloured as the joint whose frame it has.
+                    let frame = arm_model::SKIN_JOINT_FRAMES
+                        .get(usize::from(j[k]))
+                        .map_or(3, |&f| f.min(3));
+                    let bone = BONE_COLORS[frame];
                     for (channel, value) in c.iter_mut().zip(bone) {
                         *channel += w[k] * value;
                     }
@@ -436,6 +440,47 @@ pub fn record_error(time: Res<Time>, mut demo: ResMut<Demo>, reports: Query<&IkR
         .is_some_and(|s| s[0] < now - HISTORY_SECONDS)
     {
         demo.history.pop_front();
+    }
+}
+
+/// One arm's readout line: its method, error, iterations and status.
+pub fn readout(method: &str, report: &IkReport) -> String {
+    let iterations = match report.iterations {
+        1 => "1 iteration".to_owned(),
+        n => format!("{n} iterations"),
+    };
+    format!(
+        "{method}: error {:.2e} m, {iterations}, {}",
+        report.error, report.status
+    )
+}
+
+/// When the demo exits (a `--frames` or `--screenshot` run), both arms' readouts on stdout, so
+/// that a smoke run can check what the panel would say: `main` and `twin`, the twin marked
+/// hidden unless compare mode is on.
+pub fn print_readouts_on_exit(
+    mut exits: MessageReader<AppExit>,
+    demo: Res<Demo>,
+    reports: Query<&IkReport>,
+) {
+    if exits.read().next().is_none() {
+        return;
+    }
+    let arms = [
+        ("main", &demo.main, demo.method),
+        ("twin", &demo.other, demo.other_method()),
+    ];
+    for (role, arm, method) in arms {
+        let Some(report) = arm.as_ref().and_then(|a| reports.get(a.effector).ok()) else {
+            println!("{role}: not bound");
+            continue;
+        };
+        let hidden = if role == "twin" && !demo.compare {
+            " (hidden)"
+        } else {
+            ""
+        };
+        println!("{role}{hidden} {}", readout(method.name(), report));
     }
 }
 

@@ -1,6 +1,7 @@
 //! The examples' command lines, run as a user runs them: `--help` on stdout with exit 0 and the
 //! mouse controls, values outside the panel's ranges rejected with the range, and one clear
-//! line (no backtrace) where there is no display.
+//! line (no backtrace) where there is no display; the committed screenshots show the panel the
+//! code draws.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -120,4 +121,71 @@ fn without_a_display_the_examples_say_so_in_one_line() {
         );
         assert!(!error.contains("panicked"), "{error}");
     }
+}
+
+#[test]
+fn list_controls_prints_the_panel_without_a_window() {
+    let out = run("arm", &["--list-controls"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let listed = text(&out.stdout);
+    for control in [
+        "ComboBox: method",
+        "Slider: damping λ",
+        "CheckBox: IK on",
+        "Button: Reset pose",
+        "Slider: θ2 elbow",
+        "CheckBox: joint limits",
+        "CheckBox: follow the drone",
+        "CheckBox: compare methods",
+        "CheckBox: manipulability ellipsoid",
+    ] {
+        assert!(
+            listed.lines().any(|l| l == control),
+            "{control:?} missing from:\n{listed}"
+        );
+    }
+}
+
+#[test]
+fn the_committed_screenshots_show_the_panel_the_code_draws() {
+    // `--screenshot FILE` writes FILE's controls beside it (`.controls`: the flags, then the
+    // panel's controls); the code's panel for the same flags must still be that one.
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/screenshots");
+    let mut checked = Vec::new();
+    for entry in std::fs::read_dir(&dir).expect("assets/screenshots") {
+        let path = entry.expect("a directory entry").path();
+        if path.extension().is_none_or(|e| e != "controls") {
+            continue;
+        }
+        let png = path.with_extension("png");
+        assert!(
+            png.exists(),
+            "{} has no screenshot beside it",
+            path.display()
+        );
+        let recorded = std::fs::read_to_string(&path).expect("readable");
+        let (header, controls) = recorded.split_once('\n').expect("a header line");
+        let flags: Vec<&str> = header
+            .strip_prefix("# arm")
+            .expect("the header names the example and its flags")
+            .split_whitespace()
+            .collect();
+        let out = run("arm", &[flags.as_slice(), &["--list-controls"]].concat());
+        assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+        assert_eq!(
+            text(&out.stdout),
+            controls,
+            "the panel changed since {} was made: regenerate it with `xvfb-run -a -s \"-screen 0 1280x720x24\" cargo run --example arm -- {} --screenshot {}`",
+            png.display(),
+            flags.join(" "),
+            png.strip_prefix(env!("CARGO_MANIFEST_DIR"))
+                .unwrap_or(&png)
+                .display()
+        );
+        checked.push(png);
+    }
+    assert!(
+        checked.len() >= 2,
+        "the README's arm screenshots carry their controls: {checked:?}"
+    );
 }

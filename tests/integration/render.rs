@@ -100,20 +100,21 @@ fn iou(a: &[bool], b: &[bool]) -> f64 {
 }
 
 /// The silhouette the CPU skinning formula predicts for the arm's current pose.
-fn cpu_silhouette(app: &mut App, joints: &[Entity], camera: Entity) -> Vec<bool> {
+fn cpu_silhouette(app: &mut App, joints: &[Entity], tip: Entity, camera: Entity) -> Vec<bool> {
     let world = app.world_mut();
     let file = read_file_mesh(
         &std::fs::read(assets_dir().join("arm.glb")).expect("the asset is committed"),
     );
     // Posed joint matrices from the joints' own transforms, composed by hand (the same
     // hierarchy walk as the plugin's test helper), and the rest frames from the model constants.
-    let posed: Vec<Mat4> = joints
+    let frames: Vec<Entity> = joints.iter().copied().chain([tip]).collect();
+    let posed: Vec<Mat4> = arm_model::SKIN_JOINT_FRAMES
         .iter()
-        .map(|&j| crate::common::world_matrix(world, j))
+        .map(|&k| crate::common::world_matrix(world, frames[k]))
         .collect();
     let rest: Vec<Mat4> = arm_model::bind_matrices().to_vec();
     let rest_inverse: Vec<Mat4> = rest.iter().map(Mat4::inverse).collect();
-    let mut matrices = vec![Mat4::ZERO; joints.len()];
+    let mut matrices = vec![Mat4::ZERO; posed.len()];
     skinning_matrices(&posed, &rest_inverse, &mut matrices);
     let mut skinned = vec![Vec3::ZERO; file.positions.len()];
     skin_vertices(&file.positions, &file.influences, &matrices, &mut skinned);
@@ -216,7 +217,7 @@ fn the_rendered_arm_matches_cpu_skinning_at_two_targets() {
         let image = capture(&mut app, &target_image);
         save(&image, &format!("render_{k}.png"));
         let rendered = rendered_mask(&image);
-        let predicted = cpu_silhouette(&mut app, &joints, camera);
+        let predicted = cpu_silhouette(&mut app, &joints, effector, camera);
         let overlap = iou(&rendered, &predicted);
         let area = predicted.iter().filter(|&&p| p).count();
         println!("target {k}: silhouette IoU {overlap:.4} over {area} predicted pixels");

@@ -33,26 +33,32 @@ fn core_arm() -> Chain {
     )))
 }
 
-/// Each joint's world matrix from the core's forward kinematics.
-fn joint_matrices(chain: &Chain) -> Vec<Mat4> {
+/// Each skin joint's world matrix from the core's forward kinematics: a knuckle has the frame
+/// of the joint it sits on, the tip the last joint's rotation at the effector.
+fn skin_matrices(chain: &Chain) -> Vec<Mat4> {
     let mut frames = vec![Frame::IDENTITY; chain.len()];
-    chain.joint_frames(&mut frames);
-    frames
+    let tip = chain.joint_frames(&mut frames);
+    frames.push(Frame {
+        rotation: frames[chain.len() - 1].rotation,
+        translation: tip,
+    });
+    arm_model::SKIN_JOINT_FRAMES
         .iter()
-        .map(|f| Mat4::from_rotation_translation(f.rotation, f.translation))
+        .map(|&k| Mat4::from_rotation_translation(frames[k].rotation, frames[k].translation))
         .collect()
 }
 
 #[test]
 fn the_asset_has_a_sound_skin() {
     let file = read_file_mesh(&committed_asset());
-    assert_eq!(file.joint_names, arm_model::JOINT_NAMES);
+    assert_eq!(file.joint_names, arm_model::SKIN_JOINT_NAMES);
     assert!(file.positions.len() > 1_000, "a real mesh, not a box");
     // Inverse bind matrices are the inverse rest frames of the chain.
+    assert_eq!(file.inverse_binds.len(), file.joint_names.len());
     for (k, (stored, rest)) in file
         .inverse_binds
         .iter()
-        .zip(joint_matrices(&core_arm()))
+        .zip(skin_matrices(&core_arm()))
         .enumerate()
     {
         assert!(
@@ -60,7 +66,7 @@ fn the_asset_has_a_sound_skin() {
             "joint {k}: inverse bind matrix {stored} is not the inverse rest pose"
         );
     }
-    let mut blended = [0usize; 4];
+    let mut blended = [0usize; 7];
     for (v, influence) in file.influences.iter().enumerate() {
         let sum: f32 = influence.weights.iter().sum();
         assert!((sum - 1.0).abs() < 1e-5, "vertex {v}: weights sum to {sum}");
@@ -70,7 +76,10 @@ fn the_asset_has_a_sound_skin() {
         );
         assert!(influence.weights.iter().all(|&w| (0.0..=1.0).contains(&w)));
         assert!(
-            influence.joints.iter().all(|&j| j < 4),
+            influence
+                .joints
+                .iter()
+                .all(|&j| usize::from(j) < arm_model::SKIN_JOINT_NAMES.len()),
             "vertex {v}: joint out of range"
         );
         // A vertex that really blends two bones counts for the bone it leans toward.
@@ -98,9 +107,23 @@ fn bevy_skinning_of_the_model_equals_the_cpu_formula() {
     let world = app.world_mut();
     let (skin, mesh) = loaded_skin(world);
     assert_eq!(
-        skin.joints, joints,
-        "the skin's joints are the rig's joints"
+        skin.joints[..4],
+        joints,
+        "the skin's first joints are the rig's joints"
     );
+    // The knuckles' helper bones: named children of the joints they sit on; then the tip.
+    assert_eq!(skin.joints.len(), arm_model::SKIN_JOINT_NAMES.len());
+    assert_eq!(skin.joints[7], effector);
+    for (k, &knuckle) in skin.joints[4..7].iter().enumerate() {
+        assert_eq!(
+            world.get::<Name>(knuckle).map(Name::as_str),
+            Some(arm_model::KNUCKLE_NAMES[k])
+        );
+        assert_eq!(
+            world.get::<ChildOf>(knuckle).map(ChildOf::parent),
+            Some(joints[arm_model::SKIN_JOINT_FRAMES[4 + k]])
+        );
+    }
     let inverse_bindposes: Vec<Mat4> = world
         .resource::<Assets<SkinnedMeshInverseBindposes>>()
         .get(&skin.inverse_bindposes)
@@ -123,7 +146,7 @@ fn bevy_skinning_of_the_model_equals_the_cpu_formula() {
 
     // The CPU side: the file read with the `gltf` crate and the core's forward kinematics.
     let file = read_file_mesh(&committed_asset());
-    let rest_frames = joint_matrices(&core_arm());
+    let rest_frames = skin_matrices(&core_arm());
     let rest_inverse: Vec<Mat4> = rest_frames.iter().map(Mat4::inverse).collect();
 
     let mut seed = 40u64;
@@ -144,8 +167,8 @@ fn bevy_skinning_of_the_model_equals_the_cpu_formula() {
             .collect();
         let mut chain = core_arm();
         chain.set_angles(&angles);
-        let mut cpu_matrices = vec![Mat4::ZERO; 4];
-        skinning_matrices(&joint_matrices(&chain), &rest_inverse, &mut cpu_matrices);
+        let mut cpu_matrices = vec![Mat4::ZERO; rest_inverse.len()];
+        skinning_matrices(&skin_matrices(&chain), &rest_inverse, &mut cpu_matrices);
         let mut cpu = vec![Vec3::ZERO; file.positions.len()];
         skin_vertices(&file.positions, &file.influences, &cpu_matrices, &mut cpu);
         for v in 0..rest.len() {
@@ -166,6 +189,54 @@ fn bevy_skinning_of_the_model_equals_the_cpu_formula() {
     }
     println!("Bevy skinning vs CPU formula over 25 poses: worst vertex error {worst:e}");
     assert!(app.world().get_entity(root).is_ok());
+}
+
+#[test]
+fn stretched_bones_leave_the_knuckles_round() {
+    // The demo lengthens a bone by stretching its skin joint along the bone (+X); the balls
+    // hang on helper bones (and the tip) that are not stretched, so every ball vertex keeps its
+    // distance from its centre while the bones around it are 1.5 times as long.
+    let file = read_file_mesh(&committed_asset());
+    let mut chain = core_arm();
+    chain.set_angles(&[0.4, 0.9, -1.1, 0.7]);
+    let posed = skin_matrices(&chain);
+    let stretched: Vec<Mat4> = posed
+        .iter()
+        .enumerate()
+        .map(|(j, &m)| {
+            if (1..4).contains(&j) {
+                m * Mat4::from_scale(Vec3::new(1.5, 1.0, 1.0))
+            } else {
+                m
+            }
+        })
+        .collect();
+    let rest = skin_matrices(&core_arm());
+    let rest_inverse: Vec<Mat4> = rest.iter().map(Mat4::inverse).collect();
+    let mut matrices = vec![Mat4::ZERO; rest.len()];
+    skinning_matrices(&stretched, &rest_inverse, &mut matrices);
+    let mut skinned = vec![Vec3::ZERO; file.positions.len()];
+    skin_vertices(&file.positions, &file.influences, &matrices, &mut skinned);
+    let mut on_ball = [0usize; 4];
+    for (v, influence) in file.influences.iter().enumerate() {
+        let j = usize::from(influence.joints[0]);
+        if j < 4 || influence.weights[0] < 1.0 {
+            continue;
+        }
+        on_ball[j - 4] += 1;
+        let pivot = |m: &Mat4| m.w_axis.truncate();
+        let before = file.positions[v].distance(pivot(&rest[j]));
+        let after = skinned[v].distance(pivot(&posed[j]));
+        assert!(
+            (before - after).abs() < 1e-5,
+            "vertex {v} on {}: {before} from the pivot at rest, {after} stretched",
+            arm_model::SKIN_JOINT_NAMES[j]
+        );
+    }
+    assert!(
+        on_ball.iter().all(|&n| n > 100),
+        "every knuckle and the tip is a ball on its own bone: {on_ball:?}"
+    );
 }
 
 #[test]

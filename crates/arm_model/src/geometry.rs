@@ -7,11 +7,15 @@ use jacobian_ik::skinning::VertexInfluences;
 
 use crate::{BASE_HEIGHT, LENGTHS};
 
-/// Skin joint indices, in the order of [`JOINT_NAMES`](crate::JOINT_NAMES).
+/// Skin joint indices, in the order of [`SKIN_JOINT_NAMES`](crate::SKIN_JOINT_NAMES).
 const BASE: u16 = 0;
 const SHOULDER: u16 = 1;
 const ELBOW: u16 = 2;
 const WRIST: u16 = 3;
+const SHOULDER_KNUCKLE: u16 = 4;
+const ELBOW_KNUCKLE: u16 = 5;
+const WRIST_KNUCKLE: u16 = 6;
+const TIP: u16 = 7;
 
 /// Half the length of the region over which a tube's weight passes from one bone to the next.
 pub const BLEND: f32 = 0.15;
@@ -19,7 +23,7 @@ pub const BLEND: f32 = 0.15;
 const PEDESTAL: [f32; 4] = [0.26, 0.28, 0.31, 1.0];
 const LINK: [f32; 4] = [0.95, 0.52, 0.12, 1.0];
 const KNUCKLE: [f32; 4] = [0.16, 0.16, 0.18, 1.0];
-const TIP: [f32; 4] = [0.85, 0.86, 0.88, 1.0];
+const TIP_COLOR: [f32; 4] = [0.85, 0.86, 0.88, 1.0];
 
 /// Rest-pose vertices with normals, colours and bone influences, and triangle indices.
 #[derive(Default, Debug, Clone)]
@@ -55,19 +59,25 @@ impl ArmMesh {
         let mut mesh = ArmMesh::default();
         // The pedestal turns with the base yaw.
         mesh.cylinder_y(0.0, y - 0.02, 0.3, 0.22, PEDESTAL, Binding::Rigid(BASE));
-        // Knuckles sit on the pivots; turning about their centre leaves them in place.
+        // Knuckles sit on the pivots, each on its joint's helper bone: turning about their
+        // centre leaves them in place, and stretching a bone does not touch them.
         mesh.sphere(
             Vec3::new(0.0, y, 0.0),
             0.16,
             KNUCKLE,
-            Binding::Rigid(SHOULDER),
+            Binding::Rigid(SHOULDER_KNUCKLE),
         );
-        mesh.sphere(Vec3::new(l0, y, 0.0), 0.13, KNUCKLE, Binding::Rigid(ELBOW));
+        mesh.sphere(
+            Vec3::new(l0, y, 0.0),
+            0.13,
+            KNUCKLE,
+            Binding::Rigid(ELBOW_KNUCKLE),
+        );
         mesh.sphere(
             Vec3::new(l0 + l1, y, 0.0),
             0.105,
             KNUCKLE,
-            Binding::Rigid(WRIST),
+            Binding::Rigid(WRIST_KNUCKLE),
         );
         // The links overlap into the knuckles and blend across them.
         mesh.tube_x(0.0, l0 + 0.02, y, 0.11, 0.095, LINK);
@@ -76,8 +86,8 @@ impl ArmMesh {
         mesh.sphere(
             Vec3::new(l0 + l1 + l2 - 0.05, y, 0.0),
             0.06,
-            TIP,
-            Binding::Rigid(WRIST),
+            TIP_COLOR,
+            Binding::Rigid(TIP),
         );
         mesh
     }
@@ -87,7 +97,8 @@ impl ArmMesh {
             Binding::Rigid(joint) => [(joint, 1.0), (0, 0.0)],
             Binding::AlongArm => along_arm(p.x),
         };
-        let influences = VertexInfluences::from_weights(self.positions.len(), weights, 4)
+        let joints = crate::SKIN_JOINT_NAMES.len();
+        let influences = VertexInfluences::from_weights(self.positions.len(), weights, joints)
             .expect("the generator's weights are valid")
             .influences;
         self.positions.push(p.to_array());
