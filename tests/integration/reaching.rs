@@ -95,6 +95,46 @@ fn every_method_reaches_a_static_target_through_the_plugin() {
 }
 
 #[test]
+fn an_arm_bent_past_its_limits_recovers_when_they_are_turned_on() {
+    // The arm solved without limits into a pose bent backwards, then limits turned on (as in
+    // the demo): the joints are brought inside, every joint ends up held at a limit with the
+    // target behind, and a restart from a seed pose gets the arm to the target within a few
+    // fixed steps of 10 iterations.
+    let mut app = create_app(Duration::from_secs_f64(1.0 / 64.0));
+    let settings = IkSettings::default()
+        .with_max_iterations(10)
+        .with_tolerance(1e-3);
+    let arm = spawn_arm(app.world_mut(), Vec3::new(0.0, 0.35, 0.0), settings);
+    app.world_mut().spawn((
+        Transform::from_xyz(1.2, 1.1, 0.5),
+        IkTarget::new(arm.effector),
+    ));
+    let limits = [(-2.0, 2.0), (-0.3, 1.7), (-2.3, 0.4), (-1.6, 1.2)];
+    let bent = [2.7468, 1.5137, 1.9585, -0.3486];
+    for (k, &entity) in arm.joints.iter().enumerate() {
+        let mut joint = app.world_mut().get_mut::<Joint>(entity).unwrap();
+        joint.angle = bent[k];
+        joint.limits = Some(AngleLimits::new(limits[k].0, limits[k].1));
+    }
+    let mut steps = 0;
+    while report(app.world(), arm.effector).status != IkStatus::Stopped(StopReason::Converged) {
+        fixed_steps(&mut app, 1);
+        steps += 1;
+        assert!(
+            steps <= 5,
+            "still {:?} after {steps} steps",
+            report(app.world(), arm.effector)
+        );
+    }
+    let drawn = effector_position(app.world(), arm.effector);
+    assert!(drawn.distance(Vec3::new(1.2, 1.1, 0.5)) <= 1e-3, "{drawn}");
+    for (angle, (min, max)) in angles(app.world(), &arm).into_iter().zip(limits) {
+        assert!((min..=max).contains(&angle), "{angle} outside {min}..{max}");
+    }
+    println!("recovered in {steps} fixed steps");
+}
+
+#[test]
 fn limits_hold_and_frozen_joints_stay_put_in_the_plugin() {
     let mut app = create_app(Duration::from_secs_f64(1.0 / 64.0));
     let arm = spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());

@@ -65,6 +65,7 @@ pub fn solver(data: &[u8]) {
         },
         max_angle_step: float(&mut u, 2.0),
         singular_threshold: 0.25,
+        restarts: SolverSettings::default().restarts,
     };
     // Read last, so that inputs written before these existed decode as they did then.
     for joint in &mut chain.joints {
@@ -74,6 +75,9 @@ pub fn solver(data: &[u8]) {
     }
     if !u.is_empty() {
         settings.singular_threshold = float(&mut u, 0.5).abs();
+    }
+    if !u.is_empty() {
+        settings.restarts = u32::from(u.int_in_range(0u8..=4).unwrap_or(0));
     }
 
     let before = chain.clone();
@@ -94,7 +98,11 @@ pub fn solver(data: &[u8]) {
         }
         Ok(report) => report,
     };
-    assert!(report.iterations <= settings.max_iterations, "{report:?}");
+    // Each restart out of a limit trap has a budget of its own.
+    assert!(
+        report.iterations <= (1 + settings.restarts) * settings.max_iterations,
+        "{report:?}"
+    );
     assert!(
         report.error.is_finite() && report.initial_error.is_finite(),
         "{report:?}"

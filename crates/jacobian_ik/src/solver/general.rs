@@ -4,7 +4,9 @@ use glam::Vec3;
 
 use super::reach::Kernel;
 use super::settings::{Method, SolverSettings};
-use super::solve_loop::{Poses, Progress, clamp_into_limits, is_stuck, nudge, step_scale};
+use super::solve_loop::{
+    Poses, Progress, at_limit, clamp_into_limits, is_stuck, nudge, seed_pose, step_scale,
+};
 use super::yaw_pitch::YawPitch;
 use crate::{
     Chain, Frame, adaptive_damped_step, damped_least_squares_step, jacobian_transpose_step,
@@ -133,6 +135,15 @@ impl Poses for General<'_> {
 
     fn nudge(&mut self, seed: &mut u32) {
         nudge(&mut self.chain.joints, seed);
+    }
+
+    fn best_at_limit(&self) -> bool {
+        at_limit(&self.chain.joints, &self.work.best[..self.chain.len()])
+    }
+
+    fn reseed(&mut self, k: u32) -> bool {
+        seed_pose(&mut self.chain.joints, k);
+        true
     }
 }
 

@@ -168,6 +168,15 @@ impl Solver {
     /// search). The chain is left in the best pose seen, so the final error never exceeds the
     /// initial one. The solve is a deterministic function of its inputs.
     ///
+    /// A joint limit can hold the chain away from a target it could reach by another way round.
+    /// A solve that stalls short of the target with a joint at a limit (or that is held at one
+    /// with its error no longer falling by a quarter per quarter of the budget, which it then
+    /// reports as [`StopReason::Stalled`]) starts again from a seed pose inside the limits,
+    /// with `max_iterations` of its own, up to [`SolverSettings::restarts`] times: the first
+    /// seed is the middle of every joint's range, the next points of a Halton sequence over the
+    /// ranges (frozen joints stay). It ends in the best pose of all; its `iterations` count
+    /// every restart's. A chain without limits never restarts.
+    ///
     /// Chains shaped like [`Chain::arm`] (a yaw about +Y, then pitch joints about +Z on
     /// bones along +X, no rest rotations) take a closed-form path for forward kinematics and the
     /// Jacobian; other chains take the general one. Both give the same steps up to rounding,

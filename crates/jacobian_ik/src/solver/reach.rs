@@ -222,4 +222,12 @@ impl<K: Kernel> Poses for Reach<'_, '_, K> {
     fn nudge(&mut self, seed: &mut u32) {
         self.kernel.nudge(seed);
     }
+
+    fn best_at_limit(&self) -> bool {
+        self.kernel.best_at_limit()
+    }
+
+    fn reseed(&mut self, k: u32) -> bool {
+        self.kernel.reseed(k)
+    }
 }

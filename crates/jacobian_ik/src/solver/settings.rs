@@ -91,6 +91,14 @@ pub struct SolverSettings {
     /// `ε` of [`Method::AdaptiveDampedLeastSquares`]: below this smallest singular value of the
     /// Jacobian (chain length units), damping sets in.
     pub singular_threshold: f32,
+    /// How many times a solve may start again when it stalls short of the target with a joint
+    /// held at one of its limits (a limit in the way rather than the target's nearest pose):
+    /// each restart begins at a deterministic seed pose inside the limits (the first at the
+    /// middle of every joint's range, then a Halton sequence over them) with a budget of
+    /// `max_iterations` of its own, and the solve ends in the best pose of all. A chain without
+    /// limits never restarts; one that does may take up to `(1 + restarts) · max_iterations`
+    /// iterations, and may end far from where it started.
+    pub restarts: u32,
 }
 
 impl Default for SolverSettings {
@@ -103,6 +111,7 @@ impl Default for SolverSettings {
             max_error_step: f32::INFINITY,
             max_angle_step: 0.5,
             singular_threshold: 0.25,
+            restarts: 3,
         }
     }
 }
@@ -131,6 +140,13 @@ impl SolverSettings {
     #[must_use]
     pub fn with_tolerance(mut self, tolerance: f32) -> Self {
         self.tolerance = tolerance;
+        self
+    }
+
+    /// These settings with another number of [`restarts`](Self::restarts) (0: none).
+    #[must_use]
+    pub fn with_restarts(mut self, restarts: u32) -> Self {
+        self.restarts = restarts;
         self
     }
 

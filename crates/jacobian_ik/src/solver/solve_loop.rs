@@ -19,6 +19,9 @@ pub(crate) const MIN_DAMPING: f32 = 1e-4;
 pub(crate) const STUCK_RATIO: f32 = 1e-4;
 /// How often one solve may nudge a pose out of a stuck configuration.
 pub(crate) const MAX_NUDGES: u32 = 8;
+/// A solve held at a joint limit whose best error is above this share of what it was a quarter
+/// of the budget earlier is stalled there, not still converging.
+const FALLING: f32 = 0.75;
 /// Largest nudge per joint, radians.
 const NUDGE: f32 = 0.3;
 
@@ -112,6 +115,14 @@ pub(crate) trait Poses {
     fn restore_start(&mut self);
     /// [`nudge`]s the angles.
     fn nudge(&mut self, seed: &mut u32);
+    /// Whether the best angles hold a joint that may move at one of its limits.
+    fn best_at_limit(&self) -> bool {
+        false
+    }
+    /// Moves the angles to restart seed `k` (see [`seed_pose`]); whether it could.
+    fn reseed(&mut self, _k: u32) -> bool {
+        false
+    }
 }
 
 /// One evaluation of a pose against the task.
@@ -186,6 +197,13 @@ pub(crate) fn run<O: Objective>(
     // The best pose before the last nudge left it, when it is better than any since.
     let mut stashed: Option<Sample<O::Point>> = None;
     let mut iterations = 0;
+    // The iteration budget: `max_iterations`, and as much again for each restart.
+    let mut budget = settings.max_iterations;
+    let mut restarts = 0;
+    // The best error at two recent checkpoints, a quarter of the budget apart: whether the
+    // error is still falling at a rate that makes more iterations worthwhile.
+    let window = (settings.max_iterations / 4).max(1);
+    let mut marks = [(0u32, f32::INFINITY); 2];
     // The best error when the loop last nudged a pose stuck out of reach (see below).
     let mut probed = f32::INFINITY;
     let noise = limits.noise;
@@ -206,6 +224,9 @@ pub(crate) fn run<O: Objective>(
             best = Some(sample);
             objective.keep_best();
         }
+        if !progress.free_chain && iterations >= marks[1].0 + window {
+            marks = [marks[1], (iterations, progress.control.best_error)];
+        }
         // Out of reach, the best any pose can do is `|t − base| − reach` from the target;
         // within tolerance of that is as close as such a target gets (waiting for the goal
         // itself would spend every iteration creeping along the singular, fully stretched
@@ -216,9 +237,38 @@ pub(crate) fn run<O: Objective>(
         if let Some(stop) = sample.arrived {
             break stop;
         }
-        if iterations >= settings.max_iterations {
+        if iterations >= budget {
             let start = initial.map_or(f32::NAN, |s| s.error);
-            break budget_stop(iterations, start, progress.control.best_error, noise);
+            let mut stop = budget_stop(iterations, start, progress.control.best_error, noise);
+            // Held at a limit and no longer falling by a quarter per quarter of the budget:
+            // another call would creep along the limit, not arrive.
+            let reference = if iterations >= marks[1].0 + window {
+                marks[1].1
+            } else {
+                marks[0].1
+            };
+            if stop == StopReason::IterationBudget
+                && progress.control.best_error > FALLING * reference
+                && objective.best_at_limit()
+            {
+                stop = StopReason::Stalled;
+            }
+            if stop == StopReason::Stalled
+                && restart(
+                    objective,
+                    settings,
+                    progress,
+                    &mut best,
+                    &mut stashed,
+                    &mut restarts,
+                )
+            {
+                probed = f32::INFINITY;
+                budget = iterations + settings.max_iterations;
+                marks = [(iterations, f32::INFINITY); 2];
+                continue;
+            }
+            break stop;
         }
         iterations += 1;
         if progress.control.search(error, &record, true, noise) {
@@ -250,7 +300,23 @@ pub(crate) fn run<O: Objective>(
                 progress.scaled = true;
             } else if objective.stuck(&sample) || progress.stagnant >= STAGNANT_ITERATIONS {
                 if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
-                    break objective.out_of_nudges();
+                    let stop = objective.out_of_nudges();
+                    if stop == StopReason::Stalled
+                        && restart(
+                            objective,
+                            settings,
+                            progress,
+                            &mut best,
+                            &mut stashed,
+                            &mut restarts,
+                        )
+                    {
+                        probed = f32::INFINITY;
+                        budget = iterations + settings.max_iterations;
+                        marks = [(iterations, f32::INFINITY); 2];
+                        continue;
+                    }
+                    break stop;
                 }
                 continue;
             }
@@ -313,16 +379,54 @@ fn nudge_out<O: Objective>(
         return false;
     }
     progress.nudges += 1;
+    set_aside(objective, best, stashed);
+    objective.nudge(&mut progress.seed);
+    progress.control.restart(settings.damping);
+    progress.scaled = false;
+    true
+}
+
+/// A stall short of the target with a joint held at a limit: the limit may be what is in the
+/// way. Starts again from the next seed pose (the best pose so far kept aside, as before a
+/// nudge) with the remedies afresh, while restarts are left; whether it did. The caller gives
+/// the restart its own iteration budget.
+fn restart<O: Objective>(
+    objective: &mut O,
+    settings: &SolverSettings,
+    progress: &mut Progress,
+    best: &mut Option<Sample<O::Point>>,
+    stashed: &mut Option<Sample<O::Point>>,
+    restarts: &mut u32,
+) -> bool {
+    let short = best.is_some_and(|b| b.target_error > settings.tolerance);
+    if *restarts == settings.restarts || !short || !objective.best_at_limit() {
+        return false;
+    }
+    set_aside(objective, best, stashed);
+    if !objective.reseed(*restarts) {
+        return false;
+    }
+    *restarts += 1;
+    progress.control.restart(settings.damping);
+    progress.scaled = false;
+    progress.nudges = 0;
+    progress.stagnant = 0;
+    true
+}
+
+/// Before the pose leaves the best one (a nudge, a restart): the best pose is stashed aside
+/// unless the stash already holds a better one.
+fn set_aside<O: Objective>(
+    objective: &mut O,
+    best: &mut Option<Sample<O::Point>>,
+    stashed: &mut Option<Sample<O::Point>>,
+) {
     if let Some(b) = best.take()
         && stashed.is_none_or(|s| objective.worse(&s, &b))
     {
         objective.stash_best();
         *stashed = Some(b);
     }
-    objective.nudge(&mut progress.seed);
-    progress.control.restart(settings.damping);
-    progress.scaled = false;
-    true
 }
 
 /// The factor that applies the line search's `step_scale` and keeps every joint's turn within
@@ -377,6 +481,46 @@ pub(crate) fn clamp_into_limits(joints: &mut [crate::Joint]) {
             joint.angle = limits.clamp(joint.angle);
         }
     }
+}
+
+/// Whether one of `angles` (the angles of `joints`) holds a joint that may move at one of its
+/// limits.
+pub(crate) fn at_limit(joints: &[crate::Joint], angles: &[f32]) -> bool {
+    joints.iter().zip(angles).any(|(joint, &angle)| {
+        joint.weight > 0.0
+            && joint
+                .limits
+                .is_some_and(|l| angle <= l.min || angle >= l.max)
+    })
+}
+
+/// Restart seed `k` for the joints that may move: point `k` of a Halton sequence over their
+/// ranges (a prime base per joint, shifted so that seed 0 is the middle of every range), kept a
+/// tenth of the range away from the limits; a joint without limits ranges over `[-π, π]`.
+/// Frozen joints stay where they are.
+pub(crate) fn seed_pose(joints: &mut [crate::Joint], k: u32) {
+    const BASES: [u32; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
+    for (i, joint) in joints.iter_mut().enumerate() {
+        if joint.weight <= 0.0 {
+            continue;
+        }
+        let u = (0.5 + radical_inverse(k, BASES[i % BASES.len()])).fract();
+        joint.angle = match joint.limits {
+            Some(l) => l.min + (l.max - l.min) * (0.1 + 0.8 * u),
+            None => wrap_angle(core::f32::consts::TAU * u),
+        };
+    }
+}
+
+/// `k`'s digits in base `base` mirrored about the point: the van der Corput sequence.
+fn radical_inverse(mut k: u32, base: u32) -> f32 {
+    let (mut value, mut scale) = (0.0f64, 1.0f64);
+    while k > 0 {
+        scale /= f64::from(base);
+        value += f64::from(k % base) * scale;
+        k /= base;
+    }
+    value as f32
 }
 
 /// [`nudge`] for free joints (no limits, weight 1) given as their angles.

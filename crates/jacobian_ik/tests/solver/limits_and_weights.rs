@@ -3,7 +3,9 @@
 use core::f32::consts::PI;
 
 use jacobian_ik::glam::Vec3;
-use jacobian_ik::{AngleLimits, Chain, Joint, Method, Solver, SolverSettings, wrap_angle};
+use jacobian_ik::{
+    AngleLimits, Chain, Joint, Method, Solver, SolverSettings, StopReason, wrap_angle,
+};
 
 use crate::rng::Rng;
 
@@ -148,9 +150,12 @@ fn every_iteration_stays_within_limits_and_never_flips() {
         joint.limits = Some(AngleLimits::new(min, max));
     }
     for method in Method::ALL {
+        // The steps, not the restarts (a restart leaves for a seed pose on purpose).
         let mut solver = Solver::new(SolverSettings {
             method,
-            ..SolverSettings::default().with_max_iterations(1)
+            ..SolverSettings::default()
+                .with_max_iterations(1)
+                .with_restarts(0)
         });
         for _ in 0..50 {
             let target = rng.direction() * rng.range(0.5, 2.6);
@@ -259,4 +264,116 @@ fn every_method_is_finite_at_singular_poses() {
             }
         }
     }
+}
+
+/// The arm with the demo's limits: a base that cannot turn all the way round, a shoulder that
+/// cannot dip far below horizontal, an elbow and a wrist that bend one way further.
+fn limited_arm() -> Chain {
+    let mut arm = Chain::arm([1.0, 0.8, 0.6]);
+    let limits = [(-2.0, 2.0), (-0.3, 1.7), (-2.3, 0.4), (-1.6, 1.2)];
+    for (joint, (min, max)) in arm.joints.iter_mut().zip(limits) {
+        joint.limits = Some(AngleLimits::new(min, max));
+    }
+    arm
+}
+
+#[test]
+fn restarts_lead_out_of_a_limit_trap() {
+    // The pose a free solve finds from a start bent backwards, then clamped when the limits are
+    // turned on: every joint at its upper limit, the target (reachable within the limits)
+    // behind. The steps alone stay there; a restart from a seed pose reaches it.
+    let target = Vec3::new(1.2, 0.75, 0.5);
+    let trapped = [2.0, 1.7, 0.4, 1.2];
+    let solve = |restarts: u32| {
+        let mut arm = limited_arm();
+        arm.set_angles(&trapped);
+        let settings = SolverSettings::default()
+            .with_max_iterations(10)
+            .with_tolerance(1e-3)
+            .with_restarts(restarts);
+        let mut solver = Solver::new(settings);
+        let reports: Vec<_> = (0..5)
+            .map(|_| solver.solve(&mut arm, target).unwrap())
+            .collect();
+        (arm, reports)
+    };
+    let (_, stuck) = solve(0);
+    let last = stuck.last().unwrap();
+    assert!(
+        last.error > 0.5 && last.stop == StopReason::Stalled,
+        "without restarts the limits hold the arm: {last:?}"
+    );
+    let (arm, reports) = solve(3);
+    let last = reports.last().unwrap();
+    assert_eq!(last.stop, StopReason::Converged, "{reports:#?}");
+    assert!(arm.effector_position().distance(target) <= 1e-3);
+    for joint in &arm.joints {
+        assert!(joint.limits.unwrap().contains(joint.angle), "{joint:?}");
+    }
+    // A restart's budget is its own, and the first solve that restarts says so.
+    assert!(reports.iter().all(|r| r.iterations <= 4 * 10));
+    assert!(reports.iter().any(|r| r.iterations > 10), "{reports:#?}");
+    // Deterministic: the same inputs give the same pose, bit for bit.
+    let (again, _) = solve(3);
+    for (a, b) in arm.joints.iter().zip(&again.joints) {
+        assert_eq!(a.angle.to_bits(), b.angle.to_bits());
+    }
+}
+
+#[test]
+fn restarts_reach_more_of_what_the_limits_allow() {
+    // Targets the limited arm reaches (the effector at random angles within the limits), from
+    // random starts within the limits: the share reached with and without restarts.
+    let mut rng = Rng::new(31);
+    let cases = 400;
+    let mut reached = [0usize; 2];
+    let mut restarted_free = 0;
+    for _ in 0..cases {
+        let mut arm = limited_arm();
+        let goal: Vec<f32> = arm
+            .joints
+            .iter()
+            .map(|j| {
+                let l = j.limits.unwrap();
+                rng.range(l.min, l.max)
+            })
+            .collect();
+        arm.set_angles(&goal);
+        let target = arm.effector_position();
+        let start: Vec<f32> = arm
+            .joints
+            .iter()
+            .map(|j| {
+                let l = j.limits.unwrap();
+                rng.range(l.min, l.max)
+            })
+            .collect();
+        for (k, restarts) in [0, 3].into_iter().enumerate() {
+            arm.set_angles(&start);
+            let settings = SolverSettings::default()
+                .with_max_iterations(30)
+                .with_tolerance(1e-4)
+                .with_restarts(restarts);
+            let report = Solver::new(settings).solve(&mut arm, target).unwrap();
+            if report.stop == StopReason::Converged {
+                reached[k] += 1;
+            }
+        }
+        // The same start and target without limits: a free chain never restarts.
+        let mut free = Chain::arm([1.0, 0.8, 0.6]);
+        free.set_angles(&start);
+        let report = Solver::new(SolverSettings::default().with_max_iterations(30))
+            .solve(&mut free, target)
+            .unwrap();
+        if report.iterations > 30 {
+            restarted_free += 1;
+        }
+    }
+    println!(
+        "limited arm, {cases} reachable targets: {} reached without restarts, {} with 3",
+        reached[0], reached[1]
+    );
+    assert_eq!(restarted_free, 0);
+    assert!(reached[1] > reached[0], "{reached:?}");
+    assert!(reached[1] * 100 >= cases * 97, "{reached:?}");
 }

@@ -113,9 +113,18 @@ fn settings() -> impl Strategy<Value = SolverSettings> {
         prop_oneof![Just(0.0f32), 1e-6f32..0.1],
         prop_oneof![Just(f32::INFINITY), 0.01f32..5.0],
         0.01f32..3.0,
+        0u32..4,
     )
         .prop_map(
-            |(method, damping, max_iterations, tolerance, max_error_step, max_angle_step)| {
+            |(
+                method,
+                damping,
+                max_iterations,
+                tolerance,
+                max_error_step,
+                max_angle_step,
+                restarts,
+            )| {
                 SolverSettings {
                     method,
                     damping,
@@ -124,6 +133,7 @@ fn settings() -> impl Strategy<Value = SolverSettings> {
                     max_error_step,
                     max_angle_step,
                     singular_threshold: 0.25,
+                    restarts,
                 }
             },
         )
@@ -151,7 +161,8 @@ fn check(
     // The documented bound: the solver keeps the best pose it saw, so the final error never
     // exceeds the initial one (the clamp is zero).
     prop_assert!(report.error <= report.initial_error, "{report:?}");
-    prop_assert!(report.iterations <= settings.max_iterations);
+    // Each restart (a chain held at a limit short of the target) has a budget of its own.
+    prop_assert!(report.iterations <= (1 + settings.restarts) * settings.max_iterations);
     for (i, joint) in chain.joints.iter().enumerate() {
         prop_assert!(joint.angle.is_finite(), "joint {i} angle {}", joint.angle);
         prop_assert!(
