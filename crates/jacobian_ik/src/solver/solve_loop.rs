@@ -197,16 +197,29 @@ pub(crate) fn run<O: Objective>(
     // The best pose before the last nudge left it, when it is better than any since.
     let mut stashed: Option<Sample<O::Point>> = None;
     let mut iterations = 0;
-    // The iteration budget: `max_iterations`, and as much again for each restart.
-    let mut budget = settings.max_iterations;
-    let mut restarts = 0;
-    // The best error at two recent checkpoints, a quarter of the budget apart: whether the
-    // error is still falling at a rate that makes more iterations worthwhile.
-    let window = (settings.max_iterations / 4).max(1);
-    let mut marks = [(0u32, f32::INFINITY); 2];
+    let mut attempts = Attempts::new(settings);
     // The best error when the loop last nudged a pose stuck out of reach (see below).
     let mut probed = f32::INFINITY;
     let noise = limits.noise;
+    // Stops the loop with `stop`, unless it is a stall that a restart may get out of.
+    macro_rules! stall_or_restart {
+        ($stop:expr) => {{
+            let stop = $stop;
+            if stop == StopReason::Stalled
+                && restart(
+                    objective,
+                    settings,
+                    progress,
+                    (&mut best, &mut stashed),
+                    (&mut attempts, iterations),
+                )
+            {
+                probed = f32::INFINITY;
+                continue;
+            }
+            break stop;
+        }};
+    }
     let stop = loop {
         let sample = objective.evaluate(tolerance);
         let error = sample.error;
@@ -224,8 +237,8 @@ pub(crate) fn run<O: Objective>(
             best = Some(sample);
             objective.keep_best();
         }
-        if !progress.free_chain && iterations >= marks[1].0 + window {
-            marks = [marks[1], (iterations, progress.control.best_error)];
+        if !progress.free_chain {
+            attempts.mark(iterations, progress.control.best_error);
         }
         // Out of reach, the best any pose can do is `|t − base| − reach` from the target;
         // within tolerance of that is as close as such a target gets (waiting for the goal
@@ -237,38 +250,18 @@ pub(crate) fn run<O: Objective>(
         if let Some(stop) = sample.arrived {
             break stop;
         }
-        if iterations >= budget {
+        if iterations >= attempts.budget {
             let start = initial.map_or(f32::NAN, |s| s.error);
             let mut stop = budget_stop(iterations, start, progress.control.best_error, noise);
             // Held at a limit and no longer falling by a quarter per quarter of the budget:
             // another call would creep along the limit, not arrive.
-            let reference = if iterations >= marks[1].0 + window {
-                marks[1].1
-            } else {
-                marks[0].1
-            };
             if stop == StopReason::IterationBudget
-                && progress.control.best_error > FALLING * reference
+                && !attempts.falling(iterations, progress.control.best_error)
                 && objective.best_at_limit()
             {
                 stop = StopReason::Stalled;
             }
-            if stop == StopReason::Stalled
-                && restart(
-                    objective,
-                    settings,
-                    progress,
-                    &mut best,
-                    &mut stashed,
-                    &mut restarts,
-                )
-            {
-                probed = f32::INFINITY;
-                budget = iterations + settings.max_iterations;
-                marks = [(iterations, f32::INFINITY); 2];
-                continue;
-            }
-            break stop;
+            stall_or_restart!(stop);
         }
         iterations += 1;
         if progress.control.search(error, &record, true, noise) {
@@ -300,23 +293,7 @@ pub(crate) fn run<O: Objective>(
                 progress.scaled = true;
             } else if objective.stuck(&sample) || progress.stagnant >= STAGNANT_ITERATIONS {
                 if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
-                    let stop = objective.out_of_nudges();
-                    if stop == StopReason::Stalled
-                        && restart(
-                            objective,
-                            settings,
-                            progress,
-                            &mut best,
-                            &mut stashed,
-                            &mut restarts,
-                        )
-                    {
-                        probed = f32::INFINITY;
-                        budget = iterations + settings.max_iterations;
-                        marks = [(iterations, f32::INFINITY); 2];
-                        continue;
-                    }
-                    break stop;
+                    stall_or_restart!(objective.out_of_nudges());
                 }
                 continue;
             }
@@ -386,27 +363,78 @@ fn nudge_out<O: Objective>(
     true
 }
 
+/// The budget of a solve and its restarts: `max_iterations`, and as much again for each
+/// restart; and the best error at two recent checkpoints a quarter of that apart, which tell
+/// whether the error is still falling at a rate that makes more iterations worthwhile.
+struct Attempts {
+    budget: u32,
+    restarts: u32,
+    window: u32,
+    marks: [(u32, f32); 2],
+}
+
+impl Attempts {
+    fn new(settings: &SolverSettings) -> Self {
+        Self {
+            budget: settings.max_iterations,
+            restarts: 0,
+            window: (settings.max_iterations / 4).max(1),
+            marks: [(0, f32::INFINITY); 2],
+        }
+    }
+
+    /// Takes in the best error after `iterations`.
+    fn mark(&mut self, iterations: u32, best: f32) {
+        if iterations >= self.marks[1].0 + self.window {
+            self.marks = [self.marks[1], (iterations, best)];
+        }
+    }
+
+    /// Whether `best` is below [`FALLING`] times the best error a window before `iterations`.
+    fn falling(&self, iterations: u32, best: f32) -> bool {
+        let reference = if iterations >= self.marks[1].0 + self.window {
+            self.marks[1].1
+        } else {
+            self.marks[0].1
+        };
+        best <= FALLING * reference
+    }
+
+    fn left(&self, settings: &SolverSettings) -> bool {
+        self.restarts < settings.restarts
+    }
+
+    /// A restart after `iterations`: a budget of its own, and no history.
+    fn begin(&mut self, iterations: u32, settings: &SolverSettings) {
+        self.restarts += 1;
+        self.budget = iterations + settings.max_iterations;
+        self.marks = [(iterations, f32::INFINITY); 2];
+    }
+}
+
+/// A pose the loop may end in: the best one, or one stashed aside.
+type Kept<P> = Option<Sample<P>>;
+
 /// A stall short of the target with a joint held at a limit: the limit may be what is in the
 /// way. Starts again from the next seed pose (the best pose so far kept aside, as before a
-/// nudge) with the remedies afresh, while restarts are left; whether it did. The caller gives
-/// the restart its own iteration budget.
+/// nudge) with the remedies afresh and a budget of its own, while restarts are left; whether
+/// it did.
 fn restart<O: Objective>(
     objective: &mut O,
     settings: &SolverSettings,
     progress: &mut Progress,
-    best: &mut Option<Sample<O::Point>>,
-    stashed: &mut Option<Sample<O::Point>>,
-    restarts: &mut u32,
+    (best, stashed): (&mut Kept<O::Point>, &mut Kept<O::Point>),
+    (attempts, iterations): (&mut Attempts, u32),
 ) -> bool {
     let short = best.is_some_and(|b| b.target_error > settings.tolerance);
-    if *restarts == settings.restarts || !short || !objective.best_at_limit() {
+    if !attempts.left(settings) || !short || !objective.best_at_limit() {
         return false;
     }
     set_aside(objective, best, stashed);
-    if !objective.reseed(*restarts) {
+    if !objective.reseed(attempts.restarts) {
         return false;
     }
-    *restarts += 1;
+    attempts.begin(iterations, settings);
     progress.control.restart(settings.damping);
     progress.scaled = false;
     progress.nudges = 0;

@@ -330,24 +330,19 @@ fn restarts_reach_more_of_what_the_limits_allow() {
     let mut restarted_free = 0;
     for _ in 0..cases {
         let mut arm = limited_arm();
-        let goal: Vec<f32> = arm
-            .joints
-            .iter()
-            .map(|j| {
-                let l = j.limits.unwrap();
-                rng.range(l.min, l.max)
-            })
-            .collect();
+        let mut within_limits = |arm: &Chain| -> Vec<f32> {
+            arm.joints
+                .iter()
+                .map(|j| {
+                    let l = j.limits.unwrap();
+                    rng.range(l.min, l.max)
+                })
+                .collect()
+        };
+        let goal = within_limits(&arm);
+        let start = within_limits(&arm);
         arm.set_angles(&goal);
         let target = arm.effector_position();
-        let start: Vec<f32> = arm
-            .joints
-            .iter()
-            .map(|j| {
-                let l = j.limits.unwrap();
-                rng.range(l.min, l.max)
-            })
-            .collect();
         for (k, restarts) in [0, 3].into_iter().enumerate() {
             arm.set_angles(&start);
             let settings = SolverSettings::default()
