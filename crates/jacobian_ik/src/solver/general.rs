@@ -13,6 +13,10 @@ use crate::{
     pseudo_inverse_step, selectively_damped_step,
 };
 
+/// A Jacobian column shorter than this share of the longest is treated as zero where the step
+/// normalizes columns.
+pub(crate) const NEGLIGIBLE_COLUMN: f32 = 1e-5;
+
 /// The general path's buffers, reused across solves.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Workspace {
@@ -183,14 +187,19 @@ fn general_step(
     let effective = &mut work.effective[..n];
     let held = &mut work.held[..n];
     let delta = &mut work.delta[..n];
+    // A column below `NEGLIGIBLE_COLUMN` of the longest is rounding noise (a joint whose axis
+    // passes through the effector), not a direction: normalized it would be blown up to unit
+    // length, so it counts as zero.
+    let floor = if progress.scaled {
+        let longest = columns.iter().fold(0.0f32, |m, c| m.max(c.length()));
+        (NEGLIGIBLE_COLUMN * longest).max(f32::MIN_POSITIVE)
+    } else {
+        0.0
+    };
     for ((s, c), joint) in scales.iter_mut().zip(columns).zip(&chain.joints) {
         let normalize = if progress.scaled {
             let length = c.length();
-            if length > f32::MIN_POSITIVE {
-                1.0 / length
-            } else {
-                0.0
-            }
+            if length > floor { 1.0 / length } else { 0.0 }
         } else {
             1.0
         };

@@ -160,7 +160,9 @@ impl Solver {
     /// instead of giving up, in this order: damped least squares divides its `λ` by ten (down to
     /// `10⁻⁴ × reach`; a smaller `λ` converges faster where the solution sits near a singular
     /// pose); then every Jacobian column is normalized so that a joint with a short lever (the
-    /// base yaw while the effector is near its axis) moves as readily as the others; then, if no
+    /// base yaw while the effector is near its axis) moves as readily as the others (a column
+    /// below `10⁻⁵` of the longest, such as that of a joint whose axis passes through the
+    /// effector, is rounding noise and counts as zero rather than being blown up); then, if no
     /// joint can move the effector along the error at all (`Jᵀe ≈ 0`, a saddle such as the arm
     /// stretched away from the target) or the best error has not improved for six iterations, the
     /// joints are nudged by a deterministic pseudo-random amount, at most eight times. An iteration

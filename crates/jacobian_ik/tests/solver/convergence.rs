@@ -199,3 +199,66 @@ fn the_svd_methods_reach_reachable_targets() {
         );
     }
 }
+
+/// A 5-joint arm whose last joint rolls about the bone the tool point lies on, under a turned
+/// root: that joint's Jacobian column is rounding noise (about 1e-8), not zero. With `roll`
+/// false the same arm without that joint.
+fn arm_with_roll(roll: bool) -> Chain {
+    use jacobian_ik::{Frame, Joint};
+    let mut joints = vec![
+        Joint::revolute(Vec3::ZERO, Vec3::Y),
+        Joint::revolute(Vec3::ZERO, Vec3::Z),
+        Joint::revolute(Vec3::X, Vec3::Z),
+        Joint::revolute(Vec3::X * 0.8, Vec3::Z),
+    ];
+    let mut effector = Vec3::X * 0.9;
+    if roll {
+        joints.push(Joint::revolute(Vec3::X * 0.6, Vec3::X));
+        effector = Vec3::X * 0.3;
+    }
+    let root = Frame::new(
+        Vec3::new(0.3, -0.2, 0.7),
+        jacobian_ik::glam::Quat::from_euler(jacobian_ik::glam::EulerRot::XYZ, 0.7, -0.4, 1.1),
+    );
+    Chain::new(joints, effector).with_root(root)
+}
+
+#[test]
+fn a_joint_whose_axis_holds_the_effector_costs_nothing() {
+    // Its column is noise: a method that normalizes columns must treat it as zero, so every
+    // method reaches as many targets with it as without it.
+    let mut rng = Rng::new(57);
+    let cases = 300;
+    for method in Method::ALL {
+        let mut reached = [0usize; 2];
+        for _ in 0..cases {
+            let goal: [f32; 4] = rng.angles();
+            let start: [f32; 4] = rng.angles();
+            let roll_start = rng.angle();
+            for (k, roll) in [false, true].into_iter().enumerate() {
+                let mut arm = arm_with_roll(roll);
+                let extra = if roll { vec![0.4] } else { vec![] };
+                arm.set_angles(&[goal.as_slice(), &extra].concat());
+                let target = arm.effector_position();
+                let extra = if roll { vec![roll_start] } else { vec![] };
+                arm.set_angles(&[start.as_slice(), &extra].concat());
+                let settings = SolverSettings {
+                    method,
+                    ..SolverSettings::default().with_tolerance(1e-4)
+                };
+                let report = Solver::new(settings).solve(&mut arm, target).unwrap();
+                if report.stop == StopReason::Converged {
+                    reached[k] += 1;
+                }
+            }
+        }
+        println!(
+            "{method:?}: {} of {cases} reached without the roll joint, {} with it",
+            reached[0], reached[1]
+        );
+        assert!(
+            reached[1] + cases / 50 >= reached[0],
+            "{method:?}: {reached:?}"
+        );
+    }
+}
