@@ -30,6 +30,19 @@ struct Rig {
     target: Entity,
 }
 
+impl Rig {
+    /// The animated bones: the spine, the arm's joints and the hand.
+    fn bones(&self) -> [Entity; 5] {
+        [
+            self.spine,
+            self.joints[0],
+            self.joints[1],
+            self.joints[2],
+            self.hand,
+        ]
+    }
+}
+
 /// What the run puts on the hand.
 #[derive(Clone, Copy, PartialEq)]
 enum Ik {
@@ -266,16 +279,7 @@ fn weight_zero_is_the_animation_to_the_bit_and_a_half_weight_is_the_slerp() {
         for app in [&mut reference, &mut zero, &mut full, &mut half] {
             app.update();
         }
-        let all = |rig: &Rig| {
-            [
-                rig.spine,
-                rig.joints[0],
-                rig.joints[1],
-                rig.joints[2],
-                rig.hand,
-            ]
-        };
-        for (ours, theirs) in all(&rig0).into_iter().zip(all(&plain)) {
+        for (ours, theirs) in rig0.bones().into_iter().zip(plain.bones()) {
             assert_eq!(
                 bits(&transform(&zero, ours)),
                 bits(&transform(&reference, theirs)),
@@ -316,15 +320,6 @@ fn fading_out_or_disabling_hands_the_bones_back_to_the_animation() {
     let (mut reference, plain) = app_with(Ik::None);
     let (mut fading, rig) = app_with(Ik::Layer(1.0));
     let (mut disabled, rig_off) = app_with(Ik::Layer(1.0));
-    let all = |rig: &Rig| {
-        [
-            rig.spine,
-            rig.joints[0],
-            rig.joints[1],
-            rig.joints[2],
-            rig.hand,
-        ]
-    };
     for frame in 0..200 {
         if frame == 60 {
             let mut layer = fading.world_mut().get_mut::<IkLayer>(rig.hand).unwrap();
@@ -349,7 +344,7 @@ fn fading_out_or_disabling_hands_the_bones_back_to_the_animation() {
             );
         } else if frame >= 60 + 31 {
             assert_eq!(weight, 0.0, "frame {frame}");
-            for (ours, theirs) in all(&rig).into_iter().zip(all(&plain)) {
+            for (ours, theirs) in rig.bones().into_iter().zip(plain.bones()) {
                 assert_eq!(
                     bits(&transform(&fading, ours)),
                     bits(&transform(&reference, theirs)),
@@ -368,7 +363,7 @@ fn fading_out_or_disabling_hands_the_bones_back_to_the_animation() {
                 "frame {frame}: {} vs {drawn}",
                 report.error
             );
-            for (ours, theirs) in all(&rig_off).into_iter().zip(all(&plain)) {
+            for (ours, theirs) in rig_off.bones().into_iter().zip(plain.bones()) {
                 assert_eq!(
                     bits(&transform(&disabled, ours)),
                     bits(&transform(&reference, theirs)),
