@@ -51,7 +51,7 @@ struct Group {
     goals: Vec<Goal>,
     solver: SkeletonSolver,
     /// This step's outcome, between the parallel solve and the hand-back.
-    result: Option<Result<jacobian_ik::SkeletonReport, jacobian_ik::IkError>>,
+    result: Option<Result<jacobian_ik::SolveReport, jacobian_ik::IkError>>,
     /// The top chain's parent scale when uniform (world distances are the skeleton's times it).
     uniform_scale: Option<f32>,
 }
@@ -207,6 +207,7 @@ impl Group {
                     .map(|q| (to_group_rotation * q).normalize()),
                 weight: config.weight,
                 rotation_weight: state.rotation_weight,
+                angle_tolerance: None,
             });
         }
     }
@@ -260,7 +261,7 @@ pub(crate) fn solve_groups<P: Pass>(
                     let goal = &group.goals[k];
                     let met = error.position <= tolerance
                         && (goal.rotation.is_none()
-                            || goal.rotation_weight * error.rotation <= tolerance);
+                            || goal.rotation_met(error.rotation, tolerance));
                     report.status = IkStatus::Stopped(if met {
                         StopReason::Converged
                     } else if !error.reachable {

@@ -91,6 +91,43 @@ impl Joint {
         }
     }
 
+    /// A fixed joint: a rigid offset with a rotation (a flange, a tool mount, a bone the rig
+    /// does not move), placed in the chain like any joint. It has weight 0, so no solve ever
+    /// turns it, and its Jacobian column counts for nothing.
+    ///
+    /// # Example
+    /// ```
+    /// use jacobian_ik::{Chain, Joint, glam::{Quat, Vec3}};
+    ///
+    /// // A hinge, then a mount turned a quarter round +Z, then a second hinge.
+    /// let chain = Chain::new(
+    ///     vec![
+    ///         Joint::revolute(Vec3::ZERO, Vec3::Z),
+    ///         Joint::fixed(Vec3::X, Quat::from_rotation_z(core::f32::consts::FRAC_PI_2)),
+    ///         Joint::revolute(Vec3::ZERO, Vec3::Z),
+    ///     ],
+    ///     Vec3::X,
+    /// );
+    /// assert!(chain.joints[1].is_fixed());
+    /// assert!((chain.effector_position() - Vec3::new(1.0, 1.0, 0.0)).length() < 1e-6);
+    /// ```
+    #[must_use]
+    pub fn fixed(offset: Vec3, rotation: Quat) -> Self {
+        Self {
+            rest: rotation,
+            weight: 0.0,
+            ..Self::revolute(offset, Vec3::X)
+        }
+    }
+
+    /// Whether no solve turns this joint: its [`weight`](Self::weight) is 0 (a
+    /// [`fixed`](Self::fixed) joint, or a frozen one).
+    #[inline]
+    #[must_use]
+    pub fn is_fixed(&self) -> bool {
+        self.weight == 0.0
+    }
+
     /// This joint with its rest rotation set.
     #[must_use]
     pub fn with_rest(mut self, rest: Quat) -> Self {
@@ -260,8 +297,12 @@ pub struct Chain {
     pub root: Frame,
     /// The joints, parent before child.
     pub joints: Vec<Joint>,
-    /// Effector position in the last joint's frame (the tip of the last bone).
+    /// Effector position in the last joint's frame (the tip of the last bone, a tool point).
     pub effector: Vec3,
+    /// Effector orientation in the last joint's frame (the tool frame's rotation): what a pose
+    /// goal ([`Solver::solve_pose`](crate::Solver::solve_pose)) aligns with its rotation.
+    /// Position solves do not use it.
+    pub effector_rotation: Quat,
 }
 
 impl Chain {
@@ -272,6 +313,7 @@ impl Chain {
             root: Frame::IDENTITY,
             joints,
             effector,
+            effector_rotation: Quat::IDENTITY,
         }
     }
 
@@ -279,6 +321,14 @@ impl Chain {
     #[must_use]
     pub fn with_root(mut self, root: Frame) -> Self {
         self.root = root;
+        self
+    }
+
+    /// This chain with its effector turned by `rotation` in the last joint's frame (a tool
+    /// frame; see [`effector_rotation`](Self::effector_rotation)).
+    #[must_use]
+    pub fn with_effector_rotation(mut self, rotation: Quat) -> Self {
+        self.effector_rotation = rotation;
         self
     }
 
@@ -354,7 +404,11 @@ impl Chain {
         for (index, joint) in self.joints.iter().enumerate() {
             joint.validate(index)?;
         }
-        if !self.effector.is_finite() || !in_range(self.effector) {
+        if !self.effector.is_finite()
+            || !in_range(self.effector)
+            || !self.effector_rotation.is_finite()
+            || !unit(self.effector_rotation)
+        {
             return Err(IkError::NonFiniteJoint {
                 index: self.joints.len() - 1,
             });
@@ -418,11 +472,24 @@ impl Chain {
     /// The effector's world position (forward kinematics without keeping the frames).
     #[must_use]
     pub fn effector_position(&self) -> Vec3 {
+        self.last_frame().transform_point(self.effector)
+    }
+
+    /// The effector's world frame: its position, and the last joint's rotation turned by
+    /// [`effector_rotation`](Self::effector_rotation).
+    #[must_use]
+    pub fn effector_frame(&self) -> Frame {
+        self.last_frame()
+            .mul_frame(&Frame::new(self.effector, self.effector_rotation))
+    }
+
+    /// The last joint's world frame.
+    fn last_frame(&self) -> Frame {
         let mut parent = self.root;
         for joint in &self.joints {
             parent = parent.mul_frame(&joint.local_frame());
         }
-        parent.transform_point(self.effector)
+        parent
     }
 
     /// The positional Jacobian `∂effector/∂θ`, one column per joint: `aᵢ × (p − pᵢ)` with `aᵢ` the

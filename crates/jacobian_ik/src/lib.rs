@@ -2,6 +2,7 @@
 #![forbid(unsafe_code)]
 
 mod chain;
+mod dh;
 mod error;
 mod frame;
 mod manipulability;
@@ -12,10 +13,11 @@ mod step;
 mod svd;
 
 pub use chain::{AngleLimits, Chain, Joint, half_angle_sin_cos, wrap_angle};
+pub use dh::{DhConvention, DhRow};
 pub use error::IkError;
 pub use frame::Frame;
 pub use manipulability::Manipulability;
-pub use skeleton::{Effector, EffectorError, Goal, Skeleton, SkeletonReport, SkeletonSolver};
+pub use skeleton::{Effector, EffectorError, Goal, Skeleton, SkeletonSolver};
 pub use solver::{MAX_COORDINATE, Method, SolveReport, Solver, SolverSettings, StopReason};
 pub use step::{DAMPING_FLOOR, damped_least_squares_step, jacobian_transpose_step};
 pub use svd::{

@@ -17,7 +17,7 @@ use glam::{Quat, Vec3};
 use crate::chain::{in_range, unit};
 use crate::{Chain, Frame, IkError, Joint, MAX_COORDINATE};
 
-pub use solver::{SkeletonReport, SkeletonSolver};
+pub use solver::SkeletonSolver;
 
 /// A point (and a frame) fixed on one joint of a [`Skeleton`]: a hand, a foot, a tool tip.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,9 +55,12 @@ pub struct Goal {
     /// ignored). Finite and `>= 0`.
     pub weight: f32,
     /// Length units that one radian of orientation error counts as, against the position error
-    /// (`1`: a radian weighs like one unit of distance). Also sets the orientation tolerance: the
-    /// goal is met when `rotation_weight × angle` is within [`SolverSettings::tolerance`](crate::SolverSettings::tolerance).
+    /// (`1`: a radian weighs like one unit of distance) in the compromise between goals.
     pub rotation_weight: f32,
+    /// The orientation is met when the effector's frame is within this angle (radians) of
+    /// [`rotation`](Self::rotation), whatever the weighting. `None`: when `rotation_weight ×
+    /// angle` is within [`SolverSettings::tolerance`](crate::SolverSettings::tolerance).
+    pub angle_tolerance: Option<f32>,
 }
 
 impl Goal {
@@ -69,6 +72,7 @@ impl Goal {
             rotation: None,
             weight: 1.0,
             rotation_weight: 1.0,
+            angle_tolerance: None,
         }
     }
 
@@ -95,13 +99,31 @@ impl Goal {
         self
     }
 
+    /// This goal with its own [`angle_tolerance`](Self::angle_tolerance) (radians).
+    #[must_use]
+    pub fn with_angle_tolerance(mut self, angle: f32) -> Self {
+        self.angle_tolerance = Some(angle);
+        self
+    }
+
+    /// Whether an orientation `angle` (radians) from the goal rotation meets it, given the
+    /// solve's (position) `tolerance`.
+    #[inline]
+    #[must_use]
+    pub fn rotation_met(&self, angle: f32, tolerance: f32) -> bool {
+        match self.angle_tolerance {
+            Some(limit) => angle <= limit,
+            None => self.rotation_weight * angle <= tolerance,
+        }
+    }
+
     /// Task rows this goal adds: 3 for a position, 6 with an orientation.
     #[inline]
     fn rows(&self) -> usize {
         if self.rotation.is_some() { 6 } else { 3 }
     }
 
-    fn validate(&self, index: usize) -> Result<(), IkError> {
+    pub(crate) fn validate(&self, index: usize) -> Result<(), IkError> {
         if !self.position.is_finite() || self.position.abs().max_element() > MAX_COORDINATE {
             return Err(IkError::NonFiniteTarget);
         }
@@ -109,6 +131,7 @@ impl Goal {
         if !weight_ok(self.weight)
             || !weight_ok(self.rotation_weight)
             || self.rotation.is_some_and(|q| !q.is_finite() || !unit(q))
+            || self.angle_tolerance.is_some_and(|a| a.is_nan() || a < 0.0)
         {
             return Err(IkError::InvalidGoal { index });
         }
@@ -180,15 +203,41 @@ impl Skeleton {
         self.joints.len() - 1
     }
 
-    /// The chain as a one-effector skeleton (its effector oriented like the last joint).
+    /// The chain as a one-effector skeleton (its effector in the chain's tool frame).
     #[must_use]
     pub fn from_chain(chain: &Chain) -> Self {
+        let mut skeleton = Self::default();
+        skeleton.set_chain(chain);
+        skeleton
+    }
+
+    /// Makes this skeleton the chain's, as [`from_chain`](Self::from_chain) does, reusing its
+    /// storage (no allocation once it has held a chain as long).
+    pub fn set_chain(&mut self, chain: &Chain) {
         let n = chain.len();
-        Self {
-            root: chain.root,
-            joints: chain.joints.clone(),
-            parents: (0..n).map(|i| i.checked_sub(1)).collect(),
-            effectors: vec![Effector::new(n.saturating_sub(1), chain.effector)],
+        self.root = chain.root;
+        self.joints.clone_from(&chain.joints);
+        self.parents.clear();
+        self.parents.extend((0..n).map(|i| i.checked_sub(1)));
+        self.effectors.clear();
+        self.effectors.push(Effector {
+            joint: n.saturating_sub(1),
+            position: chain.effector,
+            rotation: chain.effector_rotation,
+        });
+    }
+
+    /// Copies the joint angles into `out` (as [`Chain::angles_into`]).
+    pub fn angles_into(&self, out: &mut [f32]) {
+        for (o, j) in out.iter_mut().zip(&self.joints) {
+            *o = j.angle;
+        }
+    }
+
+    /// Sets the joint angles from `angles` (as [`Chain::set_angles`]).
+    pub fn set_angles(&mut self, angles: &[f32]) {
+        for (j, &a) in self.joints.iter_mut().zip(angles) {
+            j.angle = a;
         }
     }
 

@@ -6,36 +6,10 @@ use nalgebra::{DMatrix, DVector};
 use super::dense::{dense_step, rotation_error, set_block, set_row_block};
 use super::{EffectorError, Goal, Skeleton};
 use crate::solver::{
-    Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, nudge, run,
+    Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, has_limits,
+    nudge, run, seed_pose,
 };
-use crate::{Frame, IkError, SolverSettings, StopReason};
-
-/// What a skeleton solve did.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SkeletonReport {
-    /// Iterations taken (Jacobian evaluations).
-    pub iterations: u32,
-    /// The weighted task error at the start: `√Σₖ wₖ (|Δpₖ|² + rₖ² φₖ²)` over the goals.
-    pub initial_error: f32,
-    /// The weighted task error at the end; never larger than
-    /// [`initial_error`](Self::initial_error) (the solver keeps the best pose it saw).
-    pub error: f32,
-    /// Why it stopped. [`StopReason::Converged`]: every goal of non-zero weight is met within
-    /// the tolerance. [`StopReason::Unreachable`]: some goal is out of its effector's reach and
-    /// the skeleton stopped improving (or met the others and stretched toward it).
-    /// [`StopReason::Stalled`]: reachable goals that cannot all be met together (the compromise
-    /// is the weighted least-squares one) or limits in the way.
-    pub stop: StopReason,
-}
-
-impl SkeletonReport {
-    /// Whether every goal was met within tolerance.
-    #[inline]
-    #[must_use]
-    pub fn converged(&self) -> bool {
-        self.stop == StopReason::Converged
-    }
-}
+use crate::{Frame, IkError, SolveReport, SolverSettings, StopReason};
 
 /// One goal as the solve loop uses it.
 #[derive(Clone, Copy, Debug)]
@@ -105,6 +79,13 @@ impl SkeletonSolver {
     /// Moves the skeleton's joint angles so that effector `k` reaches for `goals[k]`, all
     /// together. See [`SkeletonSolver`] for the loop.
     ///
+    /// The report's [`stop`](SolveReport::stop) is checked on the pose the skeleton is left in:
+    /// [`StopReason::Converged`] means every goal of non-zero weight is met within the tolerance
+    /// (and its [`angle_tolerance`](Goal::angle_tolerance)); [`StopReason::Unreachable`]: some
+    /// goal is out of its effector's reach and the skeleton stopped improving (or met the others
+    /// and stretched toward it); [`StopReason::Stalled`]: reachable goals that cannot all be met
+    /// together (the compromise is the weighted least-squares one) or limits in the way.
+    ///
     /// # Errors
     /// [`IkError`] if the skeleton, a goal or the settings are unusable, or the goals do not
     /// match the effectors one for one; the skeleton is then not touched.
@@ -112,7 +93,7 @@ impl SkeletonSolver {
         &mut self,
         skeleton: &mut Skeleton,
         goals: &[Goal],
-    ) -> Result<SkeletonReport, IkError> {
+    ) -> Result<SolveReport, IkError> {
         skeleton.validate()?;
         self.settings.validate()?;
         if goals.len() != skeleton.effectors.len() {
@@ -159,11 +140,13 @@ impl SkeletonSolver {
         );
         // Leave the per-effector errors for the pose the skeleton ends in.
         self.evaluate(skeleton, goals);
-        Ok(SkeletonReport {
+        Ok(SolveReport {
             iterations: outcome.iterations,
             initial_error: outcome.initial_error,
             error: outcome.error,
             stop: outcome.stop,
+            effector: self.tips[0].translation,
+            rotation_error: self.errors[0].rotation,
         })
     }
 
@@ -244,7 +227,7 @@ impl SkeletonSolver {
                 let r = w * f64::from(goal.rotation_weight);
                 set_block(&mut self.error, task.row + 3, turn * r);
                 target_error += (r * turn.length()).powi(2);
-                met &= goal.weight == 0.0 || goal.rotation_weight * rotation <= tolerance;
+                met &= goal.weight == 0.0 || goal.rotation_met(rotation, tolerance);
             }
             target_error += (w * f64::from(to_goal)).powi(2);
             met &= goal.weight == 0.0 || to_aim.length() <= f64::from(tolerance);
@@ -437,6 +420,15 @@ impl Poses for Stacked<'_> {
 
     fn nudge(&mut self, seed: &mut u32) {
         nudge(&mut self.skeleton.joints, seed);
+    }
+
+    fn limited(&self) -> bool {
+        has_limits(&self.skeleton.joints)
+    }
+
+    fn reseed(&mut self, k: u32) -> bool {
+        seed_pose(&mut self.skeleton.joints, k);
+        true
     }
 }
 

@@ -306,6 +306,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
                     )
                 },
                 effector: job.world_point(effector),
+                rotation_error: 0.0,
             };
             done(index, Ok(report));
         }

@@ -5,7 +5,7 @@ use glam::Vec3;
 use super::reach::Kernel;
 use super::settings::{Method, SolverSettings};
 use super::solve_loop::{
-    Poses, Progress, at_limit, clamp_into_limits, is_stuck, nudge, seed_pose, step_scale,
+    Poses, Progress, clamp_into_limits, has_limits, is_stuck, nudge, seed_pose, step_scale,
 };
 use super::yaw_pitch::YawPitch;
 use crate::{
@@ -141,8 +141,8 @@ impl Poses for General<'_> {
         nudge(&mut self.chain.joints, seed);
     }
 
-    fn best_at_limit(&self) -> bool {
-        at_limit(&self.chain.joints, &self.work.best[..self.chain.len()])
+    fn limited(&self) -> bool {
+        has_limits(&self.chain.joints)
     }
 
     fn reseed(&mut self, k: u32) -> bool {

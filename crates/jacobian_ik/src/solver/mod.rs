@@ -13,14 +13,15 @@ mod yaw_pitch;
 
 use glam::Vec3;
 
-use crate::{Chain, IkError};
+use crate::{Chain, Goal, IkError, Skeleton, SkeletonSolver};
 use general::{General, Workspace};
 use reach::{Reach, Task};
 pub use report::{SolveReport, StopReason};
 pub use settings::{Method, SolverSettings};
 use solve_loop::Outcome;
 pub(crate) use solve_loop::{
-    Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, nudge, run,
+    Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, has_limits,
+    nudge, run, seed_pose,
 };
 use yaw_pitch::{Planar, YawPitch};
 
@@ -52,6 +53,15 @@ pub struct Solver {
     work: Workspace,
     /// The last chain's validated shape.
     shape: Shape,
+    /// [`solve_pose`](Self::solve_pose) solves the chain as a one-effector skeleton.
+    pose: PoseWork,
+}
+
+/// The chain as a skeleton, and its solver, kept for the next pose solve.
+#[derive(Clone, Debug, Default)]
+struct PoseWork {
+    skeleton: Skeleton,
+    solver: SkeletonSolver,
 }
 
 /// What a solve works out from a chain's structure (everything but the angles), kept for the
@@ -275,7 +285,71 @@ impl Solver {
                 Some(f) => f.world_point(outcome.point),
                 None => outcome.point,
             },
+            rotation_error: 0.0,
         })
+    }
+}
+
+impl Solver {
+    /// Moves `chain`'s joint angles so that its effector frame (the tool frame: position
+    /// [`Chain::effector`], rotation [`Chain::effector_rotation`]) reaches `goal`: a position
+    /// and, if the goal has one, a rotation (a 6D goal), met within
+    /// [`SolverSettings::tolerance`] and the goal's
+    /// [`angle_tolerance`](Goal::angle_tolerance). A position-only goal is
+    /// [`solve`](Self::solve).
+    ///
+    /// A 6D goal runs the loop of [`solve`](Self::solve) (line search, damping schedule, limits
+    /// inside the step, nudges, restarts out of limit traps) on the 6-row task of the chain as a
+    /// one-effector [`Skeleton`]; the report's [`rotation_error`](SolveReport::rotation_error)
+    /// is the angle left, its `error` the weighted task error (position and
+    /// `rotation_weight × angle`).
+    ///
+    /// # Example
+    /// ```
+    /// use jacobian_ik::{Chain, Goal, IkError, Joint, Solver, SolverSettings};
+    /// use jacobian_ik::glam::{Quat, Vec3};
+    ///
+    /// // Six joints, a tool frame turned on the last: reach a pose another set of angles gives.
+    /// let axes = [Vec3::Y, Vec3::Z, Vec3::Z, Vec3::X, Vec3::Z, Vec3::X];
+    /// let joints = axes
+    ///     .iter()
+    ///     .enumerate()
+    ///     .map(|(i, &a)| Joint::revolute(if i > 1 { Vec3::X * 0.5 } else { Vec3::ZERO }, a))
+    ///     .collect();
+    /// let mut chain = Chain::new(joints, Vec3::X * 0.2)
+    ///     .with_effector_rotation(Quat::from_rotation_y(0.3));
+    /// let mut posed = chain.clone();
+    /// posed.set_angles(&[0.4, 0.3, -0.6, 0.5, 0.7, -0.2]);
+    /// let aim = posed.effector_frame();
+    ///
+    /// let mut solver = Solver::new(SolverSettings::default());
+    /// let goal = Goal::pose(aim.translation, aim.rotation).with_angle_tolerance(1e-3);
+    /// let report = solver.solve_pose(&mut chain, &goal)?;
+    /// assert!(report.converged(), "{report:?}");
+    /// assert!(report.rotation_error <= 1e-3);
+    /// assert!(chain.effector_position().distance(aim.translation) <= 1e-4);
+    /// # Ok::<(), IkError>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`IkError`] if the goal, the chain or the settings are unusable; the chain is then not
+    /// touched.
+    pub fn solve_pose(&mut self, chain: &mut Chain, goal: &Goal) -> Result<SolveReport, IkError> {
+        if goal.rotation.is_none() {
+            goal.validate(0)?;
+            return self.solve(chain, goal.position);
+        }
+        chain.validate()?;
+        let work = &mut self.pose;
+        work.skeleton.set_chain(chain);
+        work.solver.settings = self.settings;
+        let report = work
+            .solver
+            .solve(&mut work.skeleton, core::slice::from_ref(goal))?;
+        for (joint, solved) in chain.joints.iter_mut().zip(&work.skeleton.joints) {
+            joint.angle = solved.angle;
+        }
+        Ok(report)
     }
 }
 

@@ -223,8 +223,8 @@ impl<K: Kernel> Poses for Reach<'_, '_, K> {
         self.kernel.nudge(seed);
     }
 
-    fn best_at_limit(&self) -> bool {
-        self.kernel.best_at_limit()
+    fn limited(&self) -> bool {
+        self.kernel.limited()
     }
 
     fn reseed(&mut self, k: u32) -> bool {

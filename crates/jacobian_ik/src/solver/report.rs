@@ -39,25 +39,33 @@ impl core::fmt::Display for StopReason {
     }
 }
 
-/// What a solve did.
+/// What a solve did: of one chain ([`Solver::solve`](crate::Solver::solve),
+/// [`Solver::solve_pose`](crate::Solver::solve_pose)) or of a skeleton's goals together
+/// ([`SkeletonSolver::solve`](crate::SkeletonSolver::solve), whose
+/// [`errors`](crate::SkeletonSolver::errors) has each effector's).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
 #[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq))]
 pub struct SolveReport {
     /// Iterations taken (Jacobian evaluations); 0 when the chain started within tolerance.
     pub iterations: u32,
-    /// Distance from the effector to the target at the start.
+    /// Distance from the effector to the target at the start. For a pose goal or a skeleton,
+    /// the weighted task error `√Σₖ wₖ (|Δpₖ|² + rₖ² φₖ²)` over the goals (weight `w`, rotation
+    /// weight `r`, angle `φ`), which for one position goal of weight 1 is that distance.
     pub initial_error: f32,
-    /// Distance from the effector to the target at the end. Never larger than
-    /// [`initial_error`](Self::initial_error): the solver keeps the best pose it saw. For an
-    /// unreachable target it is at least the distance from the target to the reach sphere.
+    /// The same at the end. Never larger than [`initial_error`](Self::initial_error): the solver
+    /// keeps the best pose it saw. For an unreachable target it is at least the distance from
+    /// the target to the reach sphere.
     pub error: f32,
     /// Why it stopped.
     pub stop: StopReason,
     /// Where the effector ended (world space, like the target): the position in the pose the
     /// chain was left in, as the solve computed it, so a caller need not run forward
-    /// kinematics again.
+    /// kinematics again. For a skeleton, its first effector's.
     pub effector: Vec3,
+    /// The angle (radians) between the effector's frame and the goal rotation at the end; 0 for
+    /// a position goal. For a skeleton, its first effector's.
+    pub rotation_error: f32,
 }
 
 impl SolveReport {

@@ -19,8 +19,8 @@ pub(crate) const MIN_DAMPING: f32 = 1e-4;
 pub(crate) const STUCK_RATIO: f32 = 1e-4;
 /// How often one solve may nudge a pose out of a stuck configuration.
 pub(crate) const MAX_NUDGES: u32 = 8;
-/// A solve held at a joint limit whose best error is above this share of what it was a quarter
-/// of the budget earlier is stalled there, not still converging.
+/// A limited chain whose error, falling at its recent rate for another `max_iterations`, would
+/// stay above this share of what it is now has stalled: another call would not be worth it.
 const FALLING: f32 = 0.75;
 /// Largest nudge per joint, radians.
 const NUDGE: f32 = 0.3;
@@ -115,8 +115,10 @@ pub(crate) trait Poses {
     fn restore_start(&mut self);
     /// [`nudge`]s the angles.
     fn nudge(&mut self, seed: &mut u32);
-    /// Whether the best angles hold a joint that may move at one of its limits.
-    fn best_at_limit(&self) -> bool {
+    /// Whether a joint that may move has limits: then a stall short of the goal may be the
+    /// limits' doing (a limit in the way, or a basin they close off), and a restart from
+    /// another seed can get round it.
+    fn limited(&self) -> bool {
         false
     }
     /// Moves the angles to restart seed `k` (see [`seed_pose`]); whether it could.
@@ -201,11 +203,12 @@ pub(crate) fn run<O: Objective>(
     // The best error when the loop last nudged a pose stuck out of reach (see below).
     let mut probed = f32::INFINITY;
     let noise = limits.noise;
-    // Stops the loop with `stop`, unless it is a stall that a restart may get out of.
-    macro_rules! stall_or_restart {
+    // Stops the loop with `stop`, unless the attempt fell short in a way a restart may get out
+    // of: a stall, or a budget spent (a slow attempt is outrun by one from a better seed).
+    macro_rules! stop_or_restart {
         ($stop:expr) => {{
             let stop = $stop;
-            if stop == StopReason::Stalled
+            if matches!(stop, StopReason::Stalled | StopReason::IterationBudget)
                 && restart(
                     objective,
                     settings,
@@ -253,15 +256,15 @@ pub(crate) fn run<O: Objective>(
         if iterations >= attempts.budget {
             let start = initial.map_or(f32::NAN, |s| s.error);
             let mut stop = budget_stop(iterations, start, progress.control.best_error, noise);
-            // Held at a limit and no longer falling by a quarter per quarter of the budget:
-            // another call would creep along the limit, not arrive.
+            // A limited chain no longer falling by a quarter per quarter of the budget:
+            // another call would creep (along a limit, out of a narrow basin), not arrive.
             if stop == StopReason::IterationBudget
-                && !attempts.falling(iterations, progress.control.best_error)
-                && objective.best_at_limit()
+                && !attempts.falling(iterations, settings)
+                && objective.limited()
             {
                 stop = StopReason::Stalled;
             }
-            stall_or_restart!(stop);
+            stop_or_restart!(stop);
         }
         iterations += 1;
         if progress.control.search(error, &record, true, noise) {
@@ -293,7 +296,7 @@ pub(crate) fn run<O: Objective>(
                 progress.scaled = true;
             } else if objective.stuck(&sample) || progress.stagnant >= STAGNANT_ITERATIONS {
                 if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
-                    stall_or_restart!(objective.out_of_nudges());
+                    stop_or_restart!(objective.out_of_nudges());
                 }
                 continue;
             }
@@ -308,16 +311,24 @@ pub(crate) fn run<O: Objective>(
         }
         None => start,
     };
-    // A pose that a nudge left and nothing since has beaten.
+    // A pose that a nudge or a restart left and nothing since has beaten. A pose that met the
+    // stop test stays: a skeleton's weighted error can favour a pose that misses one goal.
+    let mut stop = stop;
     if let Some(stash) = stashed
-        && objective.worse(&end, &stash)
+        && end.arrived.is_none()
+        && (stash.arrived.is_some() || objective.worse(&end, &stash))
     {
         objective.restore_stash();
         end = stash;
+        // The pose was left because it had stopped improving: calling again from it would
+        // not continue.
+        if stop == StopReason::IterationBudget {
+            stop = StopReason::Stalled;
+        }
     }
     // Only possible out of reach: the best pose for the goal can be a hair farther from the
     // target itself than the start was.
-    if objective.worse(&end, &start) {
+    if end.arrived.is_none() && objective.worse(&end, &start) {
         objective.restore_start();
         end = start;
     } else {
@@ -364,12 +375,15 @@ fn nudge_out<O: Objective>(
 }
 
 /// The budget of a solve and its restarts: `max_iterations`, and as much again for each
-/// restart; and the best error at two recent checkpoints a quarter of that apart, which tell
-/// whether the error is still falling at a rate that makes more iterations worthwhile.
+/// restart; and the attempt's best error (over its nudges) at two recent checkpoints a quarter
+/// of that apart, which tell whether the error is still falling at a rate that makes more
+/// iterations worthwhile.
 struct Attempts {
     budget: u32,
     restarts: u32,
     window: u32,
+    /// The best error of this attempt, nudges included.
+    best: f32,
     marks: [(u32, f32); 2],
 }
 
@@ -379,25 +393,34 @@ impl Attempts {
             budget: settings.max_iterations,
             restarts: 0,
             window: (settings.max_iterations / 4).max(1),
+            best: f32::INFINITY,
             marks: [(0, f32::INFINITY); 2],
         }
     }
 
-    /// Takes in the best error after `iterations`.
+    /// Takes in the best error of the pose line after `iterations` (a nudge starts it afresh;
+    /// the attempt's best is kept here).
     fn mark(&mut self, iterations: u32, best: f32) {
-        if iterations >= self.marks[1].0 + self.window {
-            self.marks = [self.marks[1], (iterations, best)];
+        self.best = self.best.min(best);
+        if iterations >= self.marks[1].0 + self.window || self.marks[1].1 == f32::INFINITY {
+            self.marks = [self.marks[1], (iterations, self.best)];
         }
     }
 
-    /// Whether `best` is below [`FALLING`] times the best error a window before `iterations`.
-    fn falling(&self, iterations: u32, best: f32) -> bool {
-        let reference = if iterations >= self.marks[1].0 + self.window {
-            self.marks[1].1
+    /// Whether the attempt's best error, falling for another `max_iterations` at its rate since
+    /// a checkpoint at least a window before `iterations`, would fall below [`FALLING`] of
+    /// what it is.
+    fn falling(&self, iterations: u32, settings: &SolverSettings) -> bool {
+        let (at, reference) = if iterations >= self.marks[1].0 + self.window {
+            self.marks[1]
         } else {
-            self.marks[0].1
+            self.marks[0]
         };
-        best <= FALLING * reference
+        if iterations <= at || !reference.is_finite() {
+            return true;
+        }
+        let span = (iterations - at) as f32 / settings.max_iterations.max(1) as f32;
+        self.best <= reference * FALLING.powf(span)
     }
 
     fn left(&self, settings: &SolverSettings) -> bool {
@@ -408,6 +431,7 @@ impl Attempts {
     fn begin(&mut self, iterations: u32, settings: &SolverSettings) {
         self.restarts += 1;
         self.budget = iterations + settings.max_iterations;
+        self.best = f32::INFINITY;
         self.marks = [(iterations, f32::INFINITY); 2];
     }
 }
@@ -415,8 +439,9 @@ impl Attempts {
 /// A pose the loop may end in: the best one, or one stashed aside.
 type Kept<P> = Option<Sample<P>>;
 
-/// A stall short of the target with a joint held at a limit: the limit may be what is in the
-/// way. Starts again from the next seed pose (the best pose so far kept aside, as before a
+/// An attempt of a chain with limits that stopped short of the target (stalled, or out of
+/// budget): a limit may be what is in the way, or the basin it started in a slow one.
+/// Starts again from the next seed pose (the best pose so far kept aside, as before a
 /// nudge) with the remedies afresh and a budget of its own, while restarts are left; whether
 /// it did.
 fn restart<O: Objective>(
@@ -427,7 +452,7 @@ fn restart<O: Objective>(
     (attempts, iterations): (&mut Attempts, u32),
 ) -> bool {
     let short = best.is_some_and(|b| b.target_error > settings.tolerance);
-    if !attempts.left(settings) || !short || !objective.best_at_limit() {
+    if !attempts.left(settings) || !short || !objective.limited() {
         return false;
     }
     set_aside(objective, best, stashed);
@@ -511,15 +536,11 @@ pub(crate) fn clamp_into_limits(joints: &mut [crate::Joint]) {
     }
 }
 
-/// Whether one of `angles` (the angles of `joints`) holds a joint that may move at one of its
-/// limits.
-pub(crate) fn at_limit(joints: &[crate::Joint], angles: &[f32]) -> bool {
-    joints.iter().zip(angles).any(|(joint, &angle)| {
-        joint.weight > 0.0
-            && joint
-                .limits
-                .is_some_and(|l| angle <= l.min || angle >= l.max)
-    })
+/// Whether a joint of `joints` that may move has limits.
+pub(crate) fn has_limits(joints: &[crate::Joint]) -> bool {
+    joints
+        .iter()
+        .any(|joint| joint.weight > 0.0 && joint.limits.is_some())
 }
 
 /// Restart seed `k` for the joints that may move: point `k` of a Halton sequence over their

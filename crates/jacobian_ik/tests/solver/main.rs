@@ -10,6 +10,7 @@ mod finite_differences;
 mod limits_and_weights;
 mod no_allocation;
 mod properties;
+mod real_arms;
 mod rng;
 mod skeleton;
 mod stop_reasons;
