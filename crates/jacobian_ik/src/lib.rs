@@ -31,7 +31,7 @@ pub use glam;
 /// Everything a typical user needs: `use jacobian_ik::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        AngleLimits, Chain, Effector, Frame, Goal, IkError, Joint, Method, Skeleton,
-        SkeletonSolver, SolveReport, Solver, SolverSettings, StopReason,
+        AngleLimits, Chain, DhConvention, DhRow, Effector, Frame, Goal, IkError, Joint, Method,
+        Skeleton, SkeletonSolver, SolveReport, Solver, SolverSettings, StopReason,
     };
 }

@@ -180,14 +180,21 @@ impl Solver {
     /// search). The chain is left in the best pose seen, so the final error never exceeds the
     /// initial one. The solve is a deterministic function of its inputs.
     ///
-    /// A joint limit can hold the chain away from a target it could reach by another way round.
-    /// A solve that stalls short of the target with a joint at a limit (or that is held at one
-    /// with its error no longer falling by a quarter per quarter of the budget, which it then
-    /// reports as [`StopReason::Stalled`]) starts again from a seed pose inside the limits,
-    /// with `max_iterations` of its own, up to [`SolverSettings::restarts`] times: the first
-    /// seed is the middle of every joint's range, the next points of a Halton sequence over the
-    /// ranges (frozen joints stay). It ends in the best pose of all; its `iterations` count
-    /// every restart's. A chain without limits never restarts.
+    /// A joint limit can hold the chain away from a target it could reach by another way round,
+    /// or leave it a slow path there. A chain with limits whose attempt ends short of the target
+    /// (stalled, or out of its `max_iterations`) starts again from a seed pose inside the
+    /// limits, with `max_iterations` of its own, up to [`SolverSettings::restarts`] times: the
+    /// first seed is the middle of every joint's range, the next points of a Halton sequence
+    /// over the ranges (frozen joints stay). It ends in the best pose of all; its `iterations`
+    /// count every restart's. A chain without limits never restarts.
+    ///
+    /// [`StopReason::IterationBudget`] means that calling again continues. For a chain with
+    /// limits the loop checks it: the attempt's best error, falling for another
+    /// `max_iterations` at its rate over the last quarter of the budget or more, must fall
+    /// below three quarters of what it is, and the pose returned must be that attempt's;
+    /// otherwise the solve reports [`StopReason::Stalled`]. (A chain without limits reports
+    /// `IterationBudget` whenever it improved on its start, as [`solve_many`](Self::solve_many)
+    /// does.)
     ///
     /// Chains shaped like [`Chain::arm`] (a yaw about +Y, then pitch joints about +Z on
     /// bones along +X, no rest rotations) take a closed-form path for forward kinematics and the

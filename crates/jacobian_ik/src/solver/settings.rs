@@ -91,9 +91,9 @@ pub struct SolverSettings {
     /// `ε` of [`Method::AdaptiveDampedLeastSquares`]: below this smallest singular value of the
     /// Jacobian (chain length units), damping sets in.
     pub singular_threshold: f32,
-    /// How many times a solve may start again when it stalls short of the target with a joint
-    /// held at one of its limits (a limit in the way rather than the target's nearest pose):
-    /// each restart begins at a deterministic seed pose inside the limits (the first at the
+    /// How many times a solve of a chain with limits may start again when an attempt ends short
+    /// of the target (it stalled, or used its `max_iterations`: a limit in the way, or a slow
+    /// basin): each restart begins at a deterministic seed pose inside the limits (the first at the
     /// middle of every joint's range, then a Halton sequence over them) with a budget of
     /// `max_iterations` of its own, and the solve ends in the best pose of all. A chain without
     /// limits never restarts; one that does may take up to `(1 + restarts) · max_iterations`

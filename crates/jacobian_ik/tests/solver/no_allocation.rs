@@ -151,3 +151,36 @@ fn steady_state_skeleton_solves_do_not_allocate_with_dls_or_jt() {
         );
     }
 }
+
+#[test]
+fn steady_state_pose_solves_of_a_chain_do_not_allocate() {
+    use jacobian_ik::{Chain, Goal};
+
+    // 6D goals on the Panda, with restarts: the chain is solved as a one-effector skeleton whose
+    // storage the solver keeps.
+    let mut rng = Rng::new(32);
+    let mut solver = Solver::new(
+        SolverSettings::default()
+            .with_max_iterations(20)
+            .with_restarts(4),
+    );
+    let mut panda = Chain::panda();
+    let goals: Vec<Goal> = (0..50)
+        .map(|_| {
+            let mut posed = Chain::panda();
+            let angles: Vec<f32> = posed.joints.iter().map(|_| rng.range(-1.0, 1.0)).collect();
+            posed.set_angles(&angles);
+            let aim = posed.effector_frame();
+            Goal::pose(aim.translation, aim.rotation).with_angle_tolerance(1e-4)
+        })
+        .collect();
+    solver
+        .solve_pose(&mut panda, &goals[0])
+        .expect("finite input");
+    let before = allocations();
+    for goal in &goals {
+        solver.solve_pose(&mut panda, goal).expect("finite input");
+    }
+    let during = allocations() - before;
+    assert_eq!(during, 0, "{during} allocations in 50 warm pose solves");
+}
