@@ -291,9 +291,9 @@ fn pose_goals_reached(chain: &Chain, settings: SolverSettings, cases: usize, see
 
 #[test]
 fn restarts_reach_pose_goals_on_real_arms() {
-    // Random 6D goals within reach of the UR5 and the Panda. Without restarts a third to a
-    // half of the solves end in a limit trap or a slow basin; 16 restarts of 50 iterations
-    // reach (nearly) all.
+    // Random 6D goals within reach of the UR5 and the Panda. Without restarts about half of
+    // the solves end in a limit trap or a slow basin (measured: 114 and 100 of 200 reached);
+    // 16 restarts of 50 iterations reach all (200 and 200).
     for (name, chain) in [("UR5", Chain::ur5()), ("Panda", Chain::panda())] {
         let settings = SolverSettings::default().with_tolerance(1e-4 * chain.reach());
         let without = pose_goals_reached(&chain, settings.with_restarts(0), 200, 21);
@@ -303,6 +303,7 @@ fn restarts_reach_pose_goals_on_real_arms() {
             200,
             21,
         );
+        println!("{name}: {without} of 200 6D goals reached without restarts, {with} with 16");
         assert!(
             with >= 196 && with > without + 20,
             "{name}: {without} of 200 without restarts, {with} with"
