@@ -1,6 +1,8 @@
-"""Checks a demo screenshot: a real PNG, not blank or one colour, with the orange arm in it.
+"""Checks a demo screenshot: a real PNG, not blank or one colour, with the orange arm in it (or,
+with `character`, the humanoid's blue shirt).
 
 Standard library only (CI installs nothing for Python). Usage: check_screenshot.py FILE.PNG
+[arm|character]
 """
 import struct
 import sys
@@ -50,13 +52,18 @@ def read_png(path):
 
 def main():
     width, height, pixels = read_png(sys.argv[1])
+    subject = sys.argv[2] if len(sys.argv) > 2 else "arm"
     distinct = len(set(pixels))
-    # The arm's links are orange: clearly more red than green, more green than blue.
-    orange = sum(1 for r, g, b in pixels if r > 150 and r > g + 30 and g > b + 30)
-    print(f"{sys.argv[1]}: {width}x{height}, {distinct} distinct colours, {orange} orange pixels")
+    if subject == "character":
+        # The humanoid's shirt is blue: clearly more blue than red.
+        name, seen = "blue", sum(1 for r, g, b in pixels if b > 150 and b > r + 40)
+    else:
+        # The arm's links are orange: clearly more red than green, more green than blue.
+        name, seen = "orange", sum(1 for r, g, b in pixels if r > 150 and r > g + 30 and g > b + 30)
+    print(f"{sys.argv[1]}: {width}x{height}, {distinct} distinct colours, {seen} {name} pixels")
     assert width >= 640 and height >= 360, "too small"
     assert distinct > 500, "a blank or nearly single-colour image"
-    assert orange > 1000, "the arm is not visible"
+    assert seen > 1000, f"the {subject} is not visible"
 
 
 if __name__ == "__main__":

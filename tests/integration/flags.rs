@@ -47,7 +47,7 @@ fn text(bytes: &[u8]) -> String {
 
 #[test]
 fn help_goes_to_stdout_with_the_mouse_controls_and_exit_0() {
-    for name in ["arm", "two_arms"] {
+    for name in ["arm", "two_arms", "character"] {
         let out = run(name, &["--help"]);
         assert_eq!(out.status.code(), Some(0), "{name}: {}", text(&out.stderr));
         let help = text(&out.stdout);
@@ -110,7 +110,7 @@ fn values_outside_the_panels_ranges_are_rejected_with_the_range() {
 
 #[test]
 fn without_a_display_the_examples_say_so_in_one_line() {
-    for name in ["arm", "two_arms"] {
+    for name in ["arm", "two_arms", "character"] {
         let out = run(name, &[]);
         let error = text(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{name}: {error}");

@@ -12,14 +12,13 @@
 
 mod geometry;
 
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 
-/// The glTF JSON types the document is made of.
-pub use gltf_json as json;
+use glb_writer::{Data, Writer};
+/// The glTF JSON types the document is made of, and the GLB packing.
+pub use glb_writer::{json, to_glb};
 use jacobian_ik::glam::{Mat4, Vec3};
 use json::validation::Checked::Valid;
-use json::validation::USize64;
 
 pub use geometry::{ArmMesh, BLEND};
 
@@ -95,139 +94,21 @@ pub fn arm_glb() -> Vec<u8> {
 #[must_use]
 pub fn arm_document() -> (json::Root, Vec<u8>) {
     let mesh = ArmMesh::build();
-    let mut root = json::Root {
-        asset: json::Asset {
-            generator: Some("bevy_jacobian_ik arm_model".into()),
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    let mut bin = Vec::new();
-    let buffer = json::Index::new(0);
-
-    let positions = push_view(
-        &mut root,
-        &mut bin,
-        buffer,
-        floats(&mesh.positions),
-        Some(json::buffer::Target::ArrayBuffer),
-    );
-    let normals = push_view(
-        &mut root,
-        &mut bin,
-        buffer,
-        floats(&mesh.normals),
-        Some(json::buffer::Target::ArrayBuffer),
-    );
-    let colors = push_view(
-        &mut root,
-        &mut bin,
-        buffer,
-        floats(&mesh.colors),
-        Some(json::buffer::Target::ArrayBuffer),
-    );
-    let joints: Vec<u8> = mesh
-        .influences
-        .iter()
-        .flat_map(|i| i.joints)
-        .flat_map(u16::to_le_bytes)
-        .collect();
-    let joints = push_view(
-        &mut root,
-        &mut bin,
-        buffer,
-        joints,
-        Some(json::buffer::Target::ArrayBuffer),
-    );
+    let mut writer = Writer::new("bevy_jacobian_ik arm_model");
+    let position_accessor = writer.accessor(Data::Vec3s(&mesh.positions, true));
+    let normal_accessor = writer.accessor(Data::Vec3s(&mesh.normals, false));
+    let color_accessor = writer.accessor(Data::Vec4s(&mesh.colors));
+    let joints: Vec<[u16; 4]> = mesh.influences.iter().map(|i| i.joints).collect();
+    let joint_accessor = writer.accessor(Data::Joints(&joints));
     let weights: Vec<[f32; 4]> = mesh.influences.iter().map(|i| i.weights).collect();
-    let weights = push_view(
-        &mut root,
-        &mut bin,
-        buffer,
-        floats(&weights),
-        Some(json::buffer::Target::ArrayBuffer),
-    );
-    let indices: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-    let indices = push_view(
-        &mut root,
-        &mut bin,
-        buffer,
-        indices,
-        Some(json::buffer::Target::ElementArrayBuffer),
-    );
+    let weight_accessor = writer.accessor(Data::Vec4s(&weights));
+    let index_accessor = writer.accessor(Data::Indices(&mesh.indices));
     let inverse_binds: Vec<[f32; 16]> = bind_matrices()
         .iter()
         .map(|m| m.inverse().to_cols_array())
         .collect();
-    let inverse_binds = push_view(&mut root, &mut bin, buffer, floats(&inverse_binds), None);
-
-    let count = mesh.positions.len();
-    let (min, max) = bounds(&mesh.positions);
-    let f32_type = json::accessor::ComponentType::F32;
-    let position_accessor = push_accessor(
-        &mut root,
-        positions,
-        count,
-        f32_type,
-        json::accessor::Type::Vec3,
-        Some((min, max)),
-    );
-    let normal_accessor = push_accessor(
-        &mut root,
-        normals,
-        count,
-        f32_type,
-        json::accessor::Type::Vec3,
-        None,
-    );
-    let color_accessor = push_accessor(
-        &mut root,
-        colors,
-        count,
-        f32_type,
-        json::accessor::Type::Vec4,
-        None,
-    );
-    let joint_accessor = push_accessor(
-        &mut root,
-        joints,
-        count,
-        json::accessor::ComponentType::U16,
-        json::accessor::Type::Vec4,
-        None,
-    );
-    let weight_accessor = push_accessor(
-        &mut root,
-        weights,
-        count,
-        f32_type,
-        json::accessor::Type::Vec4,
-        None,
-    );
-    let index_accessor = push_accessor(
-        &mut root,
-        indices,
-        mesh.indices.len(),
-        json::accessor::ComponentType::U32,
-        json::accessor::Type::Scalar,
-        None,
-    );
-    let inverse_bind_accessor = push_accessor(
-        &mut root,
-        inverse_binds,
-        SKIN_JOINT_NAMES.len(),
-        f32_type,
-        json::accessor::Type::Mat4,
-        None,
-    );
-
-    root.buffers.push(json::Buffer {
-        byte_length: USize64::from(bin.len()),
-        name: None,
-        uri: None,
-        extensions: None,
-        extras: Default::default(),
-    });
+    let inverse_bind_accessor = writer.accessor(Data::Mat4s(&inverse_binds));
+    let (mut root, bin) = writer.finish();
 
     let material = root.push(json::Material {
         name: Some("arm".into()),
@@ -310,91 +191,4 @@ pub fn arm_document() -> (json::Root, Vec<u8>) {
     });
     root.scene = Some(scene);
     (root, bin)
-}
-
-/// Packs a document and its binary chunk into a `.glb` file.
-#[must_use]
-pub fn to_glb(root: &json::Root, bin: Vec<u8>) -> Vec<u8> {
-    let json = json::serialize::to_vec(root).expect("the glTF document serializes");
-    let glb = gltf::binary::Glb {
-        header: gltf::binary::Header {
-            magic: *b"glTF",
-            version: 2,
-            // `to_vec` computes the real length.
-            length: 0,
-        },
-        json: Cow::Owned(json),
-        bin: Some(Cow::Owned(bin)),
-    };
-    glb.to_vec().expect("the GLB container serializes")
-}
-
-fn floats<const N: usize>(values: &[[f32; N]]) -> Vec<u8> {
-    values
-        .iter()
-        .flatten()
-        .flat_map(|f| f.to_le_bytes())
-        .collect()
-}
-
-fn bounds(positions: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
-    positions.iter().fold(
-        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
-        |(mut min, mut max), p| {
-            for k in 0..3 {
-                min[k] = min[k].min(p[k]);
-                max[k] = max[k].max(p[k]);
-            }
-            (min, max)
-        },
-    )
-}
-
-/// Appends `bytes` to the binary chunk (4-byte aligned) and a buffer view over them.
-fn push_view(
-    root: &mut json::Root,
-    bin: &mut Vec<u8>,
-    buffer: json::Index<json::Buffer>,
-    bytes: Vec<u8>,
-    target: Option<json::buffer::Target>,
-) -> json::Index<json::buffer::View> {
-    while !bin.len().is_multiple_of(4) {
-        bin.push(0);
-    }
-    let offset = bin.len();
-    bin.extend_from_slice(&bytes);
-    root.push(json::buffer::View {
-        buffer,
-        byte_length: USize64::from(bytes.len()),
-        byte_offset: Some(USize64::from(offset)),
-        byte_stride: None,
-        name: None,
-        target: target.map(Valid),
-        extensions: None,
-        extras: Default::default(),
-    })
-}
-
-fn push_accessor(
-    root: &mut json::Root,
-    view: json::Index<json::buffer::View>,
-    count: usize,
-    component: json::accessor::ComponentType,
-    type_: json::accessor::Type,
-    bounds: Option<([f32; 3], [f32; 3])>,
-) -> json::Index<json::Accessor> {
-    root.push(json::Accessor {
-        buffer_view: Some(view),
-        byte_offset: Some(USize64(0)),
-        count: USize64::from(count),
-        component_type: Valid(json::accessor::GenericComponentType(component)),
-        extensions: None,
-        extras: Default::default(),
-        type_: Valid(type_),
-        min: bounds.map(|(min, _)| json::Value::from(min.to_vec())),
-        max: bounds.map(|(_, max)| json::Value::from(max.to_vec())),
-        name: None,
-        normalized: false,
-        sparse: None,
-    })
 }

@@ -1,0 +1,313 @@
+//! The humanoid model: the committed asset is its generator's output; the file keeps the glTF
+//! rules the Khronos validator checks for what it uses (read back with the `gltf` crate, not with
+//! the generator's types); its weights are smooth and sound; and Bevy's glTF loader and animation
+//! player pose its bones as the file's keys say.
+
+use std::collections::HashSet;
+
+use bevy::animation::{AnimationClip, AnimationPlayer, graph::AnimationGraph};
+use bevy::gltf::Gltf;
+use bevy::prelude::*;
+use bevy::world_serialization::WorldAssetRoot;
+use bevy_jacobian_ik::jacobian_ik::skinning::{skin_vertices, skinning_matrices};
+use character_model::{BONES, Clip, bind_matrices, character_glb, rest_locals};
+
+use crate::model::{assets_dir, model_app, read_file_mesh};
+
+fn committed_asset() -> Vec<u8> {
+    std::fs::read(assets_dir().join("character.glb")).expect("assets/character.glb is committed")
+}
+
+#[test]
+fn the_committed_character_is_what_the_generator_writes() {
+    assert!(
+        character_glb() == committed_asset(),
+        "assets/character.glb is stale: run `cargo run -p character_model --bin generate_character`"
+    );
+}
+
+/// Every bone's model-space matrix from the file's local transforms.
+fn world_matrices(locals: &[(Vec3, Quat)]) -> Vec<Mat4> {
+    let mut world: Vec<Mat4> = Vec::with_capacity(locals.len());
+    for (i, (t, r)) in locals.iter().enumerate() {
+        let local = Mat4::from_rotation_translation(*r, *t);
+        world.push(match BONES[i].parent {
+            Some(p) => world[p] * local,
+            None => local,
+        });
+    }
+    world
+}
+
+#[test]
+fn the_character_file_keeps_the_gltf_rules_it_relies_on() {
+    let bytes = committed_asset();
+    let gltf = gltf::Gltf::from_slice(&bytes).expect("valid glTF 2.0");
+    let blob = gltf.blob.as_deref().expect("a binary chunk");
+    let names: Vec<&str> = gltf.nodes().filter_map(|n| n.name()).collect();
+    let unique: HashSet<&str> = names.iter().copied().collect();
+    assert_eq!(unique.len(), names.len(), "node names are unique");
+    for required in [
+        "hips",
+        "spine",
+        "chest",
+        "neck",
+        "head",
+        "shoulder.L",
+        "upper_arm.L",
+        "lower_arm.L",
+        "hand.L",
+        "shoulder.R",
+        "upper_arm.R",
+        "lower_arm.R",
+        "hand.R",
+        "upper_leg.L",
+        "lower_leg.L",
+        "foot.L",
+        "upper_leg.R",
+        "lower_leg.R",
+        "foot.R",
+    ] {
+        assert!(unique.contains(required), "no bone named {required}");
+    }
+
+    // The skin: one inverse bind per joint, each the inverse of the joint's rest matrix as the
+    // node hierarchy gives it.
+    let mesh = read_file_mesh(&bytes);
+    let skin = gltf.skins().next().expect("a skin");
+    let joints: Vec<gltf::Node> = skin.joints().collect();
+    assert_eq!(mesh.inverse_binds.len(), joints.len());
+    let locals: Vec<(Vec3, Quat)> = joints
+        .iter()
+        .map(|n| {
+            let (t, r, s) = n.transform().decomposed();
+            assert_eq!(s, [1.0; 3], "{:?} is not scaled", n.name());
+            assert!((Quat::from_array(r).length() - 1.0).abs() < 1e-6);
+            (Vec3::from_array(t), Quat::from_array(r))
+        })
+        .collect();
+    for (i, (bind, inverse)) in world_matrices(&locals)
+        .iter()
+        .zip(&mesh.inverse_binds)
+        .enumerate()
+    {
+        let product = *bind * *inverse;
+        assert!(
+            product.abs_diff_eq(Mat4::IDENTITY, 1e-5),
+            "joint {i}: bind × inverse bind = {product}"
+        );
+    }
+    // The skinned mesh's node is a root without a transform (the spec's recommendation).
+    let mesh_node = gltf
+        .nodes()
+        .find(|n| n.skin().is_some())
+        .expect("a skinned node");
+    assert!(
+        gltf.scenes()
+            .next()
+            .unwrap()
+            .nodes()
+            .any(|n| n.index() == mesh_node.index())
+    );
+    assert_eq!(
+        mesh_node.transform().decomposed(),
+        ([0.0; 3], [0.0, 0.0, 0.0, 1.0], [1.0; 3])
+    );
+
+    // Vertices: weights non-negative and summing to one, joints within the skin, normals unit,
+    // triangles facing out (their normal along the vertices').
+    let primitive = gltf.meshes().next().unwrap().primitives().next().unwrap();
+    let reader = primitive.reader(|_| Some(blob));
+    let normals: Vec<Vec3> = reader
+        .read_normals()
+        .unwrap()
+        .map(Vec3::from_array)
+        .collect();
+    for (v, i) in mesh.influences.iter().enumerate() {
+        let sum: f32 = i.weights.iter().sum();
+        assert!(
+            (sum - 1.0).abs() < 1e-6 && i.weights.iter().all(|&w| w >= 0.0),
+            "vertex {v}"
+        );
+        for (j, w) in i.joints.iter().zip(i.weights) {
+            assert!(w == 0.0 || usize::from(*j) < joints.len(), "vertex {v}");
+        }
+        assert!((normals[v].length() - 1.0).abs() < 1e-5, "vertex {v}");
+    }
+    let indices: Vec<u32> = reader.read_indices().unwrap().into_u32().collect();
+    let (mut inward, mut degenerate) = (0, 0);
+    for tri in indices.chunks(3) {
+        let [a, b, c] = [0, 1, 2].map(|k| mesh.positions[tri[k] as usize]);
+        let face = (b - a).cross(c - a);
+        let along: Vec3 = tri.iter().map(|&k| normals[k as usize]).sum();
+        if face.length() < 1e-9 {
+            degenerate += 1;
+        } else if face.dot(along) < 0.0 {
+            inward += 1;
+        }
+    }
+    assert_eq!(inward, 0, "{inward} triangles face inward");
+    assert_eq!(degenerate, 0, "{degenerate} triangles have no area");
+
+    // The clips: key times increasing (with min and max, as the validator demands), every
+    // rotation key a unit quaternion, one output per input key.
+    let clips: Vec<&str> = gltf.animations().filter_map(|a| a.name()).collect();
+    assert_eq!(clips, ["idle", "walk"]);
+    for animation in gltf.animations() {
+        for channel in animation.channels() {
+            let sampler = channel.sampler();
+            let input = sampler.input();
+            assert!(input.min().is_some() && input.max().is_some());
+            let reader = channel.reader(|_| Some(blob));
+            let times: Vec<f32> = reader.read_inputs().unwrap().collect();
+            assert!(times.windows(2).all(|w| w[0] < w[1]), "key times increase");
+            match reader.read_outputs().unwrap() {
+                gltf::animation::util::ReadOutputs::Rotations(r) => {
+                    let keys: Vec<[f32; 4]> = r.into_f32().collect();
+                    assert_eq!(keys.len(), times.len());
+                    for q in keys {
+                        assert!((Quat::from_array(q).length() - 1.0).abs() < 1e-6);
+                    }
+                }
+                gltf::animation::util::ReadOutputs::Translations(t) => {
+                    assert_eq!(t.count(), times.len());
+                }
+                _ => panic!("only rotations and translations are animated"),
+            }
+        }
+    }
+}
+
+#[test]
+fn the_skin_is_smooth_and_at_rest_it_is_the_identity() {
+    let mesh = read_file_mesh(&committed_asset());
+    let skin = |pose: &[Mat4]| -> Vec<Vec3> {
+        let mut matrices = vec![Mat4::IDENTITY; pose.len()];
+        skinning_matrices(pose, &mesh.inverse_binds, &mut matrices);
+        let mut out = vec![Vec3::ZERO; mesh.positions.len()];
+        skin_vertices(&mesh.positions, &mesh.influences, &matrices, &mut out);
+        out
+    };
+    let skinned = skin(&world_matrices(&rest_locals()));
+    for (v, (a, b)) in skinned.iter().zip(&mesh.positions).enumerate() {
+        assert!(a.distance(*b) < 1e-5, "vertex {v} moves at rest");
+    }
+    // At a walking pose, nearby vertices stay near: no vertex tears off its neighbours (a
+    // missing or wrong weight would throw it across the figure).
+    let skinned = skin(&world_matrices(&Clip::Walk.local_pose(0.3)));
+    let indices = {
+        let bytes = committed_asset();
+        let gltf = gltf::Gltf::from_slice(&bytes).unwrap();
+        let blob = gltf.blob.clone().unwrap();
+        let primitive = gltf.meshes().next().unwrap().primitives().next().unwrap();
+        let reader = primitive.reader(|_| Some(&blob));
+        reader
+            .read_indices()
+            .unwrap()
+            .into_u32()
+            .collect::<Vec<u32>>()
+    };
+    let mut worst = 0.0f32;
+    for tri in indices.chunks(3) {
+        for (a, b) in [(tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])] {
+            let (a, b) = (a as usize, b as usize);
+            let rest = mesh.positions[a].distance(mesh.positions[b]);
+            let posed = skinned[a].distance(skinned[b]);
+            worst = worst.max(posed / rest.max(1e-4));
+        }
+    }
+    assert!(worst < 3.0, "an edge stretched {worst}× at a walking pose");
+    // And the bind matrices in the file are the generator's.
+    for (file, ours) in mesh.inverse_binds.iter().zip(bind_matrices()) {
+        assert!((*file * ours).abs_diff_eq(Mat4::IDENTITY, 1e-5));
+    }
+}
+
+/// The file's keys for `clip`, interpolated at `t` as glTF's linear sampler does (spherical
+/// for rotations): the oracle for what Bevy's player should draw.
+fn sampled(clip: Clip, t: f32) -> Vec<(Vec3, Quat)> {
+    let times = clip.key_times();
+    let t = t.rem_euclid(clip.duration());
+    let k = times
+        .windows(2)
+        .position(|w| t < w[1])
+        .unwrap_or(times.len() - 2);
+    let u = (t - times[k]) / (times[k + 1] - times[k]);
+    let (a, b) = (clip.local_pose(times[k]), clip.local_pose(times[k + 1]));
+    a.iter()
+        .zip(&b)
+        .map(|(a, b)| (a.0.lerp(b.0, u), a.1.slerp(b.1, u)))
+        .collect()
+}
+
+#[test]
+fn bevy_plays_the_clips_as_the_file_says() {
+    let mut app = model_app(&assets_dir(), None);
+    let handle: Handle<Gltf> = app.world().resource::<AssetServer>().load("character.glb");
+    let scene = app
+        .world()
+        .resource::<AssetServer>()
+        .load(GltfAssetLabel::Scene(0).from_asset("character.glb"));
+    app.world_mut().spawn(WorldAssetRoot(scene));
+    // Until the file is loaded and its scene spawned with its player.
+    let mut ready = false;
+    for _ in 0..3_000 {
+        app.update();
+        let world = app.world_mut();
+        let loaded = world.resource::<Assets<Gltf>>().get(&handle).is_some();
+        let players = world.query::<&AnimationPlayer>().iter(world).count();
+        if loaded && players == 1 {
+            ready = true;
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    assert!(ready, "the character neither loaded nor spawned a player");
+    for clip in Clip::ALL {
+        let world = app.world_mut();
+        let gltf = world.resource::<Assets<Gltf>>().get(&handle).unwrap();
+        let animation: Handle<AnimationClip> = gltf.named_animations[clip.name()].clone();
+        let (graph, node) = AnimationGraph::from_clip(animation);
+        let graph = world.resource_mut::<Assets<AnimationGraph>>().add(graph);
+        let (entity, mut player) = world
+            .query::<(Entity, &mut AnimationPlayer)>()
+            .single_mut(world)
+            .unwrap();
+        player.stop_all();
+        player.play(node).repeat();
+        world.entity_mut(entity).insert(AnimationGraphHandle(graph));
+        // Half a second of frames (1/64 s each), then compare every bone with the keys.
+        for _ in 0..32 {
+            app.update();
+        }
+        let world = app.world_mut();
+        let seconds = {
+            let mut players = world.query::<&AnimationPlayer>();
+            let player = players.single(world).unwrap();
+            player.playing_animations().next().unwrap().1.seek_time()
+        };
+        let expected = sampled(clip, seconds);
+        let mut bones = world.query::<(&Name, &Transform)>();
+        let mut checked = 0;
+        for (name, transform) in bones.iter(world) {
+            let Some(i) = BONES.iter().position(|b| b.name == name.as_str()) else {
+                continue;
+            };
+            let (t, r) = expected[i];
+            assert!(
+                transform.translation.distance(t) < 1e-4,
+                "{clip:?} at {seconds} s: {} at {} rather than {t}",
+                name,
+                transform.translation
+            );
+            assert!(
+                transform.rotation.angle_between(r) < 2e-3,
+                "{clip:?} at {seconds} s: {} turned {} from the keys",
+                name,
+                transform.rotation.angle_between(r)
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, BONES.len());
+    }
+}
