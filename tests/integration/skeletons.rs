@@ -189,11 +189,9 @@ fn a_heavier_hand_wins_when_both_cannot_be_reached() {
     assert!(right[1] < equal[1] && right[0] > equal[0], "{errors:?}");
 }
 
-#[test]
-fn an_orientation_target_turns_the_hand() {
-    let mut app = create_app(Duration::from_millis(16));
-    let world = app.world_mut();
-    // A 6-joint arm: yaw, two pitches, a roll, a pitch and a roll at the wrist.
+/// A 6-joint arm (yaw, two pitches, a roll, a pitch and a roll at the wrist) and its hand, an
+/// effector with a hand frame of its own.
+fn six_joint_hand(world: &mut World) -> Entity {
     let root = world.spawn(Transform::default()).id();
     let joints = spawn_joints(
         world,
@@ -207,15 +205,21 @@ fn an_orientation_target_turns_the_hand() {
             (Vec3::X, Vec3::new(0.2, 0.0, 0.0)),
         ],
     );
-    let parent = joints[5];
-    let hand = world
+    world
         .spawn((
             IkEffector::default(),
             // The hand frame: the effector's own rotation, a quarter turn about the bone.
             Transform::from_xyz(0.15, 0.0, 0.0).with_rotation(Quat::from_rotation_x(0.5)),
-            ChildOf(parent),
+            ChildOf(joints[5]),
         ))
-        .id();
+        .id()
+}
+
+#[test]
+fn an_orientation_target_turns_the_hand() {
+    let mut app = create_app(Duration::from_millis(16));
+    let world = app.world_mut();
+    let hand = six_joint_hand(world);
     let goal_rotation = Quat::from_euler(EulerRot::YXZ, 0.7, -0.4, 0.9);
     let goal = Vec3::new(1.1, 0.9, -0.6);
     let target = world
@@ -247,6 +251,43 @@ fn an_orientation_target_turns_the_hand() {
     fixed_steps(&mut app2, 10);
     let r = report(app2.world(), hand);
     assert!(r.converged() && r.rotation_error.is_nan(), "{r:?}");
+}
+
+#[test]
+fn an_angle_tolerance_holds_whatever_the_rotation_weight() {
+    // A light rotation weight: without an angle tolerance of its own the goal is met within
+    // tolerance / weight (0.02 rad here); with one, within it.
+    let goal_rotation = Quat::from_euler(EulerRot::YXZ, 0.7, -0.4, 0.9);
+    let goal = Vec3::new(1.1, 0.9, -0.6);
+    for angle_tolerance in [None, Some(2e-4)] {
+        let mut app = create_app(Duration::from_millis(16));
+        let world = app.world_mut();
+        let hand = six_joint_hand(world);
+        let mut target = IkTarget::new(hand).with_rotation(0.05);
+        target.angle_tolerance = angle_tolerance;
+        world.spawn((
+            target,
+            Transform::from_translation(goal).with_rotation(goal_rotation),
+        ));
+        fixed_steps(&mut app, 40);
+        let world = app.world();
+        let r = report(world, hand);
+        let (_, rotation, _) = world_matrix(world, hand).to_scale_rotation_translation();
+        let angle = rotation.angle_between(goal_rotation);
+        assert!(r.converged(), "{angle_tolerance:?}: {r:?}");
+        let limit = angle_tolerance.unwrap_or(1e-3 / 0.05);
+        // `angle_between` of f32 rotations resolves about 1e-3 rad: compare the report's angle
+        // (the solver's own, from the relative rotation) with the limit, and the drawn one
+        // with the limit plus that resolution.
+        assert!(
+            r.rotation_error <= limit * 1.001,
+            "{angle_tolerance:?}: {r:?}"
+        );
+        assert!(
+            angle <= limit + 1e-3,
+            "{angle_tolerance:?}: drawn {angle} rad"
+        );
+    }
 }
 
 #[test]

@@ -36,6 +36,8 @@ pub(crate) struct Claim {
     pub(crate) target: Entity,
     /// Its rotation weight ([`IkTarget::with_rotation`](crate::IkTarget::with_rotation)).
     pub(crate) rotation_weight: f32,
+    /// Its [`IkTarget::angle_tolerance`](crate::IkTarget::angle_tolerance).
+    pub(crate) angle_tolerance: Option<f32>,
     /// How many targets name the effector (more than one is warned about).
     pub(crate) count: u32,
 }
@@ -89,6 +91,8 @@ pub(crate) struct ChainState {
     pub(crate) target_rotation: Option<Quat>,
     /// [`IkTarget::rotation_weight`](crate::IkTarget::rotation_weight) of this step's target.
     pub(crate) rotation_weight: f32,
+    /// [`IkTarget::angle_tolerance`](crate::IkTarget::angle_tolerance) of this step's target.
+    pub(crate) angle_tolerance: Option<f32>,
     /// Some entity on the path could be where another chain joins this one (see `rebuild`).
     pub(crate) may_share: bool,
     /// The structure generation the chain was last built in, if that build succeeded (see

@@ -450,9 +450,13 @@ pub struct IkTarget {
     pub effector: Entity,
     /// `0` (default): position only. Above 0, the effector's rotation should match this entity's
     /// world rotation too, and one radian of misalignment counts like this many length units
-    /// (of the chain parent's space, like [`SolverSettings::tolerance`]) of distance. It also sets the
-    /// angular tolerance: `tolerance / rotation_weight` radians.
+    /// (of the chain parent's space, like [`SolverSettings::tolerance`]) of distance. Unless
+    /// [`angle_tolerance`](Self::angle_tolerance) is set, it also sets the angular tolerance:
+    /// `tolerance / rotation_weight` radians.
     pub rotation_weight: f32,
+    /// With a rotation goal: the orientation is met when within this angle (radians) of the
+    /// target's, whatever the rotation weight. `None` (default): `tolerance / rotation_weight`.
+    pub angle_tolerance: Option<f32>,
 }
 
 impl Default for IkTarget {
@@ -470,6 +474,7 @@ impl IkTarget {
         Self {
             effector,
             rotation_weight: 0.0,
+            angle_tolerance: None,
         }
     }
 
@@ -478,6 +483,14 @@ impl IkTarget {
     #[must_use]
     pub fn with_rotation(mut self, weight: f32) -> Self {
         self.rotation_weight = weight;
+        self
+    }
+
+    /// This target with an orientation tolerance of its own (radians; see
+    /// [`angle_tolerance`](Self::angle_tolerance)).
+    #[must_use]
+    pub fn with_angle_tolerance(mut self, angle: f32) -> Self {
+        self.angle_tolerance = Some(angle);
         self
     }
 }

@@ -207,7 +207,7 @@ impl Group {
                     .map(|q| (to_group_rotation * q).normalize()),
                 weight: config.weight,
                 rotation_weight: state.rotation_weight,
-                angle_tolerance: None,
+                angle_tolerance: state.angle_tolerance,
             });
         }
     }

@@ -111,19 +111,21 @@ pub(crate) fn prepare_chains<P: Pass>(
                 continue;
             }
             warned_dangling.remove(&target);
-            let rotation_weight = named.rotation_weight;
+            let (rotation_weight, angle_tolerance) = (named.rotation_weight, named.angle_tolerance);
             claims
                 .entry(*effector)
                 .and_modify(|claim| {
                     if target < claim.target {
                         claim.target = target;
                         claim.rotation_weight = rotation_weight;
+                        claim.angle_tolerance = angle_tolerance;
                     }
                     claim.count += 1;
                 })
                 .or_insert(Claim {
                     target,
                     rotation_weight,
+                    angle_tolerance,
                     count: 1,
                 });
         }
@@ -169,6 +171,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 let Some(Claim {
                     target,
                     rotation_weight,
+                    angle_tolerance,
                     count,
                 }) = state.claim
                 else {
@@ -181,6 +184,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 let world = placed_in_world(&hierarchy, transform, parent)?;
                 let target_world = Vec3::from(world.translation);
                 state.rotation_weight = rotation_weight;
+                state.angle_tolerance = angle_tolerance;
                 if state.rotation_weight != 0.0 {
                     let (_, rotation, _) = world.to_scale_rotation_translation();
                     state.target_rotation = Some(rotation);
