@@ -1,6 +1,7 @@
-//! The skinned arm rendered for real (Mesa's software Vulkan in CI) at two IK targets: each
-//! silhouette matches the CPU-skinned vertices projected through the same camera, and the two
-//! frames differ where the arm moved.
+//! The skinned models rendered for real (Mesa's software Vulkan in CI) at IK poses: the arm at
+//! two targets, the humanoid with its left arm rigged and reaching. Each silhouette matches the
+//! CPU-skinned vertices projected through the same camera, and the arm's two frames differ
+//! where it moved.
 //!
 //! This test needs a Vulkan adapter; `tests/run.sh` and `.ci/run` install Mesa's. Without one it
 //! fails, loudly: it never passes by skipping.
@@ -119,26 +120,7 @@ fn cpu_silhouette(app: &mut App, joints: &[Entity], tip: Entity, camera: Entity)
     let mut skinned = vec![Vec3::ZERO; file.positions.len()];
     skin_vertices(&file.positions, &file.influences, &matrices, &mut skinned);
 
-    let (_, mesh) = loaded_skin(world);
-    let indices: Vec<u32> = mesh
-        .indices()
-        .expect("indexed")
-        .iter()
-        .map(|i| i as u32)
-        .collect();
-    assert!(matches!(
-        mesh.attribute(Mesh::ATTRIBUTE_POSITION),
-        Some(VertexAttributeValues::Float32x3(p)) if p.len() == skinned.len()
-    ));
-    let (camera, camera_transform) = world
-        .query::<(&Camera, &GlobalTransform)>()
-        .get(world, camera)
-        .expect("the camera");
-    let points: Vec<Option<Vec2>> = skinned
-        .iter()
-        .map(|&p| camera.world_to_viewport(camera_transform, p).ok())
-        .collect();
-    rasterize(&points, &indices)
+    project(world, &skinned, camera)
 }
 
 fn save(image: &Image, name: &str) {
@@ -149,8 +131,9 @@ fn save(image: &Image, name: &str) {
     }
 }
 
-#[test]
-fn the_rendered_arm_matches_cpu_skinning_at_two_targets() {
+/// A headless app that renders into a `WIDTH` × `HEIGHT` image on a magenta background, seen
+/// from `camera`: the image's handle and the camera entity.
+fn render_app(camera: Transform) -> (App, Handle<Image>, Entity) {
     let mut app = model_app(&assets_dir(), Some(RenderPlugin::default()));
     app.init_resource::<Captured>()
         .insert_resource(ClearColor(Color::srgb(1.0, 0.0, 1.0)))
@@ -173,9 +156,60 @@ fn the_rendered_arm_matches_cpu_skinning_at_two_targets() {
             Camera3d::default(),
             RenderTarget::Image(target_image.clone().into()),
             Msaa::Off,
-            Transform::from_xyz(0.7, 1.3, 3.9).looking_at(Vec3::new(0.6, 1.1, 0.0), Vec3::Y),
+            camera,
         ))
         .id();
+    (app, target_image, camera)
+}
+
+/// A frame once the model shows: software renderers compile pipelines for a while before the
+/// mesh appears, so wait for it to appear at all, then a few frames more.
+fn settled_capture(app: &mut App, target: &Handle<Image>, what: &str) -> Image {
+    let mut image = capture(app, target);
+    let mut frames = 0;
+    while rendered_mask(&image).iter().filter(|&&p| p).count() < 200 {
+        frames += 1;
+        assert!(frames < 60, "the {what} never appeared in the render");
+        for _ in 0..10 {
+            app.update();
+        }
+        image = capture(app, target);
+    }
+    for _ in 0..10 {
+        app.update();
+    }
+    capture(app, target)
+}
+
+/// Projects skinned vertices through the camera and rasterizes the loaded mesh's triangles.
+fn project(world: &mut World, skinned: &[Vec3], camera: Entity) -> Vec<bool> {
+    let (_, mesh) = loaded_skin(world);
+    let indices: Vec<u32> = mesh
+        .indices()
+        .expect("indexed")
+        .iter()
+        .map(|i| i as u32)
+        .collect();
+    assert!(matches!(
+        mesh.attribute(Mesh::ATTRIBUTE_POSITION),
+        Some(VertexAttributeValues::Float32x3(p)) if p.len() == skinned.len()
+    ));
+    let (camera, camera_transform) = world
+        .query::<(&Camera, &GlobalTransform)>()
+        .get(world, camera)
+        .expect("the camera");
+    let points: Vec<Option<Vec2>> = skinned
+        .iter()
+        .map(|&p| camera.world_to_viewport(camera_transform, p).ok())
+        .collect();
+    rasterize(&points, &indices)
+}
+
+#[test]
+fn the_rendered_arm_matches_cpu_skinning_at_two_targets() {
+    let (mut app, target_image, camera) = render_app(
+        Transform::from_xyz(0.7, 1.3, 3.9).looking_at(Vec3::new(0.6, 1.1, 0.0), Vec3::Y),
+    );
     let (_, status) = spawn_model(&mut app, "arm.glb", arm_rig());
     let IkRigStatus::Bound { joints, effector } = status else {
         panic!("the arm did not bind: {status:?}");
@@ -199,22 +233,7 @@ fn the_rendered_arm_matches_cpu_skinning_at_two_targets() {
         }
         let report = *app.world().get::<IkReport>(effector).unwrap();
         assert!(report.converged(), "target {k}: {report:?}");
-        // Software renderers compile pipelines for a while before the mesh shows: wait for
-        // the arm to appear at all, then a few frames more.
-        let mut image = capture(&mut app, &target_image);
-        let mut frames = 0;
-        while rendered_mask(&image).iter().filter(|&&p| p).count() < 200 {
-            frames += 1;
-            assert!(frames < 60, "the arm never appeared in the render");
-            for _ in 0..10 {
-                app.update();
-            }
-            image = capture(&mut app, &target_image);
-        }
-        for _ in 0..10 {
-            app.update();
-        }
-        let image = capture(&mut app, &target_image);
+        let image = settled_capture(&mut app, &target_image, "arm");
         save(&image, &format!("render_{k}.png"));
         let rendered = rendered_mask(&image);
         let predicted = cpu_silhouette(&mut app, &joints, effector, camera);
@@ -239,5 +258,87 @@ fn the_rendered_arm_matches_cpu_skinning_at_two_targets() {
     assert!(
         moved as f64 > 0.3 * union as f64,
         "the two renders barely differ ({moved} of {union} pixels): the arm did not move"
+    );
+}
+
+/// The silhouette the CPU skinning formula predicts for the humanoid's current pose: every
+/// bone's world matrix composed from the entities' transforms, times the file's inverse binds.
+fn character_silhouette(app: &mut App, camera: Entity) -> Vec<bool> {
+    let world = app.world_mut();
+    let file = read_file_mesh(
+        &std::fs::read(assets_dir().join("character.glb")).expect("the asset is committed"),
+    );
+    let mut named = world.query::<(Entity, &Name)>();
+    let bones: Vec<Entity> = file
+        .joint_names
+        .iter()
+        .map(|bone| {
+            named
+                .iter(world)
+                .find(|(_, n)| n.as_str() == bone)
+                .map(|(e, _)| e)
+                .expect("every skin joint spawned")
+        })
+        .collect();
+    let posed: Vec<Mat4> = bones
+        .iter()
+        .map(|&b| crate::common::world_matrix(world, b))
+        .collect();
+    let mut matrices = vec![Mat4::ZERO; posed.len()];
+    skinning_matrices(&posed, &file.inverse_binds, &mut matrices);
+    let mut skinned = vec![Vec3::ZERO; file.positions.len()];
+    skin_vertices(&file.positions, &file.influences, &matrices, &mut skinned);
+    project(world, &skinned, camera)
+}
+
+#[test]
+fn the_rendered_character_matches_cpu_skinning_at_an_ik_pose() {
+    // The humanoid with its left arm rigged as three hinges (shoulder about the model's up,
+    // upper arm about its forward axis, elbow about up: axes given in model space), the hand
+    // reaching a target in front of the chest.
+    let (mut app, target_image, camera) = render_app(
+        Transform::from_xyz(0.9, 1.5, 2.6).looking_at(Vec3::new(0.1, 1.1, 0.0), Vec3::Y),
+    );
+    let rig = IkRig::new(
+        [
+            RigJoint::in_model_space("shoulder.L", Vec3::Y),
+            RigJoint::in_model_space("upper_arm.L", Vec3::Z),
+            RigJoint::in_model_space("lower_arm.L", Vec3::Y),
+        ],
+        "hand.L",
+    )
+    .with_effector_offset(Vec3::new(0.0, 0.17, 0.0));
+    let (_, status) = spawn_model(&mut app, "character.glb", rig);
+    let IkRigStatus::Bound { effector, .. } = status else {
+        panic!("the character's arm did not bind: {status:?}");
+    };
+    let goal = Vec3::new(0.35, 1.15, 0.4);
+    app.world_mut()
+        .spawn((Transform::from_translation(goal), IkTarget::new(effector)));
+    for _ in 0..30 {
+        app.update();
+    }
+    let report = *app.world().get::<IkReport>(effector).unwrap();
+    assert!(report.converged(), "{report:?}");
+    let hand = crate::common::world_matrix(app.world(), effector)
+        .w_axis
+        .truncate();
+    assert!(hand.distance(goal) < 2e-3, "the drawn hand is at {hand}");
+
+    let image = settled_capture(&mut app, &target_image, "character");
+    save(&image, "render_character.png");
+    let rendered = rendered_mask(&image);
+    let predicted = character_silhouette(&mut app, camera);
+    let overlap = iou(&rendered, &predicted);
+    let area = predicted.iter().filter(|&&p| p).count();
+    println!("character: silhouette IoU {overlap:.4} over {area} predicted pixels");
+    assert!(
+        area > 5_000,
+        "the figure should fill a good part of the frame, not {area} px"
+    );
+    assert!(
+        overlap >= 0.9,
+        "rendered silhouette vs CPU skinning IoU {overlap:.3} < 0.9 (see {})",
+        env!("CARGO_TARGET_TMPDIR")
     );
 }
