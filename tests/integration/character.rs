@@ -10,6 +10,7 @@ use bevy::gltf::Gltf;
 use bevy::prelude::*;
 use bevy::world_serialization::WorldAssetRoot;
 use bevy_jacobian_ik::jacobian_ik::skinning::{skin_vertices, skinning_matrices};
+use bevy_jacobian_ik::prelude::*;
 use character_model::{BONES, Clip, bind_matrices, character_glb, rest_locals};
 
 use crate::model::{assets_dir, model_app, read_file_mesh};
@@ -240,42 +241,56 @@ fn sampled(clip: Clip, t: f32) -> Vec<(Vec3, Quat)> {
         .collect()
 }
 
-#[test]
-fn bevy_plays_the_clips_as_the_file_says() {
-    let mut app = model_app(&assets_dir(), None);
+/// Spawns the character's scene (with `rig`, if any) and updates until the file is loaded and
+/// the scene has its animation player (and the rig is bound): the file's handle.
+fn spawn_character(app: &mut App, rig: Option<IkRig>) -> Handle<Gltf> {
     let handle: Handle<Gltf> = app.world().resource::<AssetServer>().load("character.glb");
     let scene = app
         .world()
         .resource::<AssetServer>()
         .load(GltfAssetLabel::Scene(0).from_asset("character.glb"));
-    app.world_mut().spawn(WorldAssetRoot(scene));
-    // Until the file is loaded and its scene spawned with its player.
-    let mut ready = false;
+    let root = app.world_mut().spawn(WorldAssetRoot(scene)).id();
+    if let Some(rig) = rig {
+        app.world_mut().entity_mut(root).insert(rig);
+    }
     for _ in 0..3_000 {
         app.update();
         let world = app.world_mut();
         let loaded = world.resource::<Assets<Gltf>>().get(&handle).is_some();
         let players = world.query::<&AnimationPlayer>().iter(world).count();
-        if loaded && players == 1 {
-            ready = true;
-            break;
+        let bound = world
+            .get::<IkRigStatus>(root)
+            .is_none_or(|s| !matches!(s, IkRigStatus::Waiting));
+        if loaded && players == 1 && bound {
+            return handle;
         }
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
-    assert!(ready, "the character neither loaded nor spawned a player");
+    panic!("the character neither loaded nor spawned a player");
+}
+
+/// Plays `clip` on a loop on the character's player, from its start.
+fn play(app: &mut App, handle: &Handle<Gltf>, clip: Clip) {
+    let world = app.world_mut();
+    let gltf = world.resource::<Assets<Gltf>>().get(handle).unwrap();
+    let animation: Handle<AnimationClip> = gltf.named_animations[clip.name()].clone();
+    let (graph, node) = AnimationGraph::from_clip(animation);
+    let graph = world.resource_mut::<Assets<AnimationGraph>>().add(graph);
+    let (entity, mut player) = world
+        .query::<(Entity, &mut AnimationPlayer)>()
+        .single_mut(world)
+        .unwrap();
+    player.stop_all();
+    player.play(node).repeat();
+    world.entity_mut(entity).insert(AnimationGraphHandle(graph));
+}
+
+#[test]
+fn bevy_plays_the_clips_as_the_file_says() {
+    let mut app = model_app(&assets_dir(), None);
+    let handle = spawn_character(&mut app, None);
     for clip in Clip::ALL {
-        let world = app.world_mut();
-        let gltf = world.resource::<Assets<Gltf>>().get(&handle).unwrap();
-        let animation: Handle<AnimationClip> = gltf.named_animations[clip.name()].clone();
-        let (graph, node) = AnimationGraph::from_clip(animation);
-        let graph = world.resource_mut::<Assets<AnimationGraph>>().add(graph);
-        let (entity, mut player) = world
-            .query::<(Entity, &mut AnimationPlayer)>()
-            .single_mut(world)
-            .unwrap();
-        player.stop_all();
-        player.play(node).repeat();
-        world.entity_mut(entity).insert(AnimationGraphHandle(graph));
+        play(&mut app, &handle, clip);
         // Half a second of frames (1/64 s each), then compare every bone with the keys.
         for _ in 0..32 {
             app.update();
@@ -310,4 +325,130 @@ fn bevy_plays_the_clips_as_the_file_says() {
         }
         assert_eq!(checked, BONES.len());
     }
+}
+
+/// The character's bone entities by name.
+fn bone_entities(app: &mut App) -> Vec<Entity> {
+    let world = app.world_mut();
+    let mut named = world.query::<(Entity, &Name)>();
+    BONES
+        .iter()
+        .map(|b| {
+            named
+                .iter(world)
+                .find(|(_, n)| n.as_str() == b.name)
+                .map(|(e, _)| e)
+                .expect("every bone spawned")
+        })
+        .collect()
+}
+
+fn bits(t: &Transform) -> [u32; 10] {
+    let [a, b, c] = t.translation.to_array().map(f32::to_bits);
+    let [d, e, f, g] = t.rotation.to_array().map(f32::to_bits);
+    let [h, i, j] = t.scale.to_array().map(f32::to_bits);
+    [a, b, c, d, e, f, g, h, i, j]
+}
+
+#[test]
+fn the_walking_characters_hand_meets_a_moving_target_every_frame() {
+    // The walk clip on two copies of the character; on one, the left arm rigged as four
+    // model-space hinges (shoulder, upper arm, elbow, wrist) layered over the animation, its hand (a point 0.17 m out along the
+    // hand bone) reaching a target circling in front of the chest. Every frame: the drawn hand
+    // (after propagation) is within tolerance of the target, the report says so, and every bone
+    // outside the four joints is the animation's to the bit.
+    const TOLERANCE: f32 = 1e-3;
+    let chain = ["shoulder.L", "upper_arm.L", "lower_arm.L", "hand.L"];
+    let mut rig = IkRig::new(
+        [
+            RigJoint::in_model_space(chain[0], Vec3::Y),
+            RigJoint::in_model_space(chain[1], Vec3::Z),
+            RigJoint::in_model_space(chain[2], Vec3::Y),
+            RigJoint::in_model_space(chain[3], Vec3::Z),
+        ],
+        "hand.L",
+    )
+    .with_effector_offset(Vec3::new(0.0, 0.17, 0.0))
+    .over_animation(1.0);
+    rig.settings = rig
+        .settings
+        .with_tolerance(TOLERANCE)
+        .with_max_iterations(100);
+    let mut reference = model_app(&assets_dir(), None);
+    let mut app = model_app(&assets_dir(), None);
+    let plain = spawn_character(&mut reference, None);
+    let ours = spawn_character(&mut app, Some(rig));
+    let effector = {
+        let world = app.world_mut();
+        world
+            .query::<&IkRigStatus>()
+            .single(world)
+            .unwrap()
+            .effector()
+            .expect("bound")
+    };
+    let path = |frame: u32| {
+        let a = frame as f32 / 64.0 * 1.5;
+        Vec3::new(0.35 + 0.08 * a.cos(), 1.15 + 0.08 * a.sin(), 0.35)
+    };
+    let target = app
+        .world_mut()
+        .spawn((
+            Transform::from_translation(path(0)),
+            IkTarget::new(effector),
+        ))
+        .id();
+    play(&mut reference, &plain, Clip::Walk);
+    play(&mut app, &ours, Clip::Walk);
+    let (theirs, mine) = (bone_entities(&mut reference), bone_entities(&mut app));
+    let in_chain: Vec<bool> = BONES.iter().map(|b| chain.contains(&b.name)).collect();
+    let mut worst = 0.0f32;
+    let mut unsolved = 0.0f32;
+    for frame in 0..600 {
+        app.world_mut()
+            .get_mut::<Transform>(target)
+            .unwrap()
+            .translation = path(frame);
+        reference.update();
+        app.update();
+        for (i, (a, b)) in mine.iter().zip(&theirs).enumerate() {
+            if in_chain[i] {
+                continue;
+            }
+            assert_eq!(
+                bits(app.world().get::<Transform>(*a).unwrap()),
+                bits(reference.world().get::<Transform>(*b).unwrap()),
+                "frame {frame}: {} differs from the animation",
+                BONES[i].name
+            );
+        }
+        let hand = app
+            .world()
+            .get::<GlobalTransform>(effector)
+            .unwrap()
+            .translation();
+        let drawn = hand.distance(path(frame));
+        let report = *app.world().get::<IkReport>(effector).unwrap();
+        assert!(
+            (report.error - drawn).abs() <= 1e-5,
+            "frame {frame}: report {} vs drawn {drawn}",
+            report.error
+        );
+        if frame >= 5 {
+            assert!(report.converged(), "frame {frame}: {report:?}");
+            worst = worst.max(drawn);
+        }
+        // Where the animation alone puts the same hand point.
+        let plain_hand = reference
+            .world()
+            .get::<GlobalTransform>(theirs[character_model::index::HAND_L])
+            .unwrap()
+            .transform_point(Vec3::new(0.0, 0.17, 0.0));
+        unsolved = unsolved.max(plain_hand.distance(path(frame)));
+    }
+    assert!(worst <= TOLERANCE + 1e-5, "worst drawn error {worst}");
+    assert!(
+        unsolved > 0.3,
+        "the walking hand alone is only {unsolved} from the target"
+    );
 }
