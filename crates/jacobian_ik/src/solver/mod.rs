@@ -188,13 +188,11 @@ impl Solver {
     /// over the ranges (frozen joints stay). It ends in the best pose of all; its `iterations`
     /// count every restart's. A chain without limits never restarts.
     ///
-    /// [`StopReason::IterationBudget`] means that calling again continues. For a chain with
-    /// limits the loop checks it: the attempt's best error, falling for another
-    /// `max_iterations` at its rate over the last quarter of the budget or more, must fall
-    /// below three quarters of what it is, and the pose returned must be that attempt's;
-    /// otherwise the solve reports [`StopReason::Stalled`]. (A chain without limits reports
-    /// `IterationBudget` whenever it improved on its start, as [`solve_many`](Self::solve_many)
-    /// does.)
+    /// [`StopReason::IterationBudget`] means that calling again continues, and the loop checks
+    /// it: the attempt's best error, falling for another `max_iterations` at its rate over the
+    /// last quarter of the budget or more, must fall below three quarters of what it is, and the
+    /// pose returned must be that attempt's; otherwise the solve reports
+    /// [`StopReason::Stalled`]. [`solve_many`](Self::solve_many)'s lanes apply the same rule.
     ///
     /// Chains shaped like [`Chain::arm`] (a yaw about +Y, then pitch joints about +Z on
     /// bones along +X, no rest rotations) take a closed-form path for forward kinematics and the

@@ -11,7 +11,8 @@ pub enum StopReason {
     /// The effector is within the tolerance of the target (whether or not the target is within
     /// the reach sphere).
     Converged,
-    /// The iteration budget ran out while the error was still falling. Calling again (next
+    /// The iteration budget ran out while the error was still falling, fast enough that
+    /// another call of the same budget would remove at least a quarter of it. Calling again (next
     /// frame, warm-started) continues. A solve that used its budget without improving on its
     /// start is [`Stalled`](Self::Stalled) instead.
     IterationBudget,

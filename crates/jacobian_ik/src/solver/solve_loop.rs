@@ -240,9 +240,7 @@ pub(crate) fn run<O: Objective>(
             best = Some(sample);
             objective.keep_best();
         }
-        if !progress.free_chain {
-            attempts.mark(iterations, progress.control.best_error);
-        }
+        attempts.mark(iterations, progress.control.best_error);
         // Out of reach, the best any pose can do is `|t − base| − reach` from the target;
         // within tolerance of that is as close as such a target gets (waiting for the goal
         // itself would spend every iteration creeping along the singular, fully stretched
@@ -256,11 +254,10 @@ pub(crate) fn run<O: Objective>(
         if iterations >= attempts.budget {
             let start = initial.map_or(f32::NAN, |s| s.error);
             let mut stop = budget_stop(iterations, start, progress.control.best_error, noise);
-            // A limited chain no longer falling by a quarter per quarter of the budget:
-            // another call would creep (along a limit, out of a narrow basin), not arrive.
+            // No longer falling at a rate that makes another call worth it: it would creep
+            // (along a limit, out of a narrow basin, toward a pose it cannot reach), not arrive.
             if stop == StopReason::IterationBudget
-                && !attempts.falling(iterations, settings)
-                && objective.limited()
+                && !attempts.falling(iterations, progress.control.best_error, settings)
             {
                 stop = StopReason::Stalled;
             }
@@ -284,6 +281,7 @@ pub(crate) fn run<O: Objective>(
                 break StopReason::Unreachable;
             }
             probed = progress.control.best_error;
+            attempts.nudged(progress.control.best_error);
             if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
                 break objective.out_of_nudges();
             }
@@ -295,6 +293,7 @@ pub(crate) fn run<O: Objective>(
             if !progress.scaled && objective.can_scale_columns() {
                 progress.scaled = true;
             } else if objective.stuck(&sample) || progress.stagnant >= STAGNANT_ITERATIONS {
+                attempts.nudged(progress.control.best_error);
                 if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
                     stop_or_restart!(objective.out_of_nudges());
                 }
@@ -382,8 +381,11 @@ struct Attempts {
     budget: u32,
     restarts: u32,
     window: u32,
-    /// The best error of this attempt, nudges included.
-    best: f32,
+    /// The best error of this attempt before its last nudge (a nudge starts the control's
+    /// best afresh).
+    before_nudge: f32,
+    /// When the next checkpoint is due.
+    next: u32,
     marks: [(u32, f32); 2],
 }
 
@@ -392,35 +394,38 @@ impl Attempts {
         Self {
             budget: settings.max_iterations,
             restarts: 0,
-            window: (settings.max_iterations / 4).max(1),
-            best: f32::INFINITY,
+            window: falling_window(settings.max_iterations),
+            before_nudge: f32::INFINITY,
+            next: 0,
             marks: [(0, f32::INFINITY); 2],
         }
     }
 
-    /// Takes in the best error of the pose line after `iterations` (a nudge starts it afresh;
-    /// the attempt's best is kept here).
+    /// Takes in the control's best error after `iterations`: a checkpoint when one is due (a
+    /// single comparison otherwise, every iteration).
+    #[inline]
     fn mark(&mut self, iterations: u32, best: f32) {
-        self.best = self.best.min(best);
-        if iterations >= self.marks[1].0 + self.window || self.marks[1].1 == f32::INFINITY {
-            self.marks = [self.marks[1], (iterations, self.best)];
+        if iterations >= self.next {
+            self.marks = [self.marks[1], (iterations, self.before_nudge.min(best))];
+            self.next = iterations + self.window;
         }
     }
 
-    /// Whether the attempt's best error, falling for another `max_iterations` at its rate since
-    /// a checkpoint at least a window before `iterations`, would fall below [`FALLING`] of
-    /// what it is.
-    fn falling(&self, iterations: u32, settings: &SolverSettings) -> bool {
-        let (at, reference) = if iterations >= self.marks[1].0 + self.window {
-            self.marks[1]
-        } else {
-            self.marks[0]
-        };
-        if iterations <= at || !reference.is_finite() {
-            return true;
-        }
-        let span = (iterations - at) as f32 / settings.max_iterations.max(1) as f32;
-        self.best <= reference * FALLING.powf(span)
+    /// Before a nudge starts the control's best afresh: keeps the attempt's best.
+    fn nudged(&mut self, best: f32) {
+        self.before_nudge = self.before_nudge.min(best);
+    }
+
+    /// Whether the attempt's best error (with the control's `best` now) is still falling at a
+    /// rate that makes another call worthwhile (see [`still_falling`]).
+    fn falling(&self, iterations: u32, best: f32, settings: &SolverSettings) -> bool {
+        still_falling(
+            iterations,
+            self.marks,
+            self.window,
+            self.before_nudge.min(best),
+            settings.max_iterations,
+        )
     }
 
     fn left(&self, settings: &SolverSettings) -> bool {
@@ -431,9 +436,40 @@ impl Attempts {
     fn begin(&mut self, iterations: u32, settings: &SolverSettings) {
         self.restarts += 1;
         self.budget = iterations + settings.max_iterations;
-        self.best = f32::INFINITY;
+        self.before_nudge = f32::INFINITY;
+        self.next = iterations;
         self.marks = [(iterations, f32::INFINITY); 2];
     }
+}
+
+/// The window of [`still_falling`]'s checkpoints for a budget of `max_iterations`.
+#[inline]
+pub(crate) fn falling_window(max_iterations: u32) -> u32 {
+    (max_iterations / 4).max(1)
+}
+
+/// Whether `best`, falling for another `max_iterations` at its rate since the checkpoint in
+/// `marks` at least a `window` before `iterations` (the later one if it is, else the earlier),
+/// would fall below [`FALLING`] of what it is: another call would be worth it. Without a
+/// checkpoint to compare with, it is.
+#[inline]
+pub(crate) fn still_falling(
+    iterations: u32,
+    marks: [(u32, f32); 2],
+    window: u32,
+    best: f32,
+    max_iterations: u32,
+) -> bool {
+    let (at, reference) = if iterations >= marks[1].0 + window {
+        marks[1]
+    } else {
+        marks[0]
+    };
+    if iterations <= at || !reference.is_finite() {
+        return true;
+    }
+    let span = (iterations - at) as f32 / max_iterations.max(1) as f32;
+    best <= reference * FALLING.powf(span)
 }
 
 /// A pose the loop may end in: the best one, or one stashed aside.

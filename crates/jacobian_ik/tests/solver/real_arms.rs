@@ -388,7 +388,7 @@ fn iteration_budget_means_a_warm_call_gains() {
     // settings ends nearer the goal. Real arms and random chains, with and without limits,
     // position and 6D goals, every method, budgets of 3 to 40 iterations, 0 to 3 restarts.
     // The rule extrapolates the recent fall of the error, so an attempt that ends on the last
-    // approach to a local minimum can still be called `IterationBudget`: measured, 4 of 922
+    // approach to a local minimum can still be called `IterationBudget`: measured, 4 of 942
     // (0.4 %).
     let mut rng = Rng::new(1);
     let (mut claimed, mut gained) = (0, 0);
