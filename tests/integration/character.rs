@@ -389,7 +389,7 @@ fn the_walking_characters_hand_meets_a_moving_target_every_frame() {
     };
     let path = |frame: u32| {
         let a = frame as f32 / 64.0 * 1.5;
-        Vec3::new(0.35 + 0.08 * a.cos(), 1.15 + 0.08 * a.sin(), 0.35)
+        Vec3::new(0.42 + 0.08 * a.cos(), 1.22 + 0.08 * a.sin(), 0.42)
     };
     let target = app
         .world_mut()
