@@ -5,6 +5,7 @@
 
 use glam::{Mat3, Quat, Vec2, Vec3};
 
+use super::general::NEGLIGIBLE_COLUMN;
 use super::reach::Kernel;
 use super::settings::{Method, SolverSettings};
 use super::solve_loop::{Poses, Progress, clamp_length, nudge_free, step_scale};
@@ -236,20 +237,23 @@ impl<const N: usize> Planar<N> {
     ) {
         let mut delta = [0.0f32; N];
         if progress.scaled {
-            // Each column scaled to unit length (a zero column stays zero), the step solved for
-            // the scaled joints, then turned back into angles.
-            let inverse = |length: f32| {
-                if length > f32::MIN_POSITIVE {
-                    1.0 / length
-                } else {
-                    0.0
-                }
-            };
+            // Each column scaled to unit length, the step solved for the scaled joints, then
+            // turned back into angles. A column below `NEGLIGIBLE_COLUMN` of the longest (the
+            // yaw's with the effector on its axis) is rounding noise and stays zero, as on the
+            // general path.
+            let mut lengths = [0.0f32; N];
+            lengths[0] = self.plane.r.abs();
+            for k in 0..N - 1 {
+                lengths[k + 1] = self.dr[k].hypot(self.ds[k]);
+            }
+            let longest = lengths.iter().fold(0.0f32, |m, &l| m.max(l));
+            let floor = (NEGLIGIBLE_COLUMN * longest).max(f32::MIN_POSITIVE);
+            let inverse = |length: f32| if length > floor { 1.0 / length } else { 0.0 };
             let mut scales = [0.0f32; N];
-            scales[0] = inverse(self.plane.r.abs());
+            scales[0] = inverse(lengths[0]);
             let (mut dr, mut ds) = ([0.0f32; N], [0.0f32; N]);
             for k in 0..N - 1 {
-                scales[k + 1] = inverse(self.dr[k].hypot(self.ds[k]));
+                scales[k + 1] = inverse(lengths[k + 1]);
                 dr[k] = self.dr[k] * scales[k + 1];
                 ds[k] = self.ds[k] * scales[k + 1];
             }
