@@ -109,11 +109,7 @@ fn main() {
                     }),
                     ..default()
                 })
-                // The model is in the repository's assets/, wherever the binary runs from.
-                .set(AssetPlugin {
-                    file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
-                    ..default()
-                }),
+                .set(support::repository_assets()),
         )
         .add_plugins((EguiPlugin::default(), IkPlugin::default(), IkGizmosPlugin))
         .insert_resource(cli.common.headless())

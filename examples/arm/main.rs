@@ -64,10 +64,7 @@ fn main() {
                 }),
                 ..default()
             })
-            .set(AssetPlugin {
-                file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
-                ..default()
-            }),
+            .set(support::repository_assets()),
     )
     .add_plugins((EguiPlugin::default(), IkPlugin::default(), IkGizmosPlugin))
     .insert_resource(views::Demo::from_options(&options))

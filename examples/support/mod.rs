@@ -63,6 +63,15 @@ impl CommonArgs {
     }
 }
 
+/// The asset plugin reading the repository's `assets/`, wherever the binary runs from.
+#[allow(dead_code)] // `two_arms` loads no assets.
+pub fn repository_assets() -> AssetPlugin {
+    AssetPlugin {
+        file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
+        ..default()
+    }
+}
+
 /// Exits with one line when there is no display to open a window on (the examples use X11).
 pub fn require_display(example: &str) {
     if std::env::var_os("DISPLAY").is_none_or(|d| d.is_empty()) {

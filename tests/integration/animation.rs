@@ -16,6 +16,8 @@ use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::prelude::*;
 
+use crate::common::bits;
+
 const FRAME: Duration = Duration::from_nanos(16_666_667);
 const TOLERANCE: f32 = 1e-3;
 
@@ -197,13 +199,6 @@ fn world_position(app: &App, entity: Entity) -> Vec3 {
         .get::<GlobalTransform>(entity)
         .expect("a bone")
         .translation()
-}
-
-fn bits(t: &Transform) -> [u32; 10] {
-    let [a, b, c] = t.translation.to_array().map(f32::to_bits);
-    let [d, e, f, g] = t.rotation.to_array().map(f32::to_bits);
-    let [h, i, j] = t.scale.to_array().map(f32::to_bits);
-    [a, b, c, d, e, f, g, h, i, j]
 }
 
 /// The distance between two rotations, whichever sign each has.

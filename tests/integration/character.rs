@@ -13,6 +13,7 @@ use bevy_jacobian_ik::jacobian_ik::skinning::{skin_vertices, skinning_matrices};
 use bevy_jacobian_ik::prelude::*;
 use character_model::{BONES, Clip, bind_matrices, character_glb, rest_locals};
 
+use crate::common::bits;
 use crate::model::{assets_dir, model_app, read_file_mesh};
 
 fn committed_asset() -> Vec<u8> {
@@ -341,13 +342,6 @@ fn bone_entities(app: &mut App) -> Vec<Entity> {
                 .expect("every bone spawned")
         })
         .collect()
-}
-
-fn bits(t: &Transform) -> [u32; 10] {
-    let [a, b, c] = t.translation.to_array().map(f32::to_bits);
-    let [d, e, f, g] = t.rotation.to_array().map(f32::to_bits);
-    let [h, i, j] = t.scale.to_array().map(f32::to_bits);
-    [a, b, c, d, e, f, g, h, i, j]
 }
 
 #[test]

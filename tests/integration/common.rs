@@ -151,3 +151,12 @@ pub fn random_angles(state: &mut u64) -> [f32; 4] {
         ((*state >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * std::f32::consts::TAU
     })
 }
+
+/// A transform's bits, for comparing poses exactly (`-0.0` and `0.0` differ, as they would on
+/// screen after a sign-sensitive operation).
+pub fn bits(t: &Transform) -> [u32; 10] {
+    let [a, b, c] = t.translation.to_array().map(f32::to_bits);
+    let [d, e, f, g] = t.rotation.to_array().map(f32::to_bits);
+    let [h, i, j] = t.scale.to_array().map(f32::to_bits);
+    [a, b, c, d, e, f, g, h, i, j]
+}

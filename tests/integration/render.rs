@@ -123,6 +123,27 @@ fn cpu_silhouette(app: &mut App, joints: &[Entity], tip: Entity, camera: Entity)
     project(world, &skinned, camera)
 }
 
+/// Saves `image` as `{label}.png` for a person to look at, and checks that its silhouette
+/// covers at least `least` predicted pixels and overlaps `predicted` with an IoU of 0.9 or
+/// more; returns the rendered silhouette.
+fn assert_silhouette(image: &Image, predicted: &[bool], label: &str, least: usize) -> Vec<bool> {
+    save(image, &format!("render_{}.png", label.replace(' ', "_")));
+    let rendered = rendered_mask(image);
+    let overlap = iou(&rendered, predicted);
+    let area = predicted.iter().filter(|&&p| p).count();
+    println!("{label}: silhouette IoU {overlap:.4} over {area} predicted pixels");
+    assert!(
+        area > least,
+        "{label}: the model should fill a good part of the frame, not {area} px"
+    );
+    assert!(
+        overlap >= 0.9,
+        "{label}: rendered silhouette vs CPU skinning IoU {overlap:.3} < 0.9 (see {})",
+        env!("CARGO_TARGET_TMPDIR")
+    );
+    rendered
+}
+
 fn save(image: &Image, name: &str) {
     // Kept for a person to look at when the test fails.
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
@@ -234,21 +255,8 @@ fn the_rendered_arm_matches_cpu_skinning_at_two_targets() {
         let report = *app.world().get::<IkReport>(effector).unwrap();
         assert!(report.converged(), "target {k}: {report:?}");
         let image = settled_capture(&mut app, &target_image, "arm");
-        save(&image, &format!("render_{k}.png"));
-        let rendered = rendered_mask(&image);
         let predicted = cpu_silhouette(&mut app, &joints, effector, camera);
-        let overlap = iou(&rendered, &predicted);
-        let area = predicted.iter().filter(|&&p| p).count();
-        println!("target {k}: silhouette IoU {overlap:.4} over {area} predicted pixels");
-        assert!(
-            area > 2_000,
-            "the arm should fill a good part of the frame, not {area} px"
-        );
-        assert!(
-            overlap >= 0.9,
-            "target {k}: rendered silhouette vs CPU skinning IoU {overlap:.3} < 0.9 (see {})",
-            env!("CARGO_TARGET_TMPDIR")
-        );
+        let rendered = assert_silhouette(&image, &predicted, &format!("target {k}"), 2_000);
         shots.push((rendered, image));
     }
     let (a, b) = (&shots[0].0, &shots[1].0);
@@ -326,19 +334,6 @@ fn the_rendered_character_matches_cpu_skinning_at_an_ik_pose() {
     assert!(hand.distance(goal) < 2e-3, "the drawn hand is at {hand}");
 
     let image = settled_capture(&mut app, &target_image, "character");
-    save(&image, "render_character.png");
-    let rendered = rendered_mask(&image);
     let predicted = character_silhouette(&mut app, camera);
-    let overlap = iou(&rendered, &predicted);
-    let area = predicted.iter().filter(|&&p| p).count();
-    println!("character: silhouette IoU {overlap:.4} over {area} predicted pixels");
-    assert!(
-        area > 5_000,
-        "the figure should fill a good part of the frame, not {area} px"
-    );
-    assert!(
-        overlap >= 0.9,
-        "rendered silhouette vs CPU skinning IoU {overlap:.3} < 0.9 (see {})",
-        env!("CARGO_TARGET_TMPDIR")
-    );
+    assert_silhouette(&image, &predicted, "character", 5_000);
 }

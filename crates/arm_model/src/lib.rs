@@ -12,13 +12,10 @@
 
 mod geometry;
 
-use std::collections::BTreeMap;
-
-use glb_writer::{Data, Writer};
+use glb_writer::{Data, SkinnedVertices, Writer};
 /// The glTF JSON types the document is made of, and the GLB packing.
 pub use glb_writer::{json, to_glb};
 use jacobian_ik::glam::{Mat4, Vec3};
-use json::validation::Checked::Valid;
 
 pub use geometry::{ArmMesh, BLEND};
 
@@ -95,14 +92,13 @@ pub fn arm_glb() -> Vec<u8> {
 pub fn arm_document() -> (json::Root, Vec<u8>) {
     let mesh = ArmMesh::build();
     let mut writer = Writer::new("bevy_jacobian_ik arm_model");
-    let position_accessor = writer.accessor(Data::Vec3s(&mesh.positions, true));
-    let normal_accessor = writer.accessor(Data::Vec3s(&mesh.normals, false));
-    let color_accessor = writer.accessor(Data::Vec4s(&mesh.colors));
-    let joints: Vec<[u16; 4]> = mesh.influences.iter().map(|i| i.joints).collect();
-    let joint_accessor = writer.accessor(Data::Joints(&joints));
-    let weights: Vec<[f32; 4]> = mesh.influences.iter().map(|i| i.weights).collect();
-    let weight_accessor = writer.accessor(Data::Vec4s(&weights));
-    let index_accessor = writer.accessor(Data::Indices(&mesh.indices));
+    let vertices = writer.skinned_vertices(SkinnedVertices {
+        positions: &mesh.positions,
+        normals: &mesh.normals,
+        colors: &mesh.colors,
+        influences: &mesh.influences,
+        indices: &mesh.indices,
+    });
     let inverse_binds: Vec<[f32; 16]> = bind_matrices()
         .iter()
         .map(|m| m.inverse().to_cols_array())
@@ -110,37 +106,7 @@ pub fn arm_document() -> (json::Root, Vec<u8>) {
     let inverse_bind_accessor = writer.accessor(Data::Mat4s(&inverse_binds));
     let (mut root, bin) = writer.finish();
 
-    let material = root.push(json::Material {
-        name: Some("arm".into()),
-        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
-            metallic_factor: json::material::StrengthFactor(0.2),
-            roughness_factor: json::material::StrengthFactor(0.55),
-            ..Default::default()
-        },
-        ..Default::default()
-    });
-    let attributes = BTreeMap::from([
-        (Valid(json::mesh::Semantic::Positions), position_accessor),
-        (Valid(json::mesh::Semantic::Normals), normal_accessor),
-        (Valid(json::mesh::Semantic::Colors(0)), color_accessor),
-        (Valid(json::mesh::Semantic::Joints(0)), joint_accessor),
-        (Valid(json::mesh::Semantic::Weights(0)), weight_accessor),
-    ]);
-    let gltf_mesh = root.push(json::Mesh {
-        name: Some("arm".into()),
-        primitives: vec![json::mesh::Primitive {
-            attributes,
-            extensions: None,
-            extras: Default::default(),
-            indices: Some(index_accessor),
-            material: Some(material),
-            mode: Valid(json::mesh::Mode::Triangles),
-            targets: None,
-        }],
-        weights: None,
-        extensions: None,
-        extras: Default::default(),
-    });
+    let gltf_mesh = vertices.push_mesh(&mut root, "arm", 0.2, 0.55);
 
     // Nodes: the skeleton chain, then the mesh.
     let node = |name: &str, translation: Vec3| json::Node {

@@ -14,9 +14,8 @@
 mod geometry;
 
 use core::f32::consts::TAU;
-use std::collections::BTreeMap;
 
-use glb_writer::{Data, Writer};
+use glb_writer::{Data, SkinnedVertices, Writer};
 /// The glTF JSON types the document is made of, and the GLB packing.
 pub use glb_writer::{json, to_glb};
 use jacobian_ik::glam::{Mat4, Quat, Vec3};
@@ -361,14 +360,13 @@ pub fn character_glb() -> Vec<u8> {
 pub fn character_document() -> (json::Root, Vec<u8>) {
     let mesh = CharacterMesh::build();
     let mut writer = Writer::new("bevy_jacobian_ik character_model");
-    let position = writer.accessor(Data::Vec3s(&mesh.positions, true));
-    let normal = writer.accessor(Data::Vec3s(&mesh.normals, false));
-    let color = writer.accessor(Data::Vec4s(&mesh.colors));
-    let joints: Vec<[u16; 4]> = mesh.influences.iter().map(|i| i.joints).collect();
-    let joints = writer.accessor(Data::Joints(&joints));
-    let weights: Vec<[f32; 4]> = mesh.influences.iter().map(|i| i.weights).collect();
-    let weights = writer.accessor(Data::Vec4s(&weights));
-    let indices = writer.accessor(Data::Indices(&mesh.indices));
+    let vertices = writer.skinned_vertices(SkinnedVertices {
+        positions: &mesh.positions,
+        normals: &mesh.normals,
+        colors: &mesh.colors,
+        influences: &mesh.influences,
+        indices: &mesh.indices,
+    });
     let inverse_binds: Vec<[f32; 16]> = bind_matrices()
         .iter()
         .map(|m| m.inverse().to_cols_array())
@@ -399,37 +397,7 @@ pub fn character_document() -> (json::Root, Vec<u8>) {
     }
     let (mut root, bin) = writer.finish();
 
-    let material = root.push(json::Material {
-        name: Some("character".into()),
-        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
-            metallic_factor: json::material::StrengthFactor(0.0),
-            roughness_factor: json::material::StrengthFactor(0.7),
-            ..Default::default()
-        },
-        ..Default::default()
-    });
-    let attributes = BTreeMap::from([
-        (Valid(json::mesh::Semantic::Positions), position),
-        (Valid(json::mesh::Semantic::Normals), normal),
-        (Valid(json::mesh::Semantic::Colors(0)), color),
-        (Valid(json::mesh::Semantic::Joints(0)), joints),
-        (Valid(json::mesh::Semantic::Weights(0)), weights),
-    ]);
-    let gltf_mesh = root.push(json::Mesh {
-        name: Some("character".into()),
-        primitives: vec![json::mesh::Primitive {
-            attributes,
-            extensions: None,
-            extras: Default::default(),
-            indices: Some(indices),
-            material: Some(material),
-            mode: Valid(json::mesh::Mode::Triangles),
-            targets: None,
-        }],
-        weights: None,
-        extensions: None,
-        extras: Default::default(),
-    });
+    let gltf_mesh = vertices.push_mesh(&mut root, "character", 0.0, 0.7);
 
     // The bones, in skin order, each under its parent.
     let mut nodes = Vec::new();

@@ -4,9 +4,11 @@
 //! Everything is deterministic: the same calls give the same bytes.
 
 use std::borrow::Cow;
+use std::collections::BTreeMap;
 
 /// The glTF JSON types a document is made of.
 pub use gltf_json as json;
+use jacobian_ik::skinning::VertexInfluences;
 use json::validation::Checked::Valid;
 use json::validation::USize64;
 
@@ -182,6 +184,94 @@ impl Writer {
             extras: Default::default(),
         });
         (self.root, self.bin)
+    }
+}
+
+/// A skinned mesh's vertices as both generators build them: rest positions, unit normals,
+/// linear RGBA colours, up to four bone influences per vertex, and triangles.
+#[derive(Clone, Copy, Debug)]
+pub struct SkinnedVertices<'a> {
+    /// Rest positions (model space); written with their bounds.
+    pub positions: &'a [[f32; 3]],
+    /// Unit normals.
+    pub normals: &'a [[f32; 3]],
+    /// Vertex colours (`COLOR_0`).
+    pub colors: &'a [[f32; 4]],
+    /// Bone influences (`JOINTS_0` and `WEIGHTS_0`).
+    pub influences: &'a [VertexInfluences],
+    /// Counter-clockwise triangles.
+    pub indices: &'a [u32],
+}
+
+/// The accessors [`Writer::skinned_vertices`] wrote.
+#[derive(Clone, Copy, Debug)]
+pub struct SkinnedAccessors {
+    position: json::Index<json::Accessor>,
+    normal: json::Index<json::Accessor>,
+    color: json::Index<json::Accessor>,
+    joints: json::Index<json::Accessor>,
+    weights: json::Index<json::Accessor>,
+    indices: json::Index<json::Accessor>,
+}
+
+impl Writer {
+    /// Writes a skinned mesh's vertex data: positions, normals, colours, joints, weights and
+    /// indices, in that order.
+    pub fn skinned_vertices(&mut self, vertices: SkinnedVertices<'_>) -> SkinnedAccessors {
+        let joints: Vec<[u16; 4]> = vertices.influences.iter().map(|i| i.joints).collect();
+        let weights: Vec<[f32; 4]> = vertices.influences.iter().map(|i| i.weights).collect();
+        SkinnedAccessors {
+            position: self.accessor(Data::Vec3s(vertices.positions, true)),
+            normal: self.accessor(Data::Vec3s(vertices.normals, false)),
+            color: self.accessor(Data::Vec4s(vertices.colors)),
+            joints: self.accessor(Data::Joints(&joints)),
+            weights: self.accessor(Data::Vec4s(&weights)),
+            indices: self.accessor(Data::Indices(vertices.indices)),
+        }
+    }
+}
+
+impl SkinnedAccessors {
+    /// Adds a material named `name` (vertex colours, these factors) and a one-primitive
+    /// triangle mesh of the same name over these accessors; returns the mesh.
+    pub fn push_mesh(
+        &self,
+        root: &mut json::Root,
+        name: &str,
+        metallic: f32,
+        roughness: f32,
+    ) -> json::Index<json::Mesh> {
+        let material = root.push(json::Material {
+            name: Some(name.into()),
+            pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+                metallic_factor: json::material::StrengthFactor(metallic),
+                roughness_factor: json::material::StrengthFactor(roughness),
+                ..Default::default()
+            },
+            ..Default::default()
+        });
+        let attributes = BTreeMap::from([
+            (Valid(json::mesh::Semantic::Positions), self.position),
+            (Valid(json::mesh::Semantic::Normals), self.normal),
+            (Valid(json::mesh::Semantic::Colors(0)), self.color),
+            (Valid(json::mesh::Semantic::Joints(0)), self.joints),
+            (Valid(json::mesh::Semantic::Weights(0)), self.weights),
+        ]);
+        root.push(json::Mesh {
+            name: Some(name.into()),
+            primitives: vec![json::mesh::Primitive {
+                attributes,
+                extensions: None,
+                extras: Default::default(),
+                indices: Some(self.indices),
+                material: Some(material),
+                mode: Valid(json::mesh::Mode::Triangles),
+                targets: None,
+            }],
+            weights: None,
+            extensions: None,
+            extras: Default::default(),
+        })
     }
 }
 

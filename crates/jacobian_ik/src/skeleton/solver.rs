@@ -403,7 +403,7 @@ impl Poses for Stacked<'_> {
     }
 
     fn restore_best(&mut self) {
-        set_angles(self.skeleton, &self.solver.best);
+        self.skeleton.set_angles(&self.solver.best);
     }
 
     fn stash_best(&mut self) {
@@ -411,11 +411,11 @@ impl Poses for Stacked<'_> {
     }
 
     fn restore_stash(&mut self) {
-        set_angles(self.skeleton, &self.solver.stash);
+        self.skeleton.set_angles(&self.solver.stash);
     }
 
     fn restore_start(&mut self) {
-        set_angles(self.skeleton, &self.solver.start);
+        self.skeleton.set_angles(&self.solver.start);
     }
 
     fn nudge(&mut self, seed: &mut u32) {
@@ -435,10 +435,4 @@ impl Poses for Stacked<'_> {
 fn angles_into(skeleton: &Skeleton, out: &mut Vec<f32>) {
     out.clear();
     out.extend(skeleton.joints.iter().map(|j| j.angle));
-}
-
-fn set_angles(skeleton: &mut Skeleton, angles: &[f32]) {
-    for (joint, &a) in skeleton.joints.iter_mut().zip(angles) {
-        joint.angle = a;
-    }
 }
