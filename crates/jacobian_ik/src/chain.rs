@@ -47,12 +47,36 @@ impl AngleLimits {
     }
 }
 
-/// One revolute joint: a pivot on its parent, a rest rotation, and an angle about one axis.
+/// How a joint turns: about one axis, or freely like a shoulder.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq, Default))]
+pub enum JointKind {
+    /// One degree of freedom: [`angle`](Joint::angle) about [`axis`](Joint::axis), within
+    /// [`limits`](Joint::limits).
+    #[default]
+    Hinge,
+    /// Three rotational degrees of freedom (a shoulder, a hip): the joint turns by `rotation`
+    /// on top of its rest rotation. [`axis`](Joint::axis) is the twist axis (the bone's
+    /// direction in the rest frame), [`limits`](Joint::limits) the twist range about it, and
+    /// `swing` the half-angle of the cone the twist axis stays in. The solver moves `rotation`
+    /// through the exponential map, never through Euler angles; [`angle`](Joint::angle) is
+    /// unused.
+    Ball {
+        /// The joint's turn in its rest frame: a unit quaternion, identity at rest.
+        rotation: Quat,
+        /// Largest angle (radians, in `[0, π]`) between the twist axis at rest and turned.
+        swing: Option<f32>,
+    },
+}
+
+/// One joint: a pivot on its parent, a rest rotation, and a turn, either an angle about one
+/// axis (a hinge) or a free rotation (a [ball](JointKind::Ball)).
 ///
 /// The joint's frame relative to its parent is a translation by [`offset`](Self::offset) and a
-/// rotation by `rest * Quat::from_axis_angle(axis, angle)`. That is exactly a Bevy `Transform`
-/// without scale, which is how the plugin maps bone entities onto joints: `offset` is the bone's
-/// translation, `rest` its rotation when it became a joint.
+/// rotation by `rest * Quat::from_axis_angle(axis, angle)` (a ball's: `rest * rotation`). That
+/// is exactly a Bevy `Transform` without scale, which is how the plugin maps bone entities onto
+/// joints: `offset` is the bone's translation, `rest` its rotation when it became a joint.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "bevy_reflect", derive(bevy_reflect::Reflect))]
 #[cfg_attr(feature = "bevy_reflect", reflect(Debug, PartialEq))]
@@ -73,6 +97,8 @@ pub struct Joint {
     /// a stiff joint that takes a quarter of its share (the solve minimizes
     /// `Σ Δθᵢ² / weightᵢ`). Finite and `>= 0`.
     pub weight: f32,
+    /// A hinge or a ball.
+    pub kind: JointKind,
 }
 
 impl Joint {
@@ -88,6 +114,87 @@ impl Joint {
             angle: 0.0,
             limits: None,
             weight: 1.0,
+            kind: JointKind::Hinge,
+        }
+    }
+
+    /// A ball joint at `offset` (three rotational degrees of freedom) whose bone points along
+    /// `twist_axis` in its rest frame (normalized here), at rest, with no limits.
+    ///
+    /// # Example
+    /// ```
+    /// use jacobian_ik::{Chain, Joint, Solver, SolverSettings, glam::Vec3};
+    ///
+    /// // A shoulder and an elbow: the ball alone can point the upper arm anywhere.
+    /// let mut arm = Chain::new(
+    ///     vec![
+    ///         Joint::ball(Vec3::ZERO, Vec3::X).with_swing(2.0).with_limits(-1.0, 1.0),
+    ///         Joint::revolute(Vec3::X, Vec3::Z),
+    ///     ],
+    ///     Vec3::X,
+    /// );
+    /// let target = Vec3::new(0.4, 1.2, 0.8);
+    /// let report = Solver::new(SolverSettings::default()).solve(&mut arm, target).unwrap();
+    /// assert!(report.converged(), "{report:?}");
+    /// ```
+    #[must_use]
+    pub fn ball(offset: Vec3, twist_axis: Vec3) -> Self {
+        Self {
+            kind: JointKind::Ball {
+                rotation: Quat::IDENTITY,
+                swing: None,
+            },
+            ..Self::revolute(offset, twist_axis)
+        }
+    }
+
+    /// This ball joint with a swing cone: its twist axis stays within `max` radians of where
+    /// it is at rest. A hinge is returned as it is.
+    #[must_use]
+    pub fn with_swing(mut self, max: f32) -> Self {
+        if let JointKind::Ball { swing, .. } = &mut self.kind {
+            *swing = Some(max);
+        }
+        self
+    }
+
+    /// This ball joint turned by `rotation` (in its rest frame). A hinge is returned as it is.
+    #[must_use]
+    pub fn with_rotation(mut self, turn: Quat) -> Self {
+        if let JointKind::Ball { rotation, .. } = &mut self.kind {
+            *rotation = turn;
+        }
+        self
+    }
+
+    /// Whether this is a [ball](JointKind::Ball) joint.
+    #[inline]
+    #[must_use]
+    pub fn is_ball(&self) -> bool {
+        matches!(self.kind, JointKind::Ball { .. })
+    }
+
+    /// Degrees of freedom: 1 for a hinge, 3 for a ball (Jacobian columns and step entries).
+    #[inline]
+    #[must_use]
+    pub fn dofs(&self) -> usize {
+        match self.kind {
+            JointKind::Hinge => 1,
+            JointKind::Ball { .. } => 3,
+        }
+    }
+
+    /// The joint's turn in its rest frame: the rotation about the axis (a hinge), or the
+    /// ball's rotation.
+    #[inline]
+    #[must_use]
+    pub fn turn(&self) -> Quat {
+        match self.kind {
+            JointKind::Hinge => {
+                let (s, c) = half_angle_sin_cos(self.angle);
+                Quat::from_xyzw(self.axis.x * s, self.axis.y * s, self.axis.z * s, c)
+            }
+            JointKind::Ball { rotation, .. } => rotation,
         }
     }
 
@@ -160,9 +267,7 @@ impl Joint {
     #[inline]
     #[must_use]
     pub fn local_rotation(&self) -> Quat {
-        let (s, c) = half_angle_sin_cos(self.angle);
-        let turn = Quat::from_xyzw(self.axis.x * s, self.axis.y * s, self.axis.z * s, c);
-        self.rest * turn
+        self.rest * self.turn()
     }
 
     /// The joint's frame relative to its parent.
@@ -180,6 +285,36 @@ impl Joint {
         match self.limits {
             Some(limits) => limits.clamp(angle),
             None => wrap_angle(angle),
+        }
+    }
+
+    /// A ball's `rotation` brought inside its swing cone and twist range
+    /// ([`project_into_limits`](crate::project_into_limits)); a hinge's turn as it is.
+    #[inline]
+    #[must_use]
+    pub fn admissible_rotation(&self, rotation: Quat) -> Quat {
+        match self.kind {
+            JointKind::Ball { swing, .. } if swing.is_some() || self.limits.is_some() => {
+                crate::ball::project_into_limits(rotation, self.axis, swing, self.limits)
+            }
+            _ => rotation,
+        }
+    }
+
+    /// Whether the joint has limits of any kind: angle limits (a hinge's), a swing cone or a
+    /// twist range (a ball's).
+    #[inline]
+    #[must_use]
+    pub fn has_limits(&self) -> bool {
+        self.limits.is_some() || matches!(self.kind, JointKind::Ball { swing: Some(_), .. })
+    }
+
+    /// Sets a ball's rotation (brought inside its limits); a hinge is left as it is.
+    #[inline]
+    pub(crate) fn set_rotation(&mut self, turn: Quat) {
+        let turn = self.admissible_rotation(turn);
+        if let JointKind::Ball { rotation, .. } = &mut self.kind {
+            *rotation = turn;
         }
     }
 
@@ -202,6 +337,17 @@ impl Joint {
         }
         if self.limits.is_some_and(|l| !l.is_valid()) {
             return Err(IkError::InvalidLimits { index });
+        }
+        if let JointKind::Ball { rotation, swing } = self.kind {
+            if !rotation.is_finite() {
+                return Err(IkError::NonFiniteJoint { index });
+            }
+            if !unit(rotation) {
+                return Err(IkError::InvalidRest { index });
+            }
+            if swing.is_some_and(|s| !(0.0..=PI).contains(&s)) {
+                return Err(IkError::InvalidLimits { index });
+            }
         }
         if !(self.weight.is_finite() && self.weight >= 0.0) {
             return Err(IkError::InvalidWeight { index });
@@ -375,6 +521,18 @@ impl Chain {
         self.joints.is_empty()
     }
 
+    /// Degrees of freedom: the number of Jacobian columns, one per hinge and three per ball.
+    #[must_use]
+    pub fn dofs(&self) -> usize {
+        self.joints.iter().map(Joint::dofs).sum()
+    }
+
+    /// Whether any joint is a [ball](JointKind::Ball).
+    #[must_use]
+    pub fn has_balls(&self) -> bool {
+        self.joints.iter().any(Joint::is_ball)
+    }
+
     /// Copies the joint angles into `out` (which must have [`len`](Self::len) elements).
     pub fn angles_into(&self, out: &mut [f32]) {
         for (o, j) in out.iter_mut().zip(&self.joints) {
@@ -492,16 +650,50 @@ impl Chain {
         parent
     }
 
-    /// The positional Jacobian `∂effector/∂θ`, one column per joint: `aᵢ × (p − pᵢ)` with `aᵢ` the
-    /// joint's world axis, `pᵢ` its pivot and `p` the effector, all from
-    /// [`joint_frames`](Self::joint_frames).
+    /// The positional Jacobian `∂effector/∂θ`, one column per degree of freedom: `aᵢ × (p − pᵢ)`
+    /// with `aᵢ` the joint's world axis, `pᵢ` its pivot and `p` the effector, all from
+    /// [`joint_frames`](Self::joint_frames). A ball joint has three columns, for the three axes
+    /// of its own (turned) frame: its rotation `q` moves as `q · exp(ω)`, and the columns are
+    /// `∂p/∂ω` at `ω = 0`.
     ///
     /// # Panics
-    /// If `frames` or `columns` is shorter than [`len`](Self::len).
+    /// If `frames` is shorter than [`len`](Self::len) or `columns` than [`dofs`](Self::dofs).
     pub fn jacobian(&self, frames: &[Frame], effector: Vec3, columns: &mut [Vec3]) {
         let n = self.joints.len();
+        assert!(frames.len() >= n, "jacobian needs one frame per joint");
+        if !self.has_balls() {
+            self.hinge_jacobian(frames, effector, columns);
+            return;
+        }
         assert!(
-            frames.len() >= n && columns.len() >= n,
+            columns.len() >= self.dofs(),
+            "jacobian needs one column per degree of freedom"
+        );
+        let mut d = 0;
+        for (joint, frame) in self.joints.iter().zip(frames) {
+            let lever = effector - frame.translation;
+            match joint.kind {
+                JointKind::Hinge => {
+                    columns[d] = (frame.rotation * joint.axis).cross(lever);
+                    d += 1;
+                }
+                JointKind::Ball { .. } => {
+                    for axis in [Vec3::X, Vec3::Y, Vec3::Z] {
+                        columns[d] = (frame.rotation * axis).cross(lever);
+                        d += 1;
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl Chain {
+    /// [`jacobian`](Self::jacobian) for a chain known to have no ball joints.
+    #[inline]
+    pub(crate) fn hinge_jacobian(&self, frames: &[Frame], effector: Vec3, columns: &mut [Vec3]) {
+        assert!(
+            frames.len() >= self.joints.len() && columns.len() >= self.joints.len(),
             "jacobian needs one frame and one column per joint"
         );
         for ((joint, frame), column) in self.joints.iter().zip(frames).zip(columns.iter_mut()) {

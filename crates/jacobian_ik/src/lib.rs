@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
+mod ball;
 mod chain;
 mod dh;
 mod error;
@@ -12,7 +13,8 @@ mod solver;
 mod step;
 mod svd;
 
-pub use chain::{AngleLimits, Chain, Joint, half_angle_sin_cos, wrap_angle};
+pub use ball::{project_into_limits, swing_twist};
+pub use chain::{AngleLimits, Chain, Joint, JointKind, half_angle_sin_cos, wrap_angle};
 pub use dh::{DhConvention, DhRow};
 pub use error::IkError;
 pub use frame::Frame;
@@ -31,7 +33,7 @@ pub use glam;
 /// Everything a typical user needs: `use jacobian_ik::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        AngleLimits, Chain, DhConvention, DhRow, Effector, Frame, Goal, IkError, Joint, Method,
-        Skeleton, SkeletonSolver, SolveReport, Solver, SolverSettings, StopReason,
+        AngleLimits, Chain, DhConvention, DhRow, Effector, Frame, Goal, IkError, Joint, JointKind,
+        Method, Skeleton, SkeletonSolver, SolveReport, Solver, SolverSettings, StopReason,
     };
 }

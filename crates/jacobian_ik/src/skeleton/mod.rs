@@ -260,6 +260,9 @@ impl Skeleton {
         }
         for (index, (joint, parent)) in self.joints.iter().zip(&self.parents).enumerate() {
             joint.validate(index)?;
+            if joint.is_ball() {
+                return Err(IkError::BallInSkeleton { index });
+            }
             if parent.is_some_and(|p| p >= index) {
                 return Err(IkError::InvalidParent { index });
             }

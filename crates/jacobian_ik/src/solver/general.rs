@@ -1,6 +1,6 @@
 //! The general kernel: any chain, any method, limits and weights, the angles moved in place.
 
-use glam::Vec3;
+use glam::{Mat3, Quat, Vec3};
 
 use super::reach::Kernel;
 use super::settings::{Method, SolverSettings};
@@ -8,9 +8,10 @@ use super::solve_loop::{
     Poses, Progress, clamp_into_limits, has_limits, is_stuck, nudge, seed_pose, step_scale,
 };
 use super::yaw_pitch::YawPitch;
+use crate::ball::{log, turned};
 use crate::{
-    Chain, Frame, adaptive_damped_step, damped_least_squares_step, jacobian_transpose_step,
-    pseudo_inverse_step, selectively_damped_step,
+    Chain, Frame, Joint, JointKind, adaptive_damped_step, damped_least_squares_step,
+    jacobian_transpose_step, pseudo_inverse_step, selectively_damped_step,
 };
 
 /// A Jacobian column shorter than this share of the longest is treated as zero where the step
@@ -30,22 +31,61 @@ pub(super) struct Workspace {
     scales: Vec<f32>,
     /// The columns a step solves with: weighted, normalized, zero for joints held at a limit.
     effective: Vec<Vec3>,
-    /// Joints held at a limit for the rest of this step.
+    /// Degrees of freedom held at a limit for the rest of this step.
     held: Vec<bool>,
+    /// The ball joints' rotations at the start, the best pose and the stash (one per joint,
+    /// used only by chains with balls).
+    turns: [Vec<Quat>; 3],
+    /// The ball joints' blocked directions during a step (one per joint).
+    sliding: Vec<Sliding>,
 }
 
+/// Which of [`Workspace::turns`] holds which pose.
+const START: usize = 0;
+const BEST: usize = 1;
+const STASH: usize = 2;
+
 impl Workspace {
-    fn reserve(&mut self, n: usize) {
+    /// Room for `n` joints with `dofs` degrees of freedom (`dofs == n` without balls).
+    fn reserve(&mut self, n: usize, dofs: usize) {
         if self.frames.len() < n {
             self.frames.resize(n, Frame::IDENTITY);
-            self.columns.resize(n, Vec3::ZERO);
-            self.delta.resize(n, 0.0);
             self.start.resize(n, 0.0);
             self.best.resize(n, 0.0);
             self.stash.resize(n, 0.0);
-            self.scales.resize(n, 0.0);
-            self.effective.resize(n, Vec3::ZERO);
-            self.held.resize(n, false);
+        }
+        if self.columns.len() < dofs {
+            self.columns.resize(dofs, Vec3::ZERO);
+            self.delta.resize(dofs, 0.0);
+            self.scales.resize(dofs, 0.0);
+            self.effective.resize(dofs, Vec3::ZERO);
+            self.held.resize(dofs, false);
+        }
+        if dofs > n {
+            for turns in &mut self.turns {
+                turns.resize(n, Quat::IDENTITY);
+            }
+            if self.sliding.len() < n {
+                self.sliding.resize(n, Sliding::default());
+            }
+        }
+    }
+}
+
+/// Copies the ball joints' rotations (identity for hinges) into `out`.
+fn turns_into(joints: &[Joint], out: &mut [Quat]) {
+    for (o, j) in out.iter_mut().zip(joints) {
+        if let JointKind::Ball { rotation, .. } = j.kind {
+            *o = rotation;
+        }
+    }
+}
+
+/// Sets the ball joints' rotations from `turns`.
+fn set_turns(joints: &mut [Joint], turns: &[Quat]) {
+    for (j, t) in joints.iter_mut().zip(turns) {
+        if let JointKind::Ball { rotation, .. } = &mut j.kind {
+            *rotation = *t;
         }
     }
 }
@@ -57,6 +97,8 @@ pub(super) struct General<'a> {
     /// The closed-form evaluation for a yaw-pitch chain (limited or weighted: the fixed-size
     /// kernel takes the free ones).
     yaw_pitch: Option<&'a YawPitch>,
+    /// The chain's degrees of freedom, when it has ball joints (more than its joints).
+    balls: Option<usize>,
 }
 
 impl<'a> General<'a> {
@@ -73,13 +115,20 @@ impl<'a> General<'a> {
             clamp_into_limits(&mut chain.joints);
         }
         let n = chain.len();
-        work.reserve(n);
+        let balls = chain.has_balls().then(|| chain.dofs());
+        work.reserve(n, balls.unwrap_or(n));
         chain.angles_into(&mut work.start[..n]);
         work.best[..n].copy_from_slice(&work.start[..n]);
+        if balls.is_some() {
+            let [start, best, _] = &mut work.turns;
+            turns_into(&chain.joints, start);
+            best.copy_from_slice(start);
+        }
         Self {
             chain,
             work,
             yaw_pitch,
+            balls,
         }
     }
 }
@@ -98,43 +147,67 @@ impl Kernel for General<'_> {
     fn jacobian(&mut self, effector: Vec3) {
         if self.yaw_pitch.is_none() {
             let n = self.chain.len();
-            self.chain.jacobian(
-                &self.work.frames[..n],
-                effector,
-                &mut self.work.columns[..n],
-            );
+            let frames = &self.work.frames[..n];
+            match self.balls {
+                None => self
+                    .chain
+                    .hinge_jacobian(frames, effector, &mut self.work.columns[..n]),
+                Some(dofs) => self
+                    .chain
+                    .jacobian(frames, effector, &mut self.work.columns[..dofs]),
+            }
         }
     }
 
     fn is_stuck(&self, e: Vec3, ratio: f32) -> bool {
-        is_stuck(&self.work.columns[..self.chain.len()], e, ratio)
+        let dofs = self.balls.unwrap_or(self.chain.len());
+        is_stuck(&self.work.columns[..dofs], e, ratio)
     }
 
     fn step(&mut self, e: Vec3, settings: &SolverSettings, progress: &Progress) {
-        general_step(self.chain, self.work, e, settings, progress);
+        match self.balls {
+            None => general_step(self.chain, self.work, e, settings, progress),
+            Some(dofs) => ball_step(self.chain, self.work, dofs, e, settings, progress),
+        }
     }
 }
 
 impl Poses for General<'_> {
     fn keep_best(&mut self) {
         self.chain.angles_into(&mut self.work.best);
+        if self.balls.is_some() {
+            turns_into(&self.chain.joints, &mut self.work.turns[BEST]);
+        }
     }
 
     fn restore_best(&mut self) {
         self.chain.set_angles(&self.work.best);
+        if self.balls.is_some() {
+            set_turns(&mut self.chain.joints, &self.work.turns[BEST]);
+        }
     }
 
     fn stash_best(&mut self) {
         let n = self.chain.len();
         self.work.stash[..n].copy_from_slice(&self.work.best[..n]);
+        if self.balls.is_some() {
+            let [_, best, stash] = &mut self.work.turns;
+            stash.copy_from_slice(best);
+        }
     }
 
     fn restore_stash(&mut self) {
         self.chain.set_angles(&self.work.stash);
+        if self.balls.is_some() {
+            set_turns(&mut self.chain.joints, &self.work.turns[STASH]);
+        }
     }
 
     fn restore_start(&mut self) {
         self.chain.set_angles(&self.work.start);
+        if self.balls.is_some() {
+            set_turns(&mut self.chain.joints, &self.work.turns[START]);
+        }
     }
 
     fn nudge(&mut self, seed: &mut u32) {
@@ -280,6 +353,227 @@ fn general_step(
             }
             return;
         }
+    }
+}
+
+/// [`general_step`] for a chain with ball joints: one entry of the step per degree of freedom.
+///
+/// A ball turns by the rotation vector of its three entries, `q ← q · exp(ω)`. Its limits act
+/// inside the step, as a hinge's do, with one more case: a ball already on its swing cone or
+/// at an end of its twist range whose step would push it out is not held still but slides.
+/// The direction that leaves the limit (in `ω`, the cone's normal `a × q⁻¹a` or the twist axis
+/// `a`) is projected out of its columns and of its step, and the step is recomputed, so that
+/// it keeps moving along the cone and about the bone while the other joints take up the rest.
+/// A ball that would cross a limit it is not on yet is moved onto it
+/// ([`project_into_limits`](crate::project_into_limits)) and held for the rest of the step, the
+/// error reduced by what that does to first order (its columns times `log(q⁻¹ q')`). Hinges are
+/// handled as in [`general_step`], but for its one-joint step inward from a limit.
+fn ball_step(
+    chain: &mut Chain,
+    work: &mut Workspace,
+    dofs: usize,
+    e: Vec3,
+    settings: &SolverSettings,
+    progress: &Progress,
+) {
+    let n = chain.len();
+    let columns = &work.columns[..dofs];
+    let scales = &mut work.scales[..dofs];
+    let effective = &mut work.effective[..dofs];
+    let held = &mut work.held[..dofs];
+    let delta = &mut work.delta[..dofs];
+    let sliding = &mut work.sliding[..n];
+    let floor = if progress.scaled {
+        let longest = columns.iter().fold(0.0f32, |m, c| m.max(c.length()));
+        (NEGLIGIBLE_COLUMN * longest).max(f32::MIN_POSITIVE)
+    } else {
+        0.0
+    };
+    let mut d = 0;
+    for joint in &chain.joints {
+        for _ in 0..joint.dofs() {
+            let normalize = if progress.scaled {
+                let length = columns[d].length();
+                if length > floor { 1.0 / length } else { 0.0 }
+            } else {
+                1.0
+            };
+            scales[d] = joint.weight.sqrt() * normalize;
+            d += 1;
+        }
+    }
+    held.fill(false);
+    sliding.fill(Sliding::default());
+    let mut remaining = e;
+    // What a ball's turn by `ω` does to the effector to first order.
+    let moved = |at: usize, omega: Vec3| {
+        columns[at] * omega.x + columns[at + 1] * omega.y + columns[at + 2] * omega.z
+    };
+    // Each pass fixes at least one limit (a hinge or ball held, or a ball's direction blocked):
+    // at most a hinge's one and a ball's three.
+    for _ in 0..=3 * n {
+        let mut at = 0;
+        for (joint, slide) in chain.joints.iter().zip(&*sliding) {
+            let k = joint.dofs();
+            for d in at..at + k {
+                effective[d] = if held[d] {
+                    Vec3::ZERO
+                } else {
+                    columns[d] * scales[d]
+                };
+            }
+            if slide.blocked > 0 {
+                let projector = slide.projector();
+                let c = Mat3::from_cols(effective[at], effective[at + 1], effective[at + 2])
+                    * projector;
+                effective[at..at + 3].copy_from_slice(&[c.x_axis, c.y_axis, c.z_axis]);
+            }
+            at += k;
+        }
+        method_step(
+            settings,
+            effective,
+            remaining,
+            progress.control.lambda,
+            delta,
+        );
+        let mut at = 0;
+        for (joint, slide) in chain.joints.iter().zip(&*sliding) {
+            if slide.blocked > 0 {
+                let omega = slide.projector() * Vec3::from_slice(&delta[at..at + 3]);
+                delta[at..at + 3].copy_from_slice(&omega.to_array());
+            }
+            at += joint.dofs();
+        }
+        delta.iter_mut().zip(&*scales).for_each(|(d, s)| *d *= s);
+        let scale = step_scale(delta, progress.control.step_scale, settings.max_angle_step);
+        let mut crossed = false;
+        let mut at = 0;
+        for (joint, slide) in chain.joints.iter_mut().zip(sliding.iter_mut()) {
+            let here = at;
+            at += joint.dofs();
+            if held[here] || joint.weight == 0.0 || !joint.has_limits() {
+                continue;
+            }
+            match joint.kind {
+                JointKind::Hinge => {
+                    let Some(limits) = joint.limits else { continue };
+                    let wanted = joint.angle + delta[here] * scale;
+                    if !limits.contains(wanted) {
+                        let at_limit = limits.clamp(wanted);
+                        remaining -= columns[here] * (at_limit - joint.angle);
+                        joint.angle = at_limit;
+                        held[here] = true;
+                        crossed = true;
+                    }
+                }
+                JointKind::Ball { rotation, swing } => {
+                    let omega = Vec3::from_slice(&delta[here..here + 3]) * scale;
+                    let wanted = turned(rotation, omega);
+                    let allowed = joint.admissible_rotation(wanted);
+                    if allowed == wanted {
+                        continue;
+                    }
+                    crossed = true;
+                    if let Some(normal) = slide.next_block(joint, rotation, swing, wanted) {
+                        slide.block(normal);
+                    } else {
+                        remaining -= moved(here, log(rotation.conjugate() * allowed));
+                        joint.set_rotation(allowed);
+                        held[here..here + 3].fill(true);
+                    }
+                }
+            }
+        }
+        if !crossed {
+            let mut at = 0;
+            for joint in &mut chain.joints {
+                let here = at;
+                at += joint.dofs();
+                if held[here] || joint.weight == 0.0 {
+                    continue;
+                }
+                match joint.kind {
+                    JointKind::Hinge => {
+                        joint.angle = joint.admissible_angle(joint.angle + delta[here] * scale);
+                    }
+                    JointKind::Ball { rotation, .. } => {
+                        let omega = Vec3::from_slice(&delta[here..here + 3]) * scale;
+                        joint.set_rotation(turned(rotation, omega));
+                    }
+                }
+            }
+            return;
+        }
+    }
+}
+
+/// A ball joint's directions of `ω` blocked for the rest of a step: the normals of the limits
+/// it is on and pushing against (at most two: the cone and the twist range).
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Sliding {
+    normals: [Vec3; 2],
+    blocked: usize,
+    swing: bool,
+    twist: bool,
+}
+
+impl Sliding {
+    /// `I − Σ nnᵀ` over the blocked normals (made orthonormal).
+    fn projector(&self) -> Mat3 {
+        let mut p = Mat3::IDENTITY;
+        for n in &self.normals[..self.blocked] {
+            p -= Mat3::from_cols(*n * n.x, *n * n.y, *n * n.z);
+        }
+        p
+    }
+
+    fn block(&mut self, normal: Vec3) {
+        // Orthogonal to the one already blocked, so that the projector stays a projector.
+        let normal = match self.blocked {
+            0 => normal,
+            _ => (normal - self.normals[0] * self.normals[0].dot(normal)).normalize_or_zero(),
+        };
+        if normal != Vec3::ZERO && self.blocked < 2 {
+            self.normals[self.blocked] = normal;
+            self.blocked += 1;
+        }
+    }
+
+    /// The normal (in `ω`) of a limit the ball is on now and that its `wanted` rotation
+    /// leaves, not blocked yet; `None` when it crosses a limit it is not on (it is then moved
+    /// onto it and held).
+    fn next_block(
+        &mut self,
+        joint: &Joint,
+        rotation: Quat,
+        swing: Option<f32>,
+        wanted: Quat,
+    ) -> Option<Vec3> {
+        const ON: f32 = 1e-4;
+        let axis = joint.axis;
+        let (now_swing, now_twist) = crate::swing_twist(rotation, axis);
+        let (wanted_swing, wanted_twist) = crate::swing_twist(wanted, axis);
+        if let Some(cone) = swing
+            && !self.swing
+            && now_swing >= cone - ON
+            && wanted_swing > cone
+        {
+            self.swing = true;
+            // The bone's direction in the turned frame is `q⁻¹a`'s counterpart: `ω` tilts the
+            // bone away from the rest axis along `a × q⁻¹a` (to first order).
+            return Some(axis.cross(rotation.conjugate() * axis).normalize_or_zero())
+                .filter(|n| *n != Vec3::ZERO);
+        }
+        if let Some(range) = joint.limits
+            && !self.twist
+            && ((now_twist >= range.max - ON && wanted_twist > range.max)
+                || (now_twist <= range.min + ON && wanted_twist < range.min))
+        {
+            self.twist = true;
+            return Some(axis);
+        }
+        None
     }
 }
 

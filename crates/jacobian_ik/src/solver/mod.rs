@@ -80,6 +80,17 @@ struct Shape {
     free_chain: bool,
 }
 
+/// Whether two joint kinds are the same structure: both hinges, or both balls with the same
+/// swing cone (a ball's rotation is state, like an angle, and is not compared).
+fn same_kind(a: &crate::JointKind, b: &crate::JointKind) -> bool {
+    use crate::JointKind::{Ball, Hinge};
+    match (a, b) {
+        (Hinge, Hinge) => true,
+        (Ball { swing: a, .. }, Ball { swing: b, .. }) => a == b,
+        _ => false,
+    }
+}
+
 impl Shape {
     /// Whether `chain` has this shape: bit-for-bit the same root, effector and joints but for
     /// their angles (a NaN never matches, so a broken chain is always validated anew).
@@ -90,6 +101,7 @@ impl Shape {
                 && a.axis == b.axis
                 && a.limits == b.limits
                 && a.weight == b.weight
+                && same_kind(&a.kind, &b.kind)
         };
         self.chain.len() == chain.len()
             && !chain.is_empty()
@@ -117,6 +129,12 @@ impl Solver {
             if let Some(index) = chain.joints.iter().position(|j| !j.angle.is_finite()) {
                 return Err(IkError::NonFiniteJoint { index });
             }
+            if chain.has_balls() {
+                // A ball's rotation is state, like an angle: checked every solve.
+                for (index, joint) in chain.joints.iter().enumerate() {
+                    joint.validate(index)?;
+                }
+            }
         } else {
             chain.validate()?;
             // Field by field: `Chain`'s derived `clone_from` would allocate a new `Vec`.
@@ -130,7 +148,7 @@ impl Solver {
             self.shape.free_chain = chain
                 .joints
                 .iter()
-                .all(|j| j.limits.is_none() && j.weight == 1.0);
+                .all(|j| j.limits.is_none() && j.weight == 1.0 && !j.is_ball());
         }
         self.settings.validate()
     }

@@ -2,12 +2,12 @@
 //! line search, the remedies for a slow solve (less damping, column scaling, nudges), the
 //! best-pose bookkeeping, and the reason it stopped.
 
-use glam::Vec3;
+use glam::{Quat, Vec3};
 
 use super::report::StopReason;
 use super::rules::{Control, improves};
 use super::settings::SolverSettings;
-use crate::wrap_angle;
+use crate::{JointKind, wrap_angle};
 
 /// Iterations without any improvement of the best error after which, with every other remedy
 /// tried, the pose is nudged even if the gradient is not quite zero (a near-saddle).
@@ -553,8 +553,15 @@ pub(crate) fn nudge(joints: &mut [crate::Joint], seed: &mut u32) {
     for joint in joints {
         let unit = nudge_unit(seed);
         if joint.weight > 0.0 {
-            let turn = unit * NUDGE * joint.weight.min(1.0);
-            joint.angle = joint.admissible_angle(joint.angle + turn);
+            let size = NUDGE * joint.weight.min(1.0);
+            match joint.kind {
+                JointKind::Hinge => joint.angle = joint.admissible_angle(joint.angle + unit * size),
+                JointKind::Ball { rotation, .. } => {
+                    // A turn about a pseudo-random direction: two more draws for a ball.
+                    let omega = Vec3::new(unit, nudge_unit(seed), nudge_unit(seed)) * size;
+                    joint.set_rotation(crate::ball::turned(rotation, omega));
+                }
+            }
         }
     }
 }
@@ -564,10 +571,16 @@ pub(crate) fn nudge(joints: &mut [crate::Joint], seed: &mut u32) {
 /// one the limits allow.
 pub(crate) fn clamp_into_limits(joints: &mut [crate::Joint]) {
     for joint in joints {
-        if let Some(limits) = joint.limits
-            && joint.weight > 0.0
-        {
-            joint.angle = limits.clamp(joint.angle);
+        if joint.weight <= 0.0 {
+            continue;
+        }
+        match joint.kind {
+            JointKind::Hinge => {
+                if let Some(limits) = joint.limits {
+                    joint.angle = limits.clamp(joint.angle);
+                }
+            }
+            JointKind::Ball { rotation, .. } => joint.set_rotation(rotation),
         }
     }
 }
@@ -576,7 +589,7 @@ pub(crate) fn clamp_into_limits(joints: &mut [crate::Joint]) {
 pub(crate) fn has_limits(joints: &[crate::Joint]) -> bool {
     joints
         .iter()
-        .any(|joint| joint.weight > 0.0 && joint.limits.is_some())
+        .any(|joint| joint.weight > 0.0 && joint.has_limits())
 }
 
 /// Restart seed `k` for the joints that may move: point `k` of a Halton sequence over their
@@ -590,10 +603,34 @@ pub(crate) fn seed_pose(joints: &mut [crate::Joint], k: u32) {
             continue;
         }
         let u = (0.5 + radical_inverse(k, BASES[i % BASES.len()])).fract();
-        joint.angle = match joint.limits {
+        let within = |range: Option<crate::AngleLimits>, u: f32| match range {
             Some(l) => l.min + (l.max - l.min) * (0.1 + 0.8 * u),
             None => wrap_angle(core::f32::consts::TAU * u),
         };
+        match joint.kind {
+            JointKind::Hinge => joint.angle = within(joint.limits, u),
+            JointKind::Ball { swing, .. } => {
+                // Seed 0 is the rest pose, the middle of the cone and of the twist range; the
+                // others lean the bone by a Halton share of the cone (or up to a right angle
+                // without one), toward a Halton direction round it, then twist it.
+                let lean = (0.5 + radical_inverse(k, BASES[(i + 5) % BASES.len()])).fract();
+                let round = radical_inverse(k, BASES[(i + 9) % BASES.len()]);
+                let lean = if k == 0 {
+                    0.0
+                } else {
+                    0.8 * swing.unwrap_or(core::f32::consts::FRAC_PI_2) * (lean - 0.5).abs() * 2.0
+                };
+                let normal = joint.axis.any_orthonormal_vector();
+                let direction =
+                    Quat::from_axis_angle(joint.axis, core::f32::consts::TAU * round) * normal;
+                let twist = match joint.limits {
+                    Some(_) => within(joint.limits, u),
+                    None => wrap_angle(core::f32::consts::TAU * (u - 0.5)),
+                };
+                let twist = Quat::from_axis_angle(joint.axis, twist);
+                joint.set_rotation(Quat::from_axis_angle(direction, lean) * twist);
+            }
+        }
     }
 }
 

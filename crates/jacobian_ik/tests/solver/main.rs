@@ -4,6 +4,7 @@
 
 mod arm_formula;
 mod bad_input;
+mod ball_joints;
 mod batch;
 mod convergence;
 mod finite_differences;

@@ -4,7 +4,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use jacobian_ik::glam::Vec3;
-use jacobian_ik::{Chain, Method, Solver, SolverSettings};
+use jacobian_ik::{Chain, Joint, Method, Solver, SolverSettings};
 
 use crate::finite_differences::random_chain;
 use crate::rng::Rng;
@@ -50,6 +50,17 @@ fn steady_state_solves_do_not_allocate() {
         .map(|i| random_chain(&mut rng, 1 + i % 16))
         .collect();
     chains.push(Chain::arm([1.0, 0.8, 0.6]));
+    // Ball joints, limited and free, with a hinge between them.
+    chains.push(Chain::new(
+        vec![
+            Joint::ball(Vec3::ZERO, Vec3::X)
+                .with_swing(1.5)
+                .with_limits(-0.5, 0.5),
+            Joint::revolute(Vec3::X, Vec3::Z).with_limits(0.0, 2.5),
+            Joint::ball(Vec3::X, Vec3::X),
+        ],
+        Vec3::X * 0.5,
+    ));
     let targets: Vec<Vec3> = (0..200)
         .map(|_| rng.direction() * rng.range(0.0, 10.0))
         .collect();
@@ -62,9 +73,12 @@ fn steady_state_solves_do_not_allocate() {
         solver
             .solve(&mut chains[15], Vec3::X)
             .expect("finite input");
+        solver
+            .solve(&mut chains[21], Vec3::X)
+            .expect("finite input");
         let before = allocations();
         for (i, target) in targets.iter().enumerate() {
-            let chain = &mut chains[i % 21];
+            let chain = &mut chains[i % 22];
             solver.solve(chain, *target).expect("finite input");
         }
         let during = allocations() - before;

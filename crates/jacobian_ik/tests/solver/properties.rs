@@ -1,11 +1,13 @@
-//! Property tests: for arbitrary finite chains (1–64 joints), angles, targets and settings, and
-//! every method, nothing non-finite ever leaves the solver, limits hold, and the pose never gets
+//! Property tests: for arbitrary finite chains (1–64 joints, hinges and ball joints), angles,
+//! targets and settings, and every method, nothing non-finite ever leaves the solver, limits
+//! hold (a ball's swing cone and twist range too, its rotation unit), and the pose never gets
 //! worse than it started. `PROPTEST_CASES` sets the number of cases (512 by default; a release
 //! run of 10⁶ is recorded in RELIABILITY.md).
 
 use jacobian_ik::glam::{Quat, Vec3};
 use jacobian_ik::{
-    Chain, Frame, Joint, Method, SolveReport, Solver, SolverSettings, StopReason, wrap_angle,
+    Chain, Frame, Joint, JointKind, Method, SolveReport, Solver, SolverSettings, StopReason,
+    swing_twist, wrap_angle,
 };
 use proptest::prelude::*;
 
@@ -27,18 +29,49 @@ fn joint() -> impl Strategy<Value = Joint> {
         -10.0f32..10.0,
         proptest::option::of((-3.0f32..3.0, 0.0f32..3.0)),
         prop_oneof![4 => Just(1.0f32), 1 => Just(0.0f32), 2 => 0.0f32..3.0],
+        // One joint in five is a ball, with a swing cone or not, started anywhere.
+        prop_oneof![
+            4 => Just(None),
+            1 => (proptest::option::of(0.0f32..3.1), rotation()).prop_map(Some),
+        ],
     )
-        .prop_map(|(offset, axis, rest, angle, limits, weight)| {
-            let mut joint = Joint::revolute(offset, axis.try_normalize().unwrap_or(Vec3::X))
-                .with_rest(rest)
-                .with_angle(angle)
-                .with_weight(weight);
+        .prop_map(|(offset, axis, rest, angle, limits, weight, ball)| {
+            let axis = axis.try_normalize().unwrap_or(Vec3::X);
+            let mut joint = match ball {
+                Some((swing, turn)) => {
+                    let joint = Joint::ball(offset, axis).with_rotation(turn);
+                    match swing {
+                        Some(swing) => joint.with_swing(swing),
+                        None => joint,
+                    }
+                }
+                _ => Joint::revolute(offset, axis).with_angle(angle),
+            }
+            .with_rest(rest)
+            .with_weight(weight);
             if let Some((min, width)) = limits {
                 joint = joint.with_limits(min, min + width);
                 joint.angle = joint.admissible_angle(joint.angle);
             }
-            joint
+            let inside = joint.admissible_rotation(joint.turn());
+            joint.with_rotation(inside)
         })
+}
+
+/// Whether a ball's rotation is a unit quaternion inside its swing cone and twist range (to
+/// rounding); a hinge's angle inside its limits.
+fn within_limits(joint: &Joint) -> bool {
+    match joint.kind {
+        JointKind::Hinge => joint.limits.is_none_or(|l| l.contains(joint.angle)),
+        JointKind::Ball { rotation, swing } => {
+            let (s, t) = swing_twist(rotation, joint.axis);
+            (rotation.length() - 1.0).abs() < 1e-5
+                && swing.is_none_or(|cone| s <= cone + 1e-3)
+                && joint
+                    .limits
+                    .is_none_or(|l| (l.min - 1e-3..=l.max + 1e-3).contains(&t))
+        }
+    }
 }
 
 /// Chains of 1 to 64 joints.
@@ -166,9 +199,10 @@ fn check(
     for (i, joint) in chain.joints.iter().enumerate() {
         prop_assert!(joint.angle.is_finite(), "joint {i} angle {}", joint.angle);
         prop_assert!(
-            joint.limits.is_none_or(|l| l.contains(joint.angle)),
-            "joint {i} at {} outside {:?}",
+            within_limits(joint),
+            "joint {i} at {} / {:?} outside {:?}",
             joint.angle,
+            joint.kind,
             joint.limits
         );
     }
@@ -207,7 +241,7 @@ proptest! {
     ) {
         let target = target.resolve(&chain);
         prop_assume!(target.is_finite());
-        let start: Vec<f32> = chain.joints.iter().map(|j| j.angle).collect();
+        let start: Vec<Joint> = chain.joints.clone();
         let mut solver = Solver::new(settings);
         let first = solver.solve(&mut chain, target).expect("finite input");
         check(&chain, target, &settings, &first)?;
@@ -215,8 +249,9 @@ proptest! {
             if joint.weight == 0.0 {
                 // Frozen: the same rotation (an unlimited angle may come back wrapped).
                 prop_assert!(
-                    (wrap_angle(joint.angle) - wrap_angle(start)).abs() < 1e-5,
-                    "a frozen joint moved from {start} to {}", joint.angle
+                    (wrap_angle(joint.angle) - wrap_angle(start.angle)).abs() < 1e-5
+                        && joint.kind == start.kind,
+                    "a frozen joint moved from {start:?} to {joint:?}"
                 );
             }
         }

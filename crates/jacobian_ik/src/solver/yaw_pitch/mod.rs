@@ -42,7 +42,7 @@ impl YawPitch {
         if !(1..=MAX_PITCH).contains(&pitches)
             || joints[0].axis != Vec3::Y
             || joints[1].offset != Vec3::ZERO
-            || joints.iter().any(|j| j.rest != Quat::IDENTITY)
+            || joints.iter().any(|j| j.rest != Quat::IDENTITY || j.is_ball())
             || joints[1..].iter().any(|j| j.axis != Vec3::Z)
             // Its sum-of-angles form wraps angles, which agrees with composing rotations only
             // for angles of ordinary size (found by the `solver` fuzz target: a start at 1e30
