@@ -346,24 +346,48 @@ fn bone_entities(app: &mut App) -> Vec<Entity> {
 
 #[test]
 fn the_walking_characters_hand_meets_a_moving_target_every_frame() {
-    // The walk clip on two copies of the character; on one, the left arm rigged as four
-    // model-space hinges (shoulder, upper arm, elbow, wrist) layered over the animation, its hand (a point 0.17 m out along the
-    // hand bone) reaching a target circling in front of the chest. Every frame: the drawn hand
-    // (after propagation) is within tolerance of the target, the report says so, and every bone
-    // outside the four joints is the animation's to the bit.
-    const TOLERANCE: f32 = 1e-3;
+    // The left arm rigged as four model-space hinges (shoulder, upper arm, elbow, wrist), its
+    // hand a point 0.17 m out along the hand bone, reaching a target circling in front of the
+    // chest.
     let chain = ["shoulder.L", "upper_arm.L", "lower_arm.L", "hand.L"];
-    let mut rig = IkRig::new(
-        [
-            RigJoint::in_model_space(chain[0], Vec3::Y),
-            RigJoint::in_model_space(chain[1], Vec3::Z),
-            RigJoint::in_model_space(chain[2], Vec3::Y),
-            RigJoint::in_model_space(chain[3], Vec3::Z),
-        ],
-        "hand.L",
-    )
-    .with_effector_offset(Vec3::new(0.0, 0.17, 0.0))
-    .over_animation(1.0);
+    let joints = [
+        RigJoint::in_model_space(chain[0], Vec3::Y),
+        RigJoint::in_model_space(chain[1], Vec3::Z),
+        RigJoint::in_model_space(chain[2], Vec3::Y),
+        RigJoint::in_model_space(chain[3], Vec3::Z),
+    ];
+    walk_and_reach(&chain, joints.to_vec(), Vec3::new(0.0, 0.17, 0.0), |a| {
+        Vec3::new(0.42 + 0.08 * a.cos(), 1.22 + 0.08 * a.sin(), 0.42)
+    });
+}
+
+#[test]
+fn a_ball_shoulder_and_an_elbow_hinge_reach_over_the_walk() {
+    // The upper arm as a ball joint (a cone of 2 rad round its rest direction, twist ±1.2) and
+    // the elbow as a hinge about the model's vertical that bends the forearm forward: the
+    // wrist reaches a target circling below and in front of the shoulder.
+    let chain = ["upper_arm.L", "lower_arm.L"];
+    let joints = [
+        RigJoint::ball(chain[0])
+            .with_swing(2.0)
+            .with_limits(-1.2, 1.2),
+        RigJoint::in_model_space(chain[1], Vec3::Y).with_limits(-2.6, 0.0),
+    ];
+    walk_and_reach(&chain, joints.to_vec(), Vec3::ZERO, |a| {
+        Vec3::new(0.3 + 0.06 * a.cos(), 1.15 + 0.06 * a.sin(), 0.3)
+    });
+}
+
+/// The walk clip on two copies of the character; on one, the left arm's `chain` rigged with
+/// `joints` and layered over the animation, the effector `offset` out from the hand bone's
+/// origin, reaching a target moving along `path` (of an angle). Every frame: the drawn hand
+/// (after propagation) is within tolerance of the target from the fifth frame on, the report
+/// says so, and every bone outside the chain is the animation's to the bit.
+fn walk_and_reach(chain: &[&str], joints: Vec<RigJoint>, offset: Vec3, path: fn(f32) -> Vec3) {
+    const TOLERANCE: f32 = 1e-3;
+    let mut rig = IkRig::new(joints, "hand.L")
+        .with_effector_offset(offset)
+        .over_animation(1.0);
     rig.settings = rig
         .settings
         .with_tolerance(TOLERANCE)
@@ -381,10 +405,7 @@ fn the_walking_characters_hand_meets_a_moving_target_every_frame() {
             .effector()
             .expect("bound")
     };
-    let path = |frame: u32| {
-        let a = frame as f32 / 64.0 * 1.5;
-        Vec3::new(0.42 + 0.08 * a.cos(), 1.22 + 0.08 * a.sin(), 0.42)
-    };
+    let path = |frame: u32| path(frame as f32 / 64.0 * 1.5);
     let target = app
         .world_mut()
         .spawn((
@@ -437,7 +458,7 @@ fn the_walking_characters_hand_meets_a_moving_target_every_frame() {
             .world()
             .get::<GlobalTransform>(theirs[character_model::index::HAND_L])
             .unwrap()
-            .transform_point(Vec3::new(0.0, 0.17, 0.0));
+            .transform_point(offset);
         unsolved = unsolved.max(plain_hand.distance(path(frame)));
     }
     assert!(worst <= TOLERANCE + 1e-5, "worst drawn error {worst}");

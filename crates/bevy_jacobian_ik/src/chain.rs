@@ -168,17 +168,14 @@ impl IkChain {
             .transform_point3(self.chain.effector_position())
     }
 
-    /// The effector's world position with every joint turned by `weight` of its angle: the
+    /// The effector's world position with every joint turned by `weight` of its turn
+    /// ([`jacobian_ik::Joint::scaled`]): the
     /// pose drawn for a chain layered at that blend weight (see [`JointLayer`](crate::JointLayer)).
     #[must_use]
     pub fn blended_effector_world(&self, weight: f32) -> Vec3 {
         let mut frame = self.chain.root;
         for joint in &self.chain.joints {
-            let turned = jacobian_ik::Joint {
-                angle: joint.angle * weight,
-                ..*joint
-            };
-            frame = frame.mul_frame(&turned.local_frame());
+            frame = frame.mul_frame(&joint.scaled(weight).local_frame());
         }
         self.parent_to_world
             .transform_point3(frame.transform_point(self.chain.effector))

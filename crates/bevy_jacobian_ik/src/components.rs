@@ -5,9 +5,10 @@ use bevy::ecs::world::DeferredWorld;
 use bevy::prelude::*;
 use jacobian_ik::{Method, SolverSettings, StopReason};
 
-/// A revolute joint on a bone entity: the bone turns about [`axis`](jacobian_ik::Joint::axis)
-/// by [`angle`](jacobian_ik::Joint::angle), on top of the rotation it had when the joint was
-/// added (its [`rest`](jacobian_ik::Joint::rest) pose).
+/// A joint on a bone entity: the bone turns about [`axis`](jacobian_ik::Joint::axis) by
+/// [`angle`](jacobian_ik::Joint::angle) (a hinge, [`Joint::new`]) or freely (a ball,
+/// [`Joint::ball`]), on top of the rotation it had when the joint was added (its
+/// [`rest`](jacobian_ik::Joint::rest) pose).
 ///
 /// It holds the solver's own [`jacobian_ik::Joint`] (its fields read and write through `Deref`),
 /// with one difference: on an entity the bone from the parent joint to this one is the entity's
@@ -15,8 +16,9 @@ use jacobian_ik::{Method, SolverSettings, StopReason};
 /// offsets the solver saw are in [`IkChain::chain`](crate::IkChain::chain)).
 ///
 /// Bones are ordinary entities in a [`ChildOf`] hierarchy. The plugin owns the rotation of a
-/// joint's [`Transform`]: every step it writes `rest * Quat::from_axis_angle(axis, angle)` there,
-/// so to pose a joint by hand (forward kinematics) set the angle, not the `Transform`. The
+/// joint's [`Transform`]: every step it writes `rest * Quat::from_axis_angle(axis, angle)` there
+/// (a ball's: `rest * rotation`), so to pose a joint by hand (forward kinematics) set the angle,
+/// not the `Transform`. The
 /// translation stays the game's: changing it at run time changes the bone's length for the
 /// solver too.
 ///
@@ -59,13 +61,40 @@ impl Joint {
         Self(jacobian_ik::Joint::revolute(Vec3::ZERO, axis))
     }
 
+    /// A ball joint (three rotational degrees of freedom: a shoulder, a hip) whose bone points
+    /// along `twist_axis` in the bone's own frame (normalized here as in [`new`](Self::new)),
+    /// at rest, with no limits. [`with_limits`](Self::with_limits) sets its twist range about
+    /// the bone, [`with_swing`](Self::with_swing) the cone the bone stays in.
+    ///
+    /// # Example
+    /// ```
+    /// use bevy::prelude::*;
+    /// use bevy_jacobian_ik::prelude::*;
+    ///
+    /// // A shoulder whose upper arm runs along the bone's +Y, as glTF rigs usually have it.
+    /// let shoulder = Joint::ball(Vec3::Y).with_swing(1.6).with_limits(-0.8, 0.8);
+    /// assert!(shoulder.is_ball());
+    /// ```
+    #[must_use]
+    pub fn ball(twist_axis: Vec3) -> Self {
+        let axis = Self::new(twist_axis).axis;
+        Self(jacobian_ik::Joint::ball(Vec3::ZERO, axis))
+    }
+
+    /// This ball joint with a swing cone of half-angle `max` radians about its twist axis (a
+    /// hinge is returned as it is).
+    #[must_use]
+    pub fn with_swing(self, max: f32) -> Self {
+        Self(self.0.with_swing(max))
+    }
+
     /// This joint with an initial angle (radians).
     #[must_use]
     pub fn with_angle(self, angle: f32) -> Self {
         Self(self.0.with_angle(angle))
     }
 
-    /// This joint limited to `min..=max` radians.
+    /// This joint limited to `min..=max` radians (a ball: its twist about the bone).
     #[must_use]
     pub fn with_limits(self, min: f32, max: f32) -> Self {
         Self(self.0.with_limits(min, max))
@@ -139,7 +168,8 @@ impl Default for JointPose {
 /// `base * Quat::from_axis_angle(axis, weight * angle)`: the IK's turn, scaled by the blend
 /// weight, on top of the rotation the animation gave the bone this frame (which replaces the
 /// joint's [`rest`](jacobian_ik::Joint::rest)). For a hinge that is the slerp from the animated
-/// rotation to the fully solved one by `weight`.
+/// rotation to the fully solved one by `weight`; a ball's turn is slerped from identity by
+/// `weight` ([`jacobian_ik::Joint::scaled`]), the same slerp.
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq)]
 pub struct JointLayer {
@@ -172,15 +202,14 @@ impl JointLayer {
         if self.weight == 0.0 {
             return self.base;
         }
-        let angle = if self.weight == 1.0 {
-            joint.angle
+        let turned = if self.weight == 1.0 {
+            joint.0
         } else {
-            joint.angle * self.weight
+            joint.scaled(self.weight)
         };
         jacobian_ik::Joint {
             rest: self.base,
-            angle,
-            ..joint.0
+            ..turned
         }
         .local_rotation()
     }

@@ -168,19 +168,44 @@ fn draw_chains(
 }
 
 /// The arc of a limited joint's allowed angles around its axis, from its rest orientation, and
-/// a spoke at its current angle.
+/// a spoke at its current angle (a ball joint's cone and its bone).
 fn draw_limits(
     gizmos: &mut Gizmos<IkGizmoGroup>,
     global: &GlobalTransform,
     joint: &Joint,
     radius: f32,
 ) {
-    let Some(limits) = joint.limits else {
-        return;
-    };
     let allowed = Color::srgb(1.0, 0.55, 0.1);
     let held = Color::srgb(1.0, 0.15, 0.15);
     let pivot = global.translation();
+    if let jacobian_ik::JointKind::Ball { rotation, swing } = joint.kind {
+        // A ball: the rim of its swing cone round the bone's rest direction, and the bone's
+        // direction now.
+        let Some(cone) = swing else { return };
+        let rest = global.rotation() * rotation.conjugate();
+        let (s, _) = jacobian_ik::swing_twist(rotation, joint.axis);
+        let tilt = Quat::from_axis_angle(joint.axis.any_orthonormal_vector(), cone);
+        let segments = 32;
+        gizmos.linestrip(
+            (0..=segments).map(|k| {
+                let round = Quat::from_axis_angle(
+                    joint.axis,
+                    std::f32::consts::TAU * k as f32 / segments as f32,
+                );
+                pivot + rest * (round * tilt * joint.axis) * radius
+            }),
+            allowed,
+        );
+        gizmos.line(
+            pivot,
+            pivot + global.rotation() * joint.axis * radius,
+            if s >= cone - 1e-3 { held } else { allowed },
+        );
+        return;
+    }
+    let Some(limits) = joint.limits else {
+        return;
+    };
     // The joint's frame at angle 0: its world rotation without its own turn.
     let rest = global.rotation() * Quat::from_axis_angle(joint.axis, -joint.angle);
     let spoke = joint.axis.any_orthonormal_vector();

@@ -30,7 +30,7 @@ pub use jacobian_ik;
 pub use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
 pub use plugin::{IkPlugin, IkSystems};
 #[cfg(feature = "gltf")]
-pub use rig::{AxisSpace, IkRig, IkRigPlugin, IkRigStatus, RigError, RigJoint};
+pub use rig::{AxisSpace, IkRig, IkRigPlugin, IkRigStatus, RigError, RigJoint, RigJointKind};
 #[cfg(feature = "gltf")]
 pub use skinning::{SkinningSummary, skinned_mesh_from_weights};
 

@@ -20,6 +20,24 @@ pub struct RigJoint {
     pub limits: Option<AngleLimits>,
     /// The frame [`axis`](Self::axis) is given in.
     pub space: AxisSpace,
+    /// A hinge about [`axis`](Self::axis), or a ball joint.
+    pub kind: RigJointKind,
+}
+
+/// How a [`RigJoint`]'s bone turns.
+#[derive(Reflect, Debug, Clone, Copy, PartialEq, Default)]
+#[reflect(Debug, PartialEq, Default)]
+pub enum RigJointKind {
+    /// About [`RigJoint::axis`], within [`RigJoint::limits`].
+    #[default]
+    Hinge,
+    /// Three rotational degrees of freedom (a [`Joint::ball`]): [`RigJoint::axis`] is the twist
+    /// axis, or, left zero, the direction from the bone to the next bone of the chain (or to
+    /// the effector), found at binding; [`RigJoint::limits`] is the twist range about it.
+    Ball {
+        /// The half-angle of the cone the bone stays in, radians from its rest direction.
+        swing: Option<f32>,
+    },
 }
 
 /// The frame a [`RigJoint`]'s axis is given in.
@@ -44,7 +62,28 @@ impl RigJoint {
             axis,
             limits: None,
             space: AxisSpace::Bone,
+            kind: RigJointKind::Hinge,
         }
+    }
+
+    /// A bone named `name` as a ball joint (a shoulder, a hip): three rotational degrees of
+    /// freedom, twisting about the direction to the next bone of the chain.
+    #[must_use]
+    pub fn ball(name: impl Into<String>) -> Self {
+        Self {
+            kind: RigJointKind::Ball { swing: None },
+            ..Self::new(name, Vec3::ZERO)
+        }
+    }
+
+    /// This ball joint with a swing cone of half-angle `max` radians (a hinge is returned as
+    /// it is).
+    #[must_use]
+    pub fn with_swing(mut self, max: f32) -> Self {
+        if let RigJointKind::Ball { swing } = &mut self.kind {
+            *swing = Some(max);
+        }
+        self
     }
 
     /// A bone named `name` turning about `axis` given in the model's frame (world up, say,
@@ -68,8 +107,14 @@ impl RigJoint {
     /// limits that are not finite with `min <= max`.
     fn problem(&self) -> Option<&'static str> {
         // In f64: a finite axis with huge components still has a direction.
-        if self.axis.as_dvec3().try_normalize().is_none() {
+        let ball = matches!(self.kind, RigJointKind::Ball { .. });
+        if self.axis.as_dvec3().try_normalize().is_none() && !(ball && self.axis == Vec3::ZERO) {
             return Some("its axis is zero or not finite");
+        }
+        if let RigJointKind::Ball { swing: Some(cone) } = self.kind
+            && !(0.0..=std::f32::consts::PI).contains(&cone)
+        {
+            return Some("its swing cone is not between 0 and π");
         }
         match self.limits {
             Some(l) if !(l.min.is_finite() && l.max.is_finite() && l.min <= l.max) => {
@@ -466,14 +511,32 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
             fail(&mut status, rig_entity, error);
             continue;
         }
-        for (joint, &entity) in rig.joints.iter().zip(&joints) {
-            let axis = match joint.space {
+        for (i, (joint, &entity)) in rig.joints.iter().zip(&joints).enumerate() {
+            let given = match joint.space {
                 AxisSpace::Bone => joint.axis,
                 AxisSpace::Model => {
                     rotation_below(rig_entity, entity, &parents, &transforms).inverse() * joint.axis
                 }
             };
-            let mut component = Joint::new(axis);
+            let mut component = match joint.kind {
+                RigJointKind::Hinge => Joint::new(given),
+                RigJointKind::Ball { swing } => {
+                    // The bone's direction: toward the next node of the chain, in its frame.
+                    let next = joints.get(i + 1).copied().unwrap_or(effector);
+                    let along = transforms.get(next).map_or(Vec3::ZERO, |t| t.translation);
+                    let axis = if given == Vec3::ZERO { along } else { given };
+                    let axis = if axis.length_squared() > 0.0 {
+                        axis
+                    } else {
+                        Vec3::Y
+                    };
+                    let ball = Joint::ball(axis);
+                    match swing {
+                        Some(cone) => ball.with_swing(cone),
+                        None => ball,
+                    }
+                }
+            };
             component.limits = joint.limits;
             commands.entity(entity).insert(component);
         }

@@ -339,6 +339,9 @@ pub(crate) fn write_joint_angles<P: Pass>(
                 if joint.angle != solved.angle {
                     joint.angle = solved.angle;
                 }
+                if joint.kind != solved.kind {
+                    joint.kind = solved.kind;
+                }
             }
         }
     }

@@ -270,6 +270,30 @@ impl Joint {
         self.rest * self.turn()
     }
 
+    /// This joint with its turn scaled by `weight`: the angle times `weight` (a hinge), or the
+    /// rotation slerped from identity by `weight` (a ball, `exp(weight · log q)`). At `1` it is
+    /// the joint as it is; at `0`, at rest. What a blend between a pose and the IK's draws.
+    #[must_use]
+    pub fn scaled(&self, weight: f32) -> Self {
+        match self.kind {
+            JointKind::Hinge => Self {
+                angle: self.angle * weight,
+                ..*self
+            },
+            JointKind::Ball { rotation, swing } => Self {
+                kind: JointKind::Ball {
+                    rotation: if weight == 1.0 {
+                        rotation
+                    } else {
+                        Quat::IDENTITY.slerp(rotation, weight)
+                    },
+                    swing,
+                },
+                ..*self
+            },
+        }
+    }
+
     /// The joint's frame relative to its parent.
     #[inline]
     #[must_use]

@@ -2,7 +2,7 @@
 
 use arbitrary::Unstructured;
 use bevy_jacobian_ik::jacobian_ik::{
-    AngleLimits, Chain, Frame, Joint, Method, Solver, SolverSettings, StopReason,
+    self, AngleLimits, Chain, Frame, Joint, JointKind, Method, Solver, SolverSettings, StopReason,
 };
 
 use super::{float, quat, vec3};
@@ -40,6 +40,7 @@ pub fn solver(data: &[u8]) {
                 angle: float(&mut u, 7.0),
                 limits,
                 weight: 1.0,
+                kind: JointKind::Hinge,
             }
         })
         .collect();
@@ -79,6 +80,15 @@ pub fn solver(data: &[u8]) {
     if !u.is_empty() {
         settings.restarts = u32::from(u.int_in_range(0u8..=4).unwrap_or(0));
     }
+    // One joint in five a ball, at whatever rotation came, with or without a cone.
+    for joint in &mut chain.joints {
+        if !u.is_empty() && u.ratio(1u8, 5).unwrap_or(false) {
+            joint.kind = JointKind::Ball {
+                rotation: quat(&mut u),
+                swing: u.ratio(1u8, 2).unwrap_or(false).then(|| float(&mut u, 4.0)),
+            };
+        }
+    }
 
     let before = chain.clone();
     if std::env::var_os("IK_FUZZ_DEBUG").is_some() {
@@ -88,11 +98,10 @@ pub fn solver(data: &[u8]) {
     let report = match solver.solve(&mut chain, target) {
         Err(error) => {
             assert!(!error.to_string().is_empty());
-            let same = before
-                .joints
-                .iter()
-                .zip(&chain.joints)
-                .all(|(a, b)| a.angle.to_bits() == b.angle.to_bits());
+            let same = before.joints.iter().zip(&chain.joints).all(|(a, b)| {
+                a.angle.to_bits() == b.angle.to_bits()
+                    && format!("{:?}", a.kind) == format!("{:?}", b.kind)
+            });
             assert!(same, "{error} but the chain changed");
             return;
         }
@@ -110,6 +119,18 @@ pub fn solver(data: &[u8]) {
     assert!(report.error <= report.initial_error, "{report:?}");
     for (i, joint) in chain.joints.iter().enumerate() {
         assert!(joint.angle.is_finite(), "joint {i}: angle {}", joint.angle);
+        if let JointKind::Ball { rotation, swing } = joint.kind {
+            assert!(
+                (rotation.length() - 1.0).abs() < 1e-4,
+                "joint {i}: rotation {rotation}"
+            );
+            let (s, _) = jacobian_ik::swing_twist(rotation, joint.axis);
+            assert!(
+                swing.is_none_or(|cone| s <= cone + 1e-3) || joint.kind == before.joints[i].kind,
+                "joint {i}: swing {s} outside {swing:?}"
+            );
+            continue;
+        }
         if let Some(limits) = joint.limits {
             let start = before.joints[i].angle;
             // A joint that started outside its limits is brought inside; one inside stays.
