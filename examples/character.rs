@@ -203,30 +203,27 @@ fn setup(
     });
 }
 
-/// Once the rig is bound, points the orb at its hand.
+/// Once the rig is bound (again, if the model was spawned again), points the orb at its hand.
 fn bind_hand(
     mut commands: Commands,
     mut demo: ResMut<Demo>,
     rigs: Query<&IkRigStatus>,
     mut headless: ResMut<Headless>,
 ) {
-    if demo.hand.is_some() {
-        return;
-    }
     let Ok(status) = rigs.get(demo.rig_root) else {
         return;
     };
     match status {
-        IkRigStatus::Bound { effector, .. } => {
+        IkRigStatus::Bound { effector, .. } if demo.hand != Some(*effector) => {
             commands.entity(demo.orb).insert(IkTarget::new(*effector));
             demo.hand = Some(*effector);
             headless.ready = true;
         }
-        IkRigStatus::Failed(error) => {
+        IkRigStatus::Failed(error) if demo.hand.is_none() => {
             error!("the character's rig did not bind: {error}");
             demo.hand = Some(Entity::PLACEHOLDER);
         }
-        IkRigStatus::Waiting => {}
+        _ => {}
     }
 }
 
@@ -239,15 +236,16 @@ fn play_clip(
     mut graphs: ResMut<Assets<AnimationGraph>>,
     mut players: Query<(Entity, &mut AnimationPlayer)>,
 ) {
-    if demo.playing == Some(demo.clip) {
-        return;
-    }
     let Some(gltf) = gltfs.get(&demo.gltf) else {
         return;
     };
     let Ok((entity, mut player)) = players.single_mut() else {
         return;
     };
+    // A model spawned again has a new player with nothing playing.
+    if demo.playing == Some(demo.clip) && player.playing_animations().next().is_some() {
+        return;
+    }
     let (graph, node) = AnimationGraph::from_clip(gltf.named_animations[demo.clip.name()].clone());
     player.stop_all();
     player.play(node).repeat();

@@ -245,24 +245,33 @@ fn sampled(clip: Clip, t: f32) -> Vec<(Vec3, Quat)> {
 /// Spawns the character's scene (with `rig`, if any) and updates until the file is loaded and
 /// the scene has its animation player (and the rig is bound): the file's handle.
 fn spawn_character(app: &mut App, rig: Option<IkRig>) -> Handle<Gltf> {
+    // The scene is taken from the loaded file rather than requested by its label: two requests
+    // for parts of one glTF can deliver the scene twice, and a second delivery more than a few
+    // frames after the first respawns it, with a new AnimationPlayer (Bevy's scene debounce,
+    // bevyengine/bevy#12756; seen under load as a player with nothing playing).
     let handle: Handle<Gltf> = app.world().resource::<AssetServer>().load("character.glb");
-    let scene = app
-        .world()
-        .resource::<AssetServer>()
-        .load(GltfAssetLabel::Scene(0).from_asset("character.glb"));
-    let root = app.world_mut().spawn(WorldAssetRoot(scene)).id();
-    if let Some(rig) = rig {
-        app.world_mut().entity_mut(root).insert(rig);
-    }
+    let mut root = None;
     for _ in 0..3_000 {
         app.update();
         let world = app.world_mut();
-        let loaded = world.resource::<Assets<Gltf>>().get(&handle).is_some();
+        let Some(scene) =
+            (world.resource::<Assets<Gltf>>().get(&handle)).map(|g| g.scenes[0].clone())
+        else {
+            std::thread::sleep(std::time::Duration::from_millis(2));
+            continue;
+        };
+        let root = *root.get_or_insert_with(|| {
+            let root = world.spawn(WorldAssetRoot(scene)).id();
+            if let Some(rig) = rig.clone() {
+                world.entity_mut(root).insert(rig);
+            }
+            root
+        });
         let players = world.query::<&AnimationPlayer>().iter(world).count();
         let bound = world
             .get::<IkRigStatus>(root)
             .is_none_or(|s| !matches!(s, IkRigStatus::Waiting));
-        if loaded && players == 1 && bound {
+        if players == 1 && bound {
             return handle;
         }
         std::thread::sleep(std::time::Duration::from_millis(2));
@@ -298,9 +307,12 @@ fn bevy_plays_the_clips_as_the_file_says() {
         }
         let world = app.world_mut();
         let seconds = {
-            let mut players = world.query::<&AnimationPlayer>();
-            let player = players.single(world).unwrap();
-            player.playing_animations().next().unwrap().1.seek_time()
+            let mut players = world.query::<(Entity, &AnimationPlayer)>();
+            let (e, player) = players.single(world).unwrap();
+            match player.playing_animations().next() {
+                Some(p) => p.1.seek_time(),
+                None => panic!("DIAG player {e} has nothing playing; clip {clip:?}"),
+            }
         };
         let expected = sampled(clip, seconds);
         let mut bones = world.query::<(&Name, &Transform)>();
@@ -466,4 +478,71 @@ fn walk_and_reach(chain: &[&str], joints: Vec<RigJoint>, offset: Vec3, path: fn(
         unsolved > 0.3,
         "the walking hand alone is only {unsolved} from the target"
     );
+}
+
+#[test]
+fn a_rig_binds_again_when_its_model_is_spawned_again() {
+    // Bevy spawns a scene again when its asset is modified (as a glTF whose parts were
+    // requested separately can be); the rig must follow the new bones, not keep the despawned.
+    let mut app = model_app(&assets_dir(), None);
+    let rig = IkRig::new(
+        [
+            RigJoint::ball("upper_arm.L"),
+            RigJoint::in_model_space("lower_arm.L", Vec3::Y),
+        ],
+        "hand.L",
+    );
+    let handle = spawn_character(&mut app, Some(rig));
+    let bound = |app: &mut App| {
+        let world = app.world_mut();
+        let mut statuses = world.query::<&IkRigStatus>();
+        match statuses.single(world).unwrap() {
+            IkRigStatus::Bound { joints, effector } => Some((joints.clone(), *effector)),
+            _ => None,
+        }
+    };
+    let (old_joints, old_effector) = bound(&mut app).expect("bound");
+    let scene = app
+        .world()
+        .resource::<Assets<Gltf>>()
+        .get(&handle)
+        .unwrap()
+        .scenes[0]
+        .clone();
+    // The model spawned again: here by setting its root's scene anew, which Bevy answers as it
+    // answers a modified scene asset, with a fresh instance.
+    let root = {
+        let world = app.world_mut();
+        world
+            .query_filtered::<Entity, With<IkRig>>()
+            .single(world)
+            .unwrap()
+    };
+    app.world_mut()
+        .entity_mut(root)
+        .insert(WorldAssetRoot(scene.clone()));
+    let mut rebound = None;
+    for _ in 0..60 {
+        app.update();
+        if let Some((joints, effector)) = bound(&mut app)
+            && effector != old_effector
+        {
+            rebound = Some((joints, effector));
+            break;
+        }
+    }
+    let (joints, effector) = rebound.expect("the rig bound again to the new model");
+    assert!(
+        old_joints
+            .iter()
+            .all(|j| app.world().get_entity(*j).is_err())
+    );
+    for joint in &joints {
+        assert!(
+            app.world().get::<Joint>(*joint).is_some(),
+            "{joint} has no Joint"
+        );
+    }
+    assert!(app.world().get::<IkEffector>(effector).is_some());
+    assert!(app.world().get::<Joint>(joints[0]).unwrap().is_ball());
 }

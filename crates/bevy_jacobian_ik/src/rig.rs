@@ -344,9 +344,22 @@ impl Plugin for IkRigPlugin {
 #[derive(Component)]
 struct RigSpawned;
 
-fn mark_spawned(ready: On<WorldInstanceReady>, mut commands: Commands) {
+///
+/// A model spawned again (Bevy respawns a scene whose asset is modified, which a glTF whose parts
+/// were requested separately can be, bevyengine/bevy#12756) has new bone entities: a rig bound
+/// to the old ones binds again.
+fn mark_spawned(
+    ready: On<WorldInstanceReady>,
+    mut commands: Commands,
+    mut statuses: Query<&mut IkRigStatus>,
+) {
     if let Ok(mut entity) = commands.get_entity(ready.entity) {
         entity.try_insert(RigSpawned);
+    }
+    if let Ok(mut status) = statuses.get_mut(ready.entity)
+        && matches!(*status, IkRigStatus::Bound { .. })
+    {
+        *status = IkRigStatus::Waiting;
     }
 }
 

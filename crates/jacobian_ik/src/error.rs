@@ -98,6 +98,12 @@ pub enum IkError {
         /// Index of the goal (the effector it is for).
         index: usize,
     },
+    /// A [`Preference`](crate::Preference) has a non-finite pole, a pole joint past the end of
+    /// the chain, or a rest pull outside `[0, 1]`.
+    #[error(
+        "the preference has a non-finite pole, a pole joint past the chain or a rest pull outside [0, 1]"
+    )]
+    InvalidPreference,
     /// The solver's settings are unusable: a negative or NaN damping, tolerance or step clamp.
     #[error("the solver settings have a negative or NaN damping, tolerance or step clamp")]
     InvalidSettings,

@@ -20,7 +20,9 @@ pub use error::IkError;
 pub use frame::Frame;
 pub use manipulability::Manipulability;
 pub use skeleton::{Effector, EffectorError, Goal, Skeleton, SkeletonSolver};
-pub use solver::{MAX_COORDINATE, Method, SolveReport, Solver, SolverSettings, StopReason};
+pub use solver::{
+    MAX_COORDINATE, Method, Preference, SolveReport, Solver, SolverSettings, StopReason,
+};
 pub use step::{DAMPING_FLOOR, damped_least_squares_step, jacobian_transpose_step};
 pub use svd::{
     SDLS_MAX_ANGLE, SINGULAR_CUTOFF, TaskSvd, adaptive_damped_step, pseudo_inverse_step,
@@ -34,6 +36,7 @@ pub use glam;
 pub mod prelude {
     pub use crate::{
         AngleLimits, Chain, DhConvention, DhRow, Effector, Frame, Goal, IkError, Joint, JointKind,
-        Method, Skeleton, SkeletonSolver, SolveReport, Solver, SolverSettings, StopReason,
+        Method, Preference, Skeleton, SkeletonSolver, SolveReport, Solver, SolverSettings,
+        StopReason,
     };
 }

@@ -7,6 +7,7 @@ mod general;
 mod reach;
 mod report;
 mod rules;
+mod secondary;
 mod settings;
 mod solve_loop;
 mod yaw_pitch;
@@ -17,6 +18,8 @@ use crate::{Chain, Goal, IkError, Skeleton, SkeletonSolver};
 use general::{General, Workspace};
 use reach::{Reach, Task};
 pub use report::{SolveReport, StopReason};
+pub use secondary::Preference;
+use secondary::SecondaryWork;
 pub use settings::{Method, SolverSettings};
 use solve_loop::Outcome;
 pub(crate) use solve_loop::{
@@ -55,6 +58,8 @@ pub struct Solver {
     shape: Shape,
     /// [`solve_pose`](Self::solve_pose) solves the chain as a one-effector skeleton.
     pose: PoseWork,
+    /// [`solve_preferring`](Self::solve_preferring)'s null-space pass.
+    secondary: SecondaryWork,
 }
 
 /// The chain as a skeleton, and its solver, kept for the next pose solve.

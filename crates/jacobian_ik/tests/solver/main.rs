@@ -10,6 +10,7 @@ mod convergence;
 mod finite_differences;
 mod limits_and_weights;
 mod no_allocation;
+mod poles;
 mod properties;
 mod real_arms;
 mod rng;
