@@ -546,3 +546,87 @@ fn a_rig_binds_again_when_its_model_is_spawned_again() {
     assert!(app.world().get::<IkEffector>(effector).is_some());
     assert!(app.world().get::<Joint>(joints[0]).unwrap().is_ball());
 }
+
+#[test]
+fn the_elbow_follows_its_pole_from_side_to_side_while_the_hand_holds() {
+    // The walking character's left arm as a ball shoulder and an elbow, its wrist on a fixed
+    // target in front of the chest; a pole above the arm for 200 frames, then below it. The
+    // elbow's bend (its offset from the line from the shoulder to the wrist) turns to the
+    // pole's side each time, and the wrist stays within tolerance on every frame.
+    const TOLERANCE: f32 = 1e-3;
+    let mut rig = IkRig::new(
+        [
+            RigJoint::ball("upper_arm.L").with_swing(2.2),
+            RigJoint::in_model_space("lower_arm.L", Vec3::Y).with_limits(-2.6, 0.0),
+        ],
+        "hand.L",
+    )
+    .over_animation(1.0);
+    rig.settings = rig
+        .settings
+        .with_tolerance(TOLERANCE)
+        .with_max_iterations(100);
+    let mut app = model_app(&assets_dir(), None);
+    let handle = spawn_character(&mut app, Some(rig));
+    let effector = {
+        let world = app.world_mut();
+        world
+            .query::<&IkRigStatus>()
+            .single(world)
+            .unwrap()
+            .effector()
+            .expect("bound")
+    };
+    let goal = Vec3::new(0.32, 1.2, 0.3);
+    let (above, below) = (Vec3::new(0.3, 1.8, 0.2), Vec3::new(0.3, 0.6, 0.2));
+    let pole = app
+        .world_mut()
+        .spawn(Transform::from_translation(above))
+        .id();
+    app.world_mut().spawn((
+        Transform::from_translation(goal),
+        IkTarget::new(effector).with_pole(pole),
+    ));
+    play(&mut app, &handle, Clip::Walk);
+    let bones = bone_entities(&mut app);
+    let at = |app: &App, i: usize| {
+        app.world()
+            .get::<GlobalTransform>(bones[i])
+            .unwrap()
+            .translation()
+    };
+    for frame in 0..400 {
+        let side = if frame < 200 { above } else { below };
+        app.world_mut()
+            .get_mut::<Transform>(pole)
+            .unwrap()
+            .translation = side;
+        app.update();
+        let wrist = app
+            .world()
+            .get::<GlobalTransform>(effector)
+            .unwrap()
+            .translation();
+        let report = *app.world().get::<IkReport>(effector).unwrap();
+        assert!(
+            (report.error - wrist.distance(goal)).abs() <= 1e-5,
+            "frame {frame}: {report:?}"
+        );
+        if frame >= 5 {
+            assert!(report.converged(), "frame {frame}: {report:?}");
+            assert!(wrist.distance(goal) <= TOLERANCE + 1e-5);
+        }
+        if frame % 200 >= 190 {
+            let shoulder = at(&app, character_model::index::UPPER_ARM_L);
+            let elbow = at(&app, character_model::index::LOWER_ARM_L);
+            let line = (wrist - shoulder).normalize();
+            let off = |p: Vec3| ((p - shoulder) - line * (p - shoulder).dot(line)).normalize();
+            let agreement = off(elbow).dot(off(side));
+            assert!(
+                agreement > 25f32.to_radians().cos(),
+                "frame {frame}: the bend is {}° from the pole's side",
+                agreement.acos().to_degrees()
+            );
+        }
+    }
+}

@@ -38,6 +38,10 @@ pub(crate) struct Claim {
     pub(crate) rotation_weight: f32,
     /// Its [`IkTarget::angle_tolerance`](crate::IkTarget::angle_tolerance).
     pub(crate) angle_tolerance: Option<f32>,
+    /// Its [`IkTarget::pole`](crate::IkTarget::pole).
+    pub(crate) pole: Option<Entity>,
+    /// Its [`IkTarget::rest_pull`](crate::IkTarget::rest_pull).
+    pub(crate) rest_pull: f32,
     /// How many targets name the effector (more than one is warned about).
     pub(crate) count: u32,
 }
@@ -93,6 +97,8 @@ pub(crate) struct ChainState {
     pub(crate) rotation_weight: f32,
     /// [`IkTarget::angle_tolerance`](crate::IkTarget::angle_tolerance) of this step's target.
     pub(crate) angle_tolerance: Option<f32>,
+    /// The pole (in the chain parent's space) and rest pull of this step's target.
+    pub(crate) preference: jacobian_ik::Preference,
     /// Some entity on the path could be where another chain joins this one (see `rebuild`).
     pub(crate) may_share: bool,
     /// The structure generation the chain was last built in, if that build succeeded (see

@@ -486,6 +486,17 @@ pub struct IkTarget {
     /// With a rotation goal: the orientation is met when within this angle (radians) of the
     /// target's, whatever the rotation weight. `None` (default): `tolerance / rotation_weight`.
     pub angle_tolerance: Option<f32>,
+    /// An entity the chain's knee or elbow bends toward (a pole), met in the null space of the
+    /// reach so that it never costs the effector its target (see
+    /// [`Solver::solve_preferring`](jacobian_ik::Solver::solve_preferring)): the pivot of the
+    /// chain's joint farthest from both its base and its effector is pulled toward it. A chain
+    /// with spare freedom (a ball shoulder and an elbow, or three shoulder hinges and an elbow)
+    /// follows it; position targets on chains solved alone only.
+    pub pole: Option<Entity>,
+    /// How strongly the joints are pulled back toward rest, in the null space too: for a chain
+    /// layered over an animation, toward the animated pose, so that redundant joints do not
+    /// wander (`0`, default: off; up to `1`).
+    pub rest_pull: f32,
 }
 
 impl Default for IkTarget {
@@ -504,7 +515,24 @@ impl IkTarget {
             effector,
             rotation_weight: 0.0,
             angle_tolerance: None,
+            pole: None,
+            rest_pull: 0.0,
         }
+    }
+
+    /// This target with a pole: the chain's bend turns toward `pole` (see
+    /// [`pole`](Self::pole)).
+    #[must_use]
+    pub fn with_pole(mut self, pole: Entity) -> Self {
+        self.pole = Some(pole);
+        self
+    }
+
+    /// This target with a pull toward rest (see [`rest_pull`](Self::rest_pull)).
+    #[must_use]
+    pub fn with_rest_pull(mut self, pull: f32) -> Self {
+        self.rest_pull = pull;
+        self
     }
 
     /// This target asking for the entity's rotation too, a radian weighing like `weight` units

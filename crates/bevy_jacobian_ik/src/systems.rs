@@ -111,23 +111,26 @@ pub(crate) fn prepare_chains<P: Pass>(
                 continue;
             }
             warned_dangling.remove(&target);
-            let (rotation_weight, angle_tolerance) = (named.rotation_weight, named.angle_tolerance);
+            let claim = Claim {
+                target,
+                rotation_weight: named.rotation_weight,
+                angle_tolerance: named.angle_tolerance,
+                pole: named.pole,
+                rest_pull: named.rest_pull,
+                count: 1,
+            };
             claims
                 .entry(*effector)
-                .and_modify(|claim| {
-                    if target < claim.target {
-                        claim.target = target;
-                        claim.rotation_weight = rotation_weight;
-                        claim.angle_tolerance = angle_tolerance;
+                .and_modify(|taken| {
+                    if target < taken.target {
+                        *taken = Claim {
+                            count: taken.count,
+                            ..claim
+                        };
                     }
-                    claim.count += 1;
+                    taken.count += 1;
                 })
-                .or_insert(Claim {
-                    target,
-                    rotation_weight,
-                    angle_tolerance,
-                    count: 1,
-                });
+                .or_insert(claim);
         }
         // Forget targets that are gone, so churn leaves nothing behind.
         if !warned_dangling.is_empty() {
@@ -172,6 +175,8 @@ pub(crate) fn prepare_chains<P: Pass>(
                     target,
                     rotation_weight,
                     angle_tolerance,
+                    pole,
+                    rest_pull,
                     count,
                 }) = state.claim
                 else {
@@ -195,6 +200,19 @@ pub(crate) fn prepare_chains<P: Pass>(
                 }
                 chain.target = Some(target_world);
                 state.target_local = Some(inverse.transform_point3(target_world));
+                // A pole that is gone (or broken) is no pole this step.
+                let pole = pole
+                    .and_then(|pole| hierarchy.get(pole).ok())
+                    .and_then(|(transform, parent, ..)| {
+                        placed_in_world(&hierarchy, transform, parent).ok()
+                    })
+                    .map(|world| inverse.transform_point3(Vec3::from(world.translation)))
+                    .filter(|p| p.is_finite());
+                state.preference = jacobian_ik::Preference {
+                    pole,
+                    pole_joint: None,
+                    rest_pull: rest_pull.clamp(0.0, 1.0),
+                };
                 Ok((count > 1).then_some(target))
             });
             match result {
@@ -270,7 +288,8 @@ pub(crate) fn solve_chains<P: Pass>(
                 // Solved with the chains it shares joints with (`solve_groups`).
                 return;
             }
-            if let Some(effector) = state.effector_local {
+            let prefers = !state.preference.is_empty();
+            if let Some(effector) = state.effector_local.filter(|_| !prefers) {
                 // Kept since a solve that left the effector here: if the target is still within
                 // tolerance of it, a solve would end at once, Converged, having changed nothing.
                 let distance = effector.distance(target);
@@ -286,7 +305,14 @@ pub(crate) fn solve_chains<P: Pass>(
             }
             state.solver.settings = settings.solver;
             state.effector_local = None;
-            match state.solver.solve(&mut chain.chain, target) {
+            let solved = if prefers {
+                state
+                    .solver
+                    .solve_preferring(&mut chain.chain, target, &state.preference)
+            } else {
+                state.solver.solve(&mut chain.chain, target)
+            };
+            match solved {
                 Ok(solve) => {
                     state.effector_local = Some(solve.effector);
                     // A solve that took no iteration left the angles as they were read: there
