@@ -7,13 +7,14 @@
 //! cargo run --example character -- --clip idle --screenshot character.png
 //! ```
 //!
-//! The left arm is rigged as four hinges with axes in the model's space (the shoulder about
-//! up, the upper arm about forward, the elbow about up, the wrist about forward) and an
-//! effector a hand's length out along the hand bone. The panel sets the clip, the IK's blend
-//! weight over the animation (0: the animation alone), the method and the gizmos, and shows
-//! the hand's report. The orb circles on its own; the arrow keys and Page Up / Page Down move
-//! its circle. Still to come: the head looking, the feet planted on uneven ground, ball joints
-//! for shoulders and hips.
+//! The left arm is rigged as a ball joint at the shoulder (the upper arm turns any way within a
+//! cone) and a hinge at the elbow about the model's vertical, with an effector a hand's length
+//! out along the hand bone. A pole (the small blue marker) sets where the elbow points, in the
+//! null space of the reach, so it never costs the hand the orb. The panel sets the clip, the
+//! IK's blend weight over the animation (0: the animation alone), the pole, the method and the
+//! gizmos, and shows the hand's report. The orb circles on its own; the arrow keys and Page Up
+//! / Page Down move its circle. Still to come: the head looking, the feet planted on uneven
+//! ground.
 
 #[path = "support/mod.rs"]
 #[allow(dead_code)] // The drones are the other examples'.
@@ -93,6 +94,10 @@ struct Demo {
     orb: Entity,
     /// The centre of the orb's circle.
     centre: Vec3,
+    /// The entity the elbow bends toward.
+    pole: Entity,
+    /// Whether the orb's target uses the pole.
+    use_pole: bool,
 }
 
 fn main() {
@@ -159,10 +164,8 @@ fn setup(
     ));
     let mut rig = IkRig::new(
         [
-            RigJoint::in_model_space("shoulder.L", Vec3::Y),
-            RigJoint::in_model_space("upper_arm.L", Vec3::Z),
-            RigJoint::in_model_space("lower_arm.L", Vec3::Y),
-            RigJoint::in_model_space("hand.L", Vec3::Z),
+            RigJoint::ball("upper_arm.L").with_swing(2.2),
+            RigJoint::in_model_space("lower_arm.L", Vec3::Y).with_limits(-2.6, 0.0),
         ],
         "hand.L",
     )
@@ -190,6 +193,19 @@ fn setup(
             Transform::from_translation(centre),
         ))
         .id();
+    // Out to the side and a little behind: the elbow points out, as a reaching arm's does.
+    let pole = commands
+        .spawn((
+            Name::new("elbow pole"),
+            Mesh3d(meshes.add(Sphere::new(0.02))),
+            MeshMaterial3d(materials.add(StandardMaterial {
+                base_color: Color::srgb(0.3, 0.5, 1.0),
+                emissive: LinearRgba::rgb(0.2, 0.4, 1.5),
+                ..default()
+            })),
+            Transform::from_xyz(0.75, 1.0, -0.1),
+        ))
+        .id();
     commands.insert_resource(Demo {
         gltf: assets.load("character.glb"),
         rig_root,
@@ -200,6 +216,8 @@ fn setup(
         hand: None,
         orb,
         centre,
+        pole,
+        use_pole: true,
     });
 }
 
@@ -215,7 +233,13 @@ fn bind_hand(
     };
     match status {
         IkRigStatus::Bound { effector, .. } if demo.hand != Some(*effector) => {
-            commands.entity(demo.orb).insert(IkTarget::new(*effector));
+            let target = IkTarget::new(*effector);
+            let target = if demo.use_pole {
+                target.with_pole(demo.pole)
+            } else {
+                target
+            };
+            commands.entity(demo.orb).insert(target);
             demo.hand = Some(*effector);
             headless.ready = true;
         }
@@ -281,9 +305,19 @@ fn move_orb(
     }
 }
 
-/// The panel's weight and method onto the hand's components.
-fn apply_panel(demo: Res<Demo>, mut hands: Query<(&mut IkLayer, &mut IkSettings)>) {
+/// The panel's weight, method and pole onto the hand's components.
+fn apply_panel(
+    demo: Res<Demo>,
+    mut hands: Query<(&mut IkLayer, &mut IkSettings)>,
+    mut targets: Query<&mut IkTarget>,
+) {
     let Some(hand) = demo.hand else { return };
+    if let Ok(mut target) = targets.get_mut(demo.orb) {
+        let pole = demo.use_pole.then_some(demo.pole);
+        if target.pole != pole {
+            target.pole = pole;
+        }
+    }
     if let Ok((mut layer, mut settings)) = hands.get_mut(hand) {
         if layer.weight != demo.weight {
             layer.weight = demo.weight;
@@ -322,6 +356,8 @@ fn panel(
                     }
                 });
             demo.method = method;
+            ui.checkbox(&mut demo.use_pole, "elbow pole")
+                .on_hover_text("the elbow bends toward the blue marker, the hand still on the orb");
             ui.checkbox(&mut gizmos.enabled, "gizmos");
             ui.separator();
             match report {
