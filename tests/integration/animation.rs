@@ -52,6 +52,8 @@ enum Ik {
     None,
     /// An `IkLayer` of this weight and a target.
     Layer(f32),
+    /// The same with the shoulder a ball joint.
+    BallLayer(f32),
 }
 
 fn keyframes<T: Animatable>(values: [T; 3]) -> AnimatableKeyframeCurve<T> {
@@ -168,9 +170,14 @@ fn app_with(ik: Ik) -> (App, Rig) {
     let target = world
         .spawn(Transform::from_translation(target_at(0.0)))
         .id();
-    if let Ik::Layer(weight) = ik {
+    if let Ik::Layer(weight) | Ik::BallLayer(weight) = ik {
         world.entity_mut(yaw).insert(Joint::new(Vec3::Y));
-        world.entity_mut(shoulder).insert(Joint::new(Vec3::Z));
+        let shoulder_joint = match ik {
+            // A ball about the upper arm (+X), in a cone: the shoulder turns any way.
+            Ik::BallLayer(_) => Joint::ball(Vec3::X).with_swing(2.5),
+            _ => Joint::new(Vec3::Z),
+        };
+        world.entity_mut(shoulder).insert(shoulder_joint);
         world.entity_mut(elbow).insert(Joint::new(Vec3::Z));
         world.entity_mut(hand).insert((
             IkLayer::new(weight),
@@ -266,10 +273,21 @@ fn the_drawn_hand_meets_a_moving_target_every_frame_over_a_playing_animation() {
 
 #[test]
 fn weight_zero_is_the_animation_to_the_bit_and_a_half_weight_is_the_slerp() {
+    blends_are_slerps(Ik::Layer);
+}
+
+#[test]
+fn a_ball_shoulder_blends_by_the_same_slerp() {
+    blends_are_slerps(Ik::BallLayer);
+}
+
+/// Weight 0 draws the animation to the bit, weight 1 reaches, weight 0.5 draws every joint's
+/// slerp between the two, for the rig `layer` makes.
+fn blends_are_slerps(layer: fn(f32) -> Ik) {
     let (mut reference, plain) = app_with(Ik::None);
-    let (mut zero, rig0) = app_with(Ik::Layer(0.0));
-    let (mut full, rig1) = app_with(Ik::Layer(1.0));
-    let (mut half, rig_half) = app_with(Ik::Layer(0.5));
+    let (mut zero, rig0) = app_with(layer(0.0));
+    let (mut full, rig1) = app_with(layer(1.0));
+    let (mut half, rig_half) = app_with(layer(0.5));
     for frame in 0..240 {
         for app in [&mut reference, &mut zero, &mut full, &mut half] {
             app.update();

@@ -1,0 +1,364 @@
+//! Crowds of walking humanoids with IK layered over their animation: both hands, both feet
+//! and the head of every character reach for moving targets (five chains each: a ball joint
+//! and a hinge per limb, a ball neck and a nodding head). Per rendered frame, the time of
+//! Bevy's animation systems (`AnimationSystems`, the walk clip sampled into 21 bones per
+//! character) and of the IK's layered pass (`IkSystems::Layered`), measured side by side in
+//! the same frames.
+//!
+//! The characters are `character_model`'s skeleton and walk clip, built in code (no file, no
+//! mesh: neither system reads either). The schedule runs on one thread, so that the two spans
+//! do not overlap; inside each span the systems' parallel queries use the compute pool.
+//!
+//! `cargo bench -p ik_bench --bench characters [-- FRAMES [THREADS]]`
+
+use std::time::{Duration, Instant};
+
+use bevy::animation::animation_curves::AnimatableCurve;
+use bevy::animation::{
+    AnimatedBy, AnimationClip, AnimationPlayer, AnimationTargetId, animated_field,
+    graph::{AnimationGraph, AnimationGraphHandle},
+};
+use bevy::app::{AnimationSystems, ScheduleRunnerPlugin, TaskPoolOptions, TaskPoolPlugin};
+use bevy::ecs::schedule::SingleThreadedExecutor;
+use bevy::math::curve::UnevenSampleAutoCurve;
+use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
+use bevy_jacobian_ik::prelude::*;
+use character_model::{BONES, Clip, index, rest_locals};
+use ik_bench::{median, pretty};
+
+/// The humanoid's walk as a Bevy clip: the file's keys for every bone, linearly interpolated
+/// (spherically for rotations), as the glTF loader would make them.
+fn walk_clip(names: &[Name]) -> AnimationClip {
+    let clip = Clip::Walk;
+    let times = clip.key_times();
+    let poses: Vec<_> = times.iter().map(|&t| clip.local_pose(t)).collect();
+    let mut animation = AnimationClip::default();
+    for (i, bone) in BONES.iter().enumerate() {
+        let id = AnimationTargetId::from_names(path(i, names).iter());
+        let rotations = times.iter().zip(&poses).map(|(t, p)| (*t, p[i].1));
+        let curve = UnevenSampleAutoCurve::new(rotations).expect("increasing key times");
+        animation.add_curve_to_target(
+            id,
+            AnimatableCurve::new(animated_field!(Transform::rotation), curve),
+        );
+        if bone.parent.is_none() {
+            let translations = times.iter().zip(&poses).map(|(t, p)| (*t, p[i].0));
+            let curve = UnevenSampleAutoCurve::new(translations).expect("increasing key times");
+            animation.add_curve_to_target(
+                id,
+                AnimatableCurve::new(animated_field!(Transform::translation), curve),
+            );
+        }
+    }
+    animation
+}
+
+/// The names from the root bone down to bone `i`.
+fn path(i: usize, names: &[Name]) -> Vec<Name> {
+    let mut chain = vec![names[i].clone()];
+    let mut at = i;
+    while let Some(parent) = BONES[at].parent {
+        chain.push(names[parent].clone());
+        at = parent;
+    }
+    chain.reverse();
+    chain
+}
+
+/// Moves a target round a small loop about its centre, relative to the character's root.
+#[derive(Component)]
+struct Mover {
+    centre: Vec3,
+    phase: f32,
+}
+
+fn move_targets(time: Res<Time>, mut targets: Query<(&Mover, &mut Transform)>) {
+    let t = time.elapsed_secs();
+    for (mover, mut transform) in &mut targets {
+        let a = 2.0 * t + mover.phase;
+        transform.translation = mover.centre + Vec3::new(0.04 * a.cos(), 0.04 * a.sin(), 0.0);
+    }
+}
+
+/// When each span of the frame began and how long the spans took.
+#[derive(Resource, Default)]
+struct Spans {
+    started: Option<Instant>,
+    animation: Vec<Duration>,
+    ik: Vec<Duration>,
+}
+
+fn start_span(mut spans: ResMut<Spans>) {
+    spans.started = Some(Instant::now());
+}
+
+fn end_animation(mut spans: ResMut<Spans>) {
+    let now = Instant::now();
+    if let Some(start) = spans.started.replace(now) {
+        spans.animation.push(now - start);
+    }
+}
+
+fn end_ik(mut spans: ResMut<Spans>) {
+    if let Some(start) = spans.started.take() {
+        spans.ik.push(start.elapsed());
+    }
+}
+
+/// Spawns one character at `origin`: its bones, its player playing `graph`'s walk, its five
+/// chains and their targets. The world rotation of every bone at rest, to turn model-space
+/// axes and offsets into bone frames.
+fn spawn_character(
+    world: &mut World,
+    origin: Vec3,
+    names: &[Name],
+    graph: &(
+        Handle<AnimationGraph>,
+        bevy::animation::graph::AnimationNodeIndex,
+    ),
+    phase: f32,
+) {
+    let locals = rest_locals();
+    let mut player = AnimationPlayer::default();
+    // Each character a little further into its walk, as a crowd is.
+    player.play(graph.1).repeat().seek_to(phase);
+    let root = world
+        .spawn((
+            Transform::from_translation(origin),
+            player,
+            AnimationGraphHandle(graph.0.clone()),
+        ))
+        .id();
+    let mut bones = Vec::with_capacity(BONES.len());
+    let mut rest_world = Vec::with_capacity(BONES.len());
+    for (i, bone) in BONES.iter().enumerate() {
+        let parent = bone.parent.map_or(root, |p| bones[p]);
+        let rotation = bone.parent.map_or(Quat::IDENTITY, |p| rest_world[p]) * locals[i].1;
+        rest_world.push(rotation);
+        let id = AnimationTargetId::from_names(path(i, names).iter());
+        bones.push(
+            world
+                .spawn((
+                    names[i].clone(),
+                    Transform::from_translation(locals[i].0).with_rotation(locals[i].1),
+                    ChildOf(parent),
+                    id,
+                    AnimatedBy(root),
+                ))
+                .id(),
+        );
+    }
+    // A hinge about a model-space axis, converted into the bone's frame.
+    let hinge = |bone: usize, axis: Vec3, min: f32, max: f32| {
+        Joint::new(rest_world[bone].inverse() * axis).with_limits(min, max)
+    };
+    let ball = Joint::ball(Vec3::Y).with_swing(2.0);
+    let limbs = [
+        (
+            index::UPPER_ARM_L,
+            index::LOWER_ARM_L,
+            Vec3::Y,
+            (-2.6, 0.0),
+            index::HAND_L,
+        ),
+        (
+            index::UPPER_ARM_R,
+            index::LOWER_ARM_R,
+            Vec3::Y,
+            (0.0, 2.6),
+            index::HAND_R,
+        ),
+        (
+            index::UPPER_LEG_L,
+            index::LOWER_LEG_L,
+            Vec3::X,
+            (0.0, 2.6),
+            index::FOOT_L,
+        ),
+        (
+            index::UPPER_LEG_R,
+            index::LOWER_LEG_R,
+            Vec3::X,
+            (0.0, 2.6),
+            index::FOOT_R,
+        ),
+    ];
+    let settings = IkSettings::default()
+        .with_tolerance(1e-3)
+        .with_max_iterations(30);
+    let reach = |world: &mut World, effector: Entity, joints: u32, centre: Vec3, k: f32| {
+        world.entity_mut(effector).insert((
+            IkEffector::default().with_max_joints(joints),
+            IkLayer::new(1.0),
+            settings,
+        ));
+        world.spawn((
+            Transform::from_translation(origin + centre),
+            IkTarget::new(effector),
+            Mover {
+                centre: origin + centre,
+                phase: phase + k,
+            },
+        ));
+    };
+    for (k, (upper, lower, axis, (min, max), tip)) in limbs.into_iter().enumerate() {
+        world.entity_mut(bones[upper]).insert(ball);
+        world
+            .entity_mut(bones[lower])
+            .insert(hinge(lower, axis, min, max));
+        // Hands a little forward and down of where they hang; feet lifted a little, forward.
+        let rest = BONES[tip].head;
+        let centre = if tip == index::HAND_L || tip == index::HAND_R {
+            rest * Vec3::new(0.7, 1.0, 1.0) + Vec3::new(0.0, -0.1, 0.25)
+        } else {
+            rest + Vec3::new(0.0, 0.08, 0.1)
+        };
+        reach(world, bones[tip], 2, centre, k as f32);
+    }
+    // The head: the neck a ball in a cone, the head nodding; the effector a point 30 cm in
+    // front of the face, its target moving in front of the character at that distance from
+    // the neck, where the gaze point can be.
+    world
+        .entity_mut(bones[index::NECK])
+        .insert(Joint::ball(Vec3::Y).with_swing(0.8));
+    world
+        .entity_mut(bones[index::HEAD])
+        .insert(hinge(index::HEAD, Vec3::X, -0.6, 0.6));
+    let ahead = Vec3::new(0.0, 0.05, 0.3);
+    let gaze = world
+        .spawn((
+            Transform::from_translation(rest_world[index::HEAD].inverse() * ahead),
+            ChildOf(bones[index::HEAD]),
+        ))
+        .id();
+    let neck = BONES[index::NECK].head;
+    let rest_gaze = BONES[index::HEAD].head + ahead;
+    let look = Quat::from_rotation_y(0.3) * Quat::from_rotation_x(-0.15);
+    reach(world, gaze, 2, neck + look * (rest_gaze - neck), 4.0);
+}
+
+struct Row {
+    characters: usize,
+    animation: Duration,
+    ik: Duration,
+    converged: f64,
+}
+
+fn measure(characters: usize, frames: usize, threads: usize) -> Row {
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins
+            .set(TaskPoolPlugin {
+                task_pool_options: TaskPoolOptions::with_num_threads(threads),
+            })
+            .set(ScheduleRunnerPlugin::run_once()),
+        TransformPlugin,
+        AssetPlugin::default(),
+        bevy::animation::AnimationPlugin,
+        IkPlugin::default(),
+    ))
+    .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
+        1.0 / 60.0,
+    )))
+    .init_resource::<Spans>()
+    .add_systems(Update, move_targets)
+    .add_systems(
+        PostUpdate,
+        (
+            start_span.before(AnimationSystems),
+            end_animation
+                .after(AnimationSystems)
+                .before(IkSystems::Layered),
+            end_ik
+                .after(IkSystems::Layered)
+                .before(TransformSystems::Propagate),
+        ),
+    );
+    app.edit_schedule(PostUpdate, |s| {
+        s.set_executor(SingleThreadedExecutor::new());
+    });
+    app.finish();
+    app.cleanup();
+    let names: Vec<Name> = BONES.iter().map(|b| Name::new(b.name)).collect();
+    let clip = app
+        .world_mut()
+        .resource_mut::<Assets<AnimationClip>>()
+        .add(walk_clip(&names));
+    let (graph, node) = AnimationGraph::from_clip(clip);
+    let graph = (
+        app.world_mut()
+            .resource_mut::<Assets<AnimationGraph>>()
+            .add(graph),
+        node,
+    );
+    let side = (characters as f32).sqrt().ceil() as usize;
+    for i in 0..characters {
+        let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
+        spawn_character(app.world_mut(), origin, &names, &graph, i as f32 * 0.137);
+    }
+    for _ in 0..frames {
+        app.update();
+    }
+    let world = app.world_mut();
+    let mut reports = world.query::<&IkReport>();
+    let (converged, chains) = reports.iter(world).fold((0usize, 0usize), |(c, n), r| {
+        (c + usize::from(r.converged()), n + 1)
+    });
+    assert_eq!(chains, 5 * characters, "every chain has a report");
+    // Per limb, on stderr: how many converged in the last frame, and their iterations.
+    let mut limbs = std::collections::BTreeMap::<String, (usize, usize, u64)>::new();
+    let mut named = world.query::<(Option<&Name>, &IkReport)>();
+    for (name, report) in named.iter(world) {
+        let limb = limbs
+            .entry(name.map_or("head (gaze point)".into(), |n| n.to_string()))
+            .or_default();
+        limb.0 += usize::from(report.converged());
+        limb.1 += 1;
+        limb.2 += u64::from(report.iterations);
+    }
+    for (limb, (converged, n, iterations)) in limbs {
+        eprintln!(
+            "  {characters} characters, {limb}: {converged}/{n} converged, {:.1} iterations on average",
+            iterations as f64 / n as f64
+        );
+    }
+    let mut spans = world.resource_mut::<Spans>();
+    // The first frames bind and settle; the rest are measured.
+    let skip = frames / 5;
+    Row {
+        characters,
+        animation: median(&mut spans.animation[skip..]),
+        ik: median(&mut spans.ik[skip..]),
+        converged: converged as f64 / chains as f64,
+    }
+}
+
+fn main() {
+    let mut args = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .filter_map(|a| a.parse::<usize>().ok());
+    let frames = args.next().unwrap_or(120);
+    let threads = args.next().unwrap_or(2);
+    println!(
+        "walking humanoids, 5 IK chains each (a ball and a hinge per limb, a ball neck and a nodding head), \
+         {frames} frames, {threads} compute threads; medians per frame"
+    );
+    println!(
+        "| characters | chains | animation | IK (layered pass) | IK / animation | chains converged in the last frame |"
+    );
+    println!("|---:|---:|---:|---:|---:|---:|");
+    for characters in [100, 1_000] {
+        let row = measure(characters, frames, threads);
+        println!(
+            "| {} | {} | {} | {} | {:.2} | {:.1} % |",
+            row.characters,
+            5 * row.characters,
+            pretty(row.animation),
+            pretty(row.ik),
+            row.ik.as_secs_f64() / row.animation.as_secs_f64(),
+            100.0 * row.converged
+        );
+    }
+}
