@@ -10,11 +10,17 @@
 //! The left arm is rigged as a ball joint at the shoulder (the upper arm turns any way within a
 //! cone) and a hinge at the elbow about the model's vertical, with an effector a hand's length
 //! out along the hand bone. A pole (the small blue marker) sets where the elbow points, in the
-//! null space of the reach, so it never costs the hand the orb. The panel sets the clip, the
-//! IK's blend weight over the animation (0: the animation alone), the pole, the method and the
-//! gizmos, and shows the hand's report. The orb circles on its own; the arrow keys and Page Up
-//! / Page Down move its circle. Still to come: the head looking, the feet planted on uneven
-//! ground.
+//! null space of the reach, so it never costs the hand the orb. The head looks at the orb: a
+//! ball at the neck and a nodding head carry a gaze point 30 cm in front of the face to the
+//! point at that distance toward the orb. The feet stand on uneven ground: each leg is a ball
+//! at the hip and a knee, each foot's target is where the animation puts it raised or lowered
+//! by the ground's height there, and the hips are lowered as far as the deeper dip under the
+//! feet so that both legs can reach. The three limbs besides the arm keep their spare freedom
+//! near the animation with a pull toward rest in the null space.
+//!
+//! The panel sets the clip, each limb's IK blend weight over the animation (0: the animation
+//! alone), the pole, the method and the gizmos, and shows the hand's report. The orb circles on
+//! its own; the arrow keys and Page Up / Page Down move its circle.
 
 #[path = "support/mod.rs"]
 #[allow(dead_code)] // The drones are the other examples'.
@@ -30,6 +36,14 @@ use support::Headless;
 
 /// The hand's tolerance, metres.
 const TOLERANCE: f32 = 1e-3;
+/// How high the character's floor (where its animation puts the soles) stands above the stage.
+const BASE: f32 = 0.1;
+
+/// The uneven ground's height above the character's floor at `(x, z)` (the character's space):
+/// gentle bumps and dips of up to 7 cm.
+fn ground(x: f32, z: f32) -> f32 {
+    0.05 * (4.0 * x + 1.0).sin() * (3.0 * z).cos() + 0.02 * (7.0 * z + 0.5).sin()
+}
 
 /// Which clip plays.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -63,9 +77,15 @@ struct Cli {
     /// The clip to play
     #[arg(long, value_enum, default_value_t = ClipArg::Walk)]
     clip: ClipArg,
-    /// The IK's blend weight over the animation, 0 to 1
+    /// The left hand's IK blend weight over the animation, 0 to 1
     #[arg(long, value_name = "W", default_value_t = 1.0, value_parser = weight)]
     weight: f32,
+    /// The head's IK blend weight, 0 to 1
+    #[arg(long, value_name = "W", default_value_t = 1.0, value_parser = weight)]
+    head_weight: f32,
+    /// The feet's IK blend weight, 0 to 1
+    #[arg(long, value_name = "W", default_value_t = 1.0, value_parser = weight)]
+    feet_weight: f32,
     #[command(flatten)]
     common: support::CommonArgs,
 }
@@ -98,6 +118,26 @@ struct Demo {
     pole: Entity,
     /// Whether the orb's target uses the pole.
     use_pole: bool,
+    /// The head's and the feet's IK blend weights.
+    head_weight: f32,
+    feet_weight: f32,
+    /// The head and the legs, once rigged.
+    body: Option<Body>,
+}
+
+/// The chains beyond the left arm: the head looking at the orb (a ball neck and a nodding head,
+/// a gaze point 30 cm in front of the face reaching for the point at that distance toward the
+/// orb), and both legs (a ball hip and a knee) with their feet on the ground.
+struct Body {
+    root: Entity,
+    hips: Entity,
+    neck: Entity,
+    /// The gaze point's effector and its target.
+    gaze: (Entity, Entity),
+    /// From the neck's pivot to the gaze point.
+    gaze_radius: f32,
+    /// Each foot's effector (the foot bone) and its target.
+    feet: [(Entity, Entity); 2],
 }
 
 fn main() {
@@ -121,6 +161,8 @@ fn main() {
         .insert_resource(Start {
             clip: cli.clip,
             weight: cli.weight,
+            head_weight: cli.head_weight,
+            feet_weight: cli.feet_weight,
             method: cli.common.method.into(),
         })
         .add_systems(Startup, setup)
@@ -128,11 +170,18 @@ fn main() {
             Update,
             (
                 bind_hand,
+                rig_body.after(bind_hand),
                 play_clip,
                 move_orb,
                 apply_panel,
                 support::screenshot_and_exit,
             ),
+        )
+        .add_systems(
+            PostUpdate,
+            place_body_targets
+                .after(bevy::app::AnimationSystems)
+                .before(IkSystems::Layered),
         )
         .add_systems(EguiPrimaryContextPass, panel)
         .add_systems(Last, print_readout_on_exit)
@@ -144,6 +193,8 @@ fn main() {
 struct Start {
     clip: ClipArg,
     weight: f32,
+    head_weight: f32,
+    feet_weight: f32,
     method: Method,
 }
 
@@ -160,7 +211,8 @@ fn setup(
     support::spawn_stage(&mut commands, &mut meshes, &mut materials, 8.0);
     commands.spawn((
         Camera3d::default(),
-        Transform::from_xyz(1.6, 1.6, 2.6).looking_at(Vec3::new(0.15, 1.0, 0.0), Vec3::Y),
+        Transform::from_xyz(1.6, 1.5 + BASE, 2.6)
+            .looking_at(Vec3::new(0.15, 0.9 + BASE, 0.0), Vec3::Y),
     ));
     let mut rig = IkRig::new(
         [
@@ -178,9 +230,33 @@ fn setup(
         .spawn((
             WorldAssetRoot(assets.load(GltfAssetLabel::Scene(0).from_asset("character.glb"))),
             rig,
+            Transform::from_xyz(0.0, BASE, 0.0),
         ))
         .id();
-    let centre = Vec3::new(0.42, 1.22, 0.42);
+    // The uneven ground the feet stand on, above the stage everywhere.
+    let mut terrain = Plane3d::default()
+        .mesh()
+        .size(3.0, 3.0)
+        .subdivisions(60)
+        .build();
+    if let Some(bevy::mesh::VertexAttributeValues::Float32x3(positions)) =
+        terrain.attribute_mut(Mesh::ATTRIBUTE_POSITION)
+    {
+        for p in positions.iter_mut() {
+            p[1] = BASE + ground(p[0], p[2]);
+        }
+    }
+    terrain.compute_smooth_normals();
+    commands.spawn((
+        Name::new("ground"),
+        Mesh3d(meshes.add(terrain)),
+        MeshMaterial3d(materials.add(StandardMaterial {
+            base_color: Color::srgb(0.36, 0.45, 0.33),
+            perceptual_roughness: 0.95,
+            ..default()
+        })),
+    ));
+    let centre = Vec3::new(0.42, 1.22 + BASE, 0.42);
     let orb = commands
         .spawn((
             Name::new("orb"),
@@ -203,7 +279,7 @@ fn setup(
                 emissive: LinearRgba::rgb(0.2, 0.4, 1.5),
                 ..default()
             })),
-            Transform::from_xyz(0.75, 1.0, -0.1),
+            Transform::from_xyz(0.75, 1.0 + BASE, -0.1),
         ))
         .id();
     commands.insert_resource(Demo {
@@ -218,6 +294,9 @@ fn setup(
         centre,
         pole,
         use_pole: true,
+        head_weight: start.head_weight,
+        feet_weight: start.feet_weight,
+        body: None,
     });
 }
 
@@ -248,6 +327,182 @@ fn bind_hand(
             demo.hand = Some(Entity::PLACEHOLDER);
         }
         _ => {}
+    }
+}
+
+/// Once the arm's rig is bound, rigs the head and the legs on the same model (by hand: one
+/// [`IkRig`] makes one chain): joints on the bones, effectors, and their targets. Model-space
+/// hinge axes are turned into the bones' frames at the pose the model has now.
+fn rig_body(
+    mut commands: Commands,
+    mut demo: ResMut<Demo>,
+    names: Query<(Entity, &Name)>,
+    transforms: Query<&Transform>,
+    parents: Query<&ChildOf>,
+) {
+    let Some(hand) = demo.hand else { return };
+    if demo.body.as_ref().is_some_and(|b| names.contains(b.hips)) || hand == Entity::PLACEHOLDER {
+        return;
+    }
+    let find = |name: &str| {
+        names
+            .iter()
+            .find(|(_, n)| n.as_str() == name)
+            .map(|(e, _)| e)
+    };
+    let bones = [
+        "hips",
+        "neck",
+        "head",
+        "upper_leg.L",
+        "lower_leg.L",
+        "foot.L",
+        "upper_leg.R",
+        "lower_leg.R",
+        "foot.R",
+    ]
+    .map(find);
+    let Some(
+        [
+            hips,
+            neck,
+            head,
+            hip_l,
+            knee_l,
+            foot_l,
+            hip_r,
+            knee_r,
+            foot_r,
+        ],
+    ) = bones
+        .into_iter()
+        .collect::<Option<Vec<Entity>>>()
+        .and_then(|v| <[Entity; 9]>::try_from(v).ok())
+    else {
+        return;
+    };
+    // The bone's rotation in the model's frame, composed from the Transforms up to the model's
+    // root (its GlobalTransform may not be propagated yet, the model having just spawned).
+    let root = demo.rig_root;
+    let world_rotation = |bone: Entity| {
+        let mut rotation = Quat::IDENTITY;
+        let mut at = bone;
+        while at != root {
+            rotation = transforms.get(at).map_or(Quat::IDENTITY, |t| t.rotation) * rotation;
+            match parents.get(at) {
+                Ok(parent) => at = parent.parent(),
+                Err(_) => break,
+            }
+        }
+        rotation
+    };
+    let along = |child: Entity| transforms.get(child).map_or(Vec3::Y, |t| t.translation);
+    let hinge = |bone: Entity, axis: Vec3, min: f32, max: f32| {
+        Joint::new(world_rotation(bone).inverse() * axis).with_limits(min, max)
+    };
+    let settings = IkSettings::default()
+        .with_tolerance(TOLERANCE)
+        .with_max_iterations(30);
+    let reach = |commands: &mut Commands, effector: Entity, weight: f32| {
+        commands.entity(effector).insert((
+            IkEffector::default().with_max_joints(2),
+            IkLayer::new(weight),
+            settings,
+        ));
+        // The pull toward rest keeps the limbs' spare freedom (a knee's swing round the line
+        // from hip to foot) near the animation's pose, in the null space of the reach.
+        let target = IkTarget::new(effector).with_rest_pull(0.2);
+        commands.spawn((Transform::default(), target)).id()
+    };
+    // Legs: a ball at the hip (twisting about the thigh), a knee about the model's left-right
+    // axis that bends the shin back.
+    for (hip, knee) in [(hip_l, knee_l), (hip_r, knee_r)] {
+        commands
+            .entity(hip)
+            .insert(Joint::ball(along(knee)).with_swing(2.0));
+        commands.entity(knee).insert(hinge(knee, Vec3::X, 0.0, 2.6));
+    }
+    let feet = [
+        (foot_l, reach(&mut commands, foot_l, demo.feet_weight)),
+        (foot_r, reach(&mut commands, foot_r, demo.feet_weight)),
+    ];
+    // The head: a ball at the neck, a nod about left-right; the gaze point ahead of the face.
+    commands
+        .entity(neck)
+        .insert(Joint::ball(along(head)).with_swing(1.0));
+    commands
+        .entity(head)
+        .insert(hinge(head, Vec3::X, -0.8, 0.8));
+    let ahead = Vec3::new(0.0, 0.05, 0.3);
+    let gaze_point = commands
+        .spawn((
+            Name::new("gaze"),
+            Transform::from_translation(world_rotation(head).inverse() * ahead),
+            ChildOf(head),
+        ))
+        .id();
+    let gaze_target = reach(&mut commands, gaze_point, demo.head_weight);
+    let neck_to_head = along(head).length();
+    let gaze_radius = (Vec3::Y * neck_to_head + ahead).length();
+    demo.body = Some(Body {
+        root: demo.rig_root,
+        hips,
+        neck,
+        gaze: (gaze_point, gaze_target),
+        gaze_radius,
+        feet,
+    });
+}
+
+/// Each frame after the animation and before the IK: the feet's targets where the ground is
+/// under the animated feet (raised or lowered by its height there), the hips lowered as far as
+/// the lowest of those dips so that both legs can still reach, and the gaze target toward the
+/// orb.
+fn place_body_targets(
+    demo: Res<Demo>,
+    mut transforms: Query<&mut Transform>,
+    parents: Query<&ChildOf>,
+) {
+    let Some(body) = &demo.body else { return };
+    // The animated pose's world frame of `entity`, composed from the Transforms the animation
+    // has just written (GlobalTransforms are last frame's until propagation).
+    let world = |transforms: &Query<&mut Transform>, entity: Entity| {
+        let mut frame = Transform::IDENTITY;
+        let mut at = Some(entity);
+        while let Some(e) = at {
+            if let Ok(t) = transforms.get(e) {
+                frame = *t * frame;
+            }
+            at = parents.get(e).ok().map(ChildOf::parent);
+        }
+        frame
+    };
+    let Ok(root) = transforms.get(body.root).map(|t| t.translation) else {
+        return;
+    };
+    let mut lowest = 0.0f32;
+    let mut aims = [Vec3::ZERO; 2];
+    for (aim, (foot, _)) in aims.iter_mut().zip(body.feet) {
+        let at = world(&transforms, foot).translation;
+        let height = ground(at.x - root.x, at.z - root.z);
+        lowest = lowest.min(height);
+        *aim = at + Vec3::Y * height;
+    }
+    if let Ok(mut hips) = transforms.get_mut(body.hips) {
+        hips.translation.y += lowest;
+    }
+    for (aim, (_, target)) in aims.iter().zip(body.feet) {
+        if let Ok(mut t) = transforms.get_mut(target) {
+            t.translation = *aim;
+        }
+    }
+    let neck = world(&transforms, body.neck).translation;
+    let look = transforms
+        .get(demo.orb)
+        .map_or(neck + Vec3::Z, |t| t.translation);
+    let toward = (look - neck).normalize_or(Vec3::Z);
+    if let Ok(mut t) = transforms.get_mut(body.gaze.1) {
+        t.translation = neck + toward * body.gaze_radius;
     }
 }
 
@@ -311,6 +566,18 @@ fn apply_panel(
     mut hands: Query<(&mut IkLayer, &mut IkSettings)>,
     mut targets: Query<&mut IkTarget>,
 ) {
+    if let Some(body) = &demo.body {
+        let limbs = [(body.gaze.0, demo.head_weight)]
+            .into_iter()
+            .chain(body.feet.map(|(foot, _)| (foot, demo.feet_weight)));
+        for (effector, weight) in limbs {
+            if let Ok((mut layer, _)) = hands.get_mut(effector)
+                && layer.weight != weight
+            {
+                layer.weight = weight;
+            }
+        }
+    }
     let Some(hand) = demo.hand else { return };
     if let Ok(mut target) = targets.get_mut(demo.orb) {
         let pole = demo.use_pole.then_some(demo.pole);
@@ -347,6 +614,10 @@ fn panel(
             });
             ui.add(egui::Slider::new(&mut demo.weight, 0.0..=1.0).text("left hand IK weight"))
                 .on_hover_text("0 draws the animation alone; 1 the hand on the orb");
+            ui.add(egui::Slider::new(&mut demo.head_weight, 0.0..=1.0).text("head IK weight"))
+                .on_hover_text("the head turns to look at the orb");
+            ui.add(egui::Slider::new(&mut demo.feet_weight, 0.0..=1.0).text("feet IK weight"))
+                .on_hover_text("the feet stand on the uneven ground, the hips lowered over dips");
             let mut method = demo.method;
             egui::ComboBox::from_label("method")
                 .selected_text(method.name())
@@ -408,4 +679,23 @@ fn print_readout_on_exit(
         report.error,
         demo.weight
     );
+    // The head's and the feet's chains the same way, for a person to read.
+    if let Some(body) = &demo.body {
+        let limbs = [("head (gaze point)", body.gaze)]
+            .into_iter()
+            .chain([("left foot", body.feet[0]), ("right foot", body.feet[1])]);
+        for (limb, (effector, target)) in limbs {
+            if let (Ok(at), Ok(aim), Ok(report)) = (
+                transforms.get(effector),
+                transforms.get(target),
+                reports.get(effector),
+            ) {
+                println!(
+                    "{limb}: drawn {:.2e} m from its target, report {}",
+                    at.translation().distance(aim.translation()),
+                    report.status
+                );
+            }
+        }
+    }
 }
