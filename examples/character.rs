@@ -11,8 +11,8 @@
 //! cone) and a hinge at the elbow about the model's vertical, with an effector a hand's length
 //! out along the hand bone. A pole (the small blue marker) sets where the elbow points, in the
 //! null space of the reach, so it never costs the hand the orb. The head looks at the orb: a
-//! ball at the neck and a nodding head carry a gaze point 30 cm in front of the face to the
-//! point at that distance toward the orb. The feet stand on uneven ground: each leg is a ball
+//! ball at the neck turned by an orientation goal, the turn from looking ahead to looking at
+//! the orb. The feet stand on uneven ground: each leg is a ball
 //! at the hip and a knee, each foot's target is where the animation puts it raised or lowered
 //! by the ground's height there, and the hips are lowered as far as the deeper dip under the
 //! feet so that both legs can reach. The three limbs besides the arm keep their spare freedom
@@ -125,17 +125,14 @@ struct Demo {
     body: Option<Body>,
 }
 
-/// The chains beyond the left arm: the head looking at the orb (a ball neck and a nodding head,
-/// a gaze point 30 cm in front of the face reaching for the point at that distance toward the
-/// orb), and both legs (a ball hip and a knee) with their feet on the ground.
+/// The chains beyond the left arm: the head looking at the orb (a ball neck turned by an
+/// orientation goal), and both legs (a ball hip and a knee) with their feet on the ground.
 struct Body {
     root: Entity,
     hips: Entity,
     neck: Entity,
-    /// The gaze point's effector and its target.
-    gaze: (Entity, Entity),
-    /// From the neck's pivot to the gaze point.
-    gaze_radius: f32,
+    /// The head's effector (a frame at the neck's pivot) and its target.
+    look: (Entity, Entity),
     /// Each foot's effector (the foot bone) and its target.
     feet: [(Entity, Entity); 2],
 }
@@ -426,38 +423,47 @@ fn rig_body(
         (foot_l, reach(&mut commands, foot_l, demo.feet_weight)),
         (foot_r, reach(&mut commands, foot_r, demo.feet_weight)),
     ];
-    // The head: a ball at the neck, a nod about left-right; the gaze point ahead of the face.
+    // The head: a ball at the neck, turned by an orientation goal. The effector is a frame on
+    // the head at the neck's pivot (so the turn does not move it) whose axes are the model's
+    // at rest: its target's rotation is the turn from looking ahead (+Z) to looking at the orb.
     commands
         .entity(neck)
         .insert(Joint::ball(along(head)).with_swing(1.0));
-    commands
-        .entity(head)
-        .insert(hinge(head, Vec3::X, -0.8, 0.8));
-    let ahead = Vec3::new(0.0, 0.05, 0.3);
-    let gaze_point = commands
+    let head_local = transforms.get(head).map_or(Quat::IDENTITY, |t| t.rotation);
+    let look = commands
         .spawn((
-            Name::new("gaze"),
-            Transform::from_translation(world_rotation(head).inverse() * ahead),
+            Name::new("look"),
+            Transform::from_translation(head_local.inverse() * -along(head))
+                .with_rotation(world_rotation(head).inverse()),
             ChildOf(head),
         ))
         .id();
-    let gaze_target = reach(&mut commands, gaze_point, demo.head_weight);
-    let neck_to_head = along(head).length();
-    let gaze_radius = (Vec3::Y * neck_to_head + ahead).length();
+    commands.entity(look).insert((
+        IkEffector::default().with_max_joints(1),
+        IkLayer::new(demo.head_weight),
+        settings,
+    ));
+    let look_target = commands
+        .spawn((
+            Transform::default(),
+            IkTarget::new(look)
+                .with_rotation(1.0)
+                .with_angle_tolerance(0.01),
+        ))
+        .id();
     demo.body = Some(Body {
         root: demo.rig_root,
         hips,
         neck,
-        gaze: (gaze_point, gaze_target),
-        gaze_radius,
+        look: (look, look_target),
         feet,
     });
 }
 
 /// Each frame after the animation and before the IK: the feet's targets where the ground is
 /// under the animated feet (raised or lowered by its height there), the hips lowered as far as
-/// the lowest of those dips so that both legs can still reach, and the gaze target toward the
-/// orb.
+/// the lowest of those dips so that both legs can still reach, and the head's target turned to
+/// look at the orb from the neck.
 fn place_body_targets(
     demo: Res<Demo>,
     mut transforms: Query<&mut Transform>,
@@ -501,8 +507,9 @@ fn place_body_targets(
         .get(demo.orb)
         .map_or(neck + Vec3::Z, |t| t.translation);
     let toward = (look - neck).normalize_or(Vec3::Z);
-    if let Ok(mut t) = transforms.get_mut(body.gaze.1) {
-        t.translation = neck + toward * body.gaze_radius;
+    if let Ok(mut t) = transforms.get_mut(body.look.1) {
+        t.translation = neck;
+        t.rotation = Quat::from_rotation_arc(Vec3::Z, toward);
     }
 }
 
@@ -567,7 +574,7 @@ fn apply_panel(
     mut targets: Query<&mut IkTarget>,
 ) {
     if let Some(body) = &demo.body {
-        let limbs = [(body.gaze.0, demo.head_weight)]
+        let limbs = [(body.look.0, demo.head_weight)]
             .into_iter()
             .chain(body.feet.map(|(foot, _)| (foot, demo.feet_weight)));
         for (effector, weight) in limbs {
@@ -603,6 +610,16 @@ fn panel(
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let report = demo.hand.and_then(|h| reports.get(h).ok()).copied();
+    let others: Vec<(&str, IkReport)> = demo.body.as_ref().map_or_else(Vec::new, |body| {
+        [
+            ("head", body.look.0),
+            ("left foot", body.feet[0].0),
+            ("right foot", body.feet[1].0),
+        ]
+        .into_iter()
+        .filter_map(|(limb, e)| reports.get(e).ok().map(|r| (limb, *r)))
+        .collect()
+    });
     egui::Window::new("the humanoid")
         .default_pos([12.0, 12.0])
         .resizable(false)
@@ -644,6 +661,9 @@ fn panel(
                     ui.label("loading the model…");
                 }
             }
+            for (limb, r) in &others {
+                ui.label(format!("{limb}: {}, {:.2} mm", r.status, r.error * 1e3));
+            }
             ui.label("arrow keys, Page Up / Down: move the orb");
         });
     Ok(())
@@ -681,7 +701,7 @@ fn print_readout_on_exit(
     );
     // The head's and the feet's chains the same way, for a person to read.
     if let Some(body) = &demo.body {
-        let limbs = [("head (gaze point)", body.gaze)]
+        let limbs = [("head (look)", body.look)]
             .into_iter()
             .chain([("left foot", body.feet[0]), ("right foot", body.feet[1])]);
         for (limb, (effector, target)) in limbs {
@@ -690,8 +710,17 @@ fn print_readout_on_exit(
                 transforms.get(target),
                 reports.get(effector),
             ) {
+                let turned = if limb.starts_with("head") {
+                    format!(
+                        ", turned {:.2e} rad from it",
+                        at.rotation().angle_between(aim.rotation())
+                    )
+                } else {
+                    String::new()
+                };
                 println!(
-                    "{limb}: drawn {:.2e} m from its target, report {}",
+                    "{limb}: at {:.3}, drawn {:.2e} m from its target{turned}, report {}",
+                    at.translation(),
                     at.translation().distance(aim.translation()),
                     report.status
                 );

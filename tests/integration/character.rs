@@ -279,6 +279,17 @@ fn spawn_character(app: &mut App, rig: Option<IkRig>) -> Handle<Gltf> {
     panic!("the character neither loaded nor spawned a player");
 }
 
+/// The effector of the one rig in `app`, which must be bound.
+fn bound_effector(app: &mut App) -> Entity {
+    let world = app.world_mut();
+    world
+        .query::<&IkRigStatus>()
+        .single(world)
+        .unwrap()
+        .effector()
+        .expect("bound")
+}
+
 /// Plays `clip` on a loop on the character's player, from its start.
 fn play(app: &mut App, handle: &Handle<Gltf>, clip: Clip) {
     let world = app.world_mut();
@@ -408,15 +419,7 @@ fn walk_and_reach(chain: &[&str], joints: Vec<RigJoint>, offset: Vec3, path: fn(
     let mut app = model_app(&assets_dir(), None);
     let plain = spawn_character(&mut reference, None);
     let ours = spawn_character(&mut app, Some(rig));
-    let effector = {
-        let world = app.world_mut();
-        world
-            .query::<&IkRigStatus>()
-            .single(world)
-            .unwrap()
-            .effector()
-            .expect("bound")
-    };
+    let effector = bound_effector(&mut app);
     let path = |frame: u32| path(frame as f32 / 64.0 * 1.5);
     let target = app
         .world_mut()
@@ -568,15 +571,7 @@ fn the_elbow_follows_its_pole_from_side_to_side_while_the_hand_holds() {
         .with_max_iterations(100);
     let mut app = model_app(&assets_dir(), None);
     let handle = spawn_character(&mut app, Some(rig));
-    let effector = {
-        let world = app.world_mut();
-        world
-            .query::<&IkRigStatus>()
-            .single(world)
-            .unwrap()
-            .effector()
-            .expect("bound")
-    };
+    let effector = bound_effector(&mut app);
     let goal = Vec3::new(0.32, 1.2, 0.3);
     let (above, below) = (Vec3::new(0.3, 1.8, 0.2), Vec3::new(0.3, 0.6, 0.2));
     let pole = app
@@ -629,4 +624,78 @@ fn the_elbow_follows_its_pole_from_side_to_side_while_the_hand_holds() {
             );
         }
     }
+}
+
+#[test]
+fn a_ball_neck_turns_the_head_to_an_orientation_goal_every_frame() {
+    // The character at rest, its neck a ball joint; the effector a frame on the head at the
+    // neck's pivot (the turn does not move it), its target that frame turned by a yaw and a
+    // pitch that sweep over 200 frames. The chain solves on the skeleton path (a rotation goal)
+    // and its drawn rotation meets the target's every frame from the fifth.
+    const ANGLE: f32 = 0.01;
+    let mut app = model_app(&assets_dir(), None);
+    spawn_character(&mut app, None);
+    let bones = bone_entities(&mut app);
+    let (neck, head) = (
+        bones[character_model::index::NECK],
+        bones[character_model::index::HEAD],
+    );
+    let head_local = *app.world().get::<Transform>(head).unwrap();
+    app.world_mut()
+        .entity_mut(neck)
+        .insert(Joint::ball(head_local.translation).with_swing(1.0));
+    let look = app
+        .world_mut()
+        .spawn((
+            Transform::from_translation(head_local.rotation.inverse() * -head_local.translation),
+            ChildOf(head),
+            IkEffector::default().with_max_joints(1),
+            IkLayer::new(1.0),
+            IkSettings::default().with_tolerance(1e-3),
+        ))
+        .id();
+    app.update();
+    let start = *app.world().get::<GlobalTransform>(look).unwrap();
+    let aim = |frame: u32| {
+        let a = frame as f32 / 200.0 * std::f32::consts::TAU;
+        Quat::from_rotation_y(0.6 * a.sin())
+            * Quat::from_rotation_x(0.3 * (2.0 * a).sin())
+            * start.rotation()
+    };
+    let target = app
+        .world_mut()
+        .spawn((
+            Transform::from_translation(start.translation()).with_rotation(aim(0)),
+            IkTarget::new(look)
+                .with_rotation(1.0)
+                .with_angle_tolerance(ANGLE),
+        ))
+        .id();
+    let mut widest = 0.0f32;
+    for frame in 0..200 {
+        app.world_mut()
+            .get_mut::<Transform>(target)
+            .unwrap()
+            .rotation = aim(frame);
+        app.update();
+        let drawn = *app.world().get::<GlobalTransform>(look).unwrap();
+        let report = *app.world().get::<IkReport>(look).unwrap();
+        if frame >= 5 {
+            assert!(report.converged(), "frame {frame}: {report:?}");
+            let turn = drawn.rotation().conjugate() * aim(frame);
+            let angle = 2.0 * Vec3::new(turn.x, turn.y, turn.z).length().asin();
+            assert!(
+                angle <= ANGLE + 1e-4,
+                "frame {frame}: the head is {angle} rad off"
+            );
+            assert!(drawn.translation().distance(start.translation()) <= 1e-3 + 1e-5);
+        }
+        let bevy_jacobian_ik::jacobian_ik::JointKind::Ball { rotation, .. } =
+            app.world().get::<Joint>(neck).unwrap().kind
+        else {
+            panic!("the neck is a ball");
+        };
+        widest = widest.max(rotation.angle_between(Quat::IDENTITY));
+    }
+    assert!(widest > 0.5, "the neck turned at most {widest} rad");
 }

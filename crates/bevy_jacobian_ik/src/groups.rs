@@ -252,7 +252,9 @@ pub(crate) fn solve_groups<P: Pass>(
             match &result {
                 Ok(solve) => {
                     for (entity, joint) in chain.joints.iter().zip(&mut chain.chain.joints) {
-                        joint.angle = group.skeleton.joints[group.index[entity]].angle;
+                        let solved = &group.skeleton.joints[group.index[entity]];
+                        joint.angle = solved.angle;
+                        joint.kind = solved.kind;
                     }
                     state.solved = true;
                     state.effector_local = None;

@@ -3,7 +3,7 @@
 
 use glam::{Quat, Vec3};
 
-use crate::AngleLimits;
+use crate::{AngleLimits, Joint, JointKind};
 
 /// A ball joint's rotation split about its twist axis `axis` (the bone): `rotation = swing ·
 /// twist`, where `twist` turns about `axis` and `swing` about an axis perpendicular to it.
@@ -94,6 +94,24 @@ pub(crate) fn log(rotation: Quat) -> Vec3 {
         rotation
     };
     q.to_scaled_axis()
+}
+
+/// Copies the ball joints' rotations (identity for hinges) into `out`.
+pub(crate) fn turns_into(joints: &[Joint], out: &mut [Quat]) {
+    for (o, j) in out.iter_mut().zip(joints) {
+        if let JointKind::Ball { rotation, .. } = j.kind {
+            *o = rotation;
+        }
+    }
+}
+
+/// Sets the ball joints' rotations from `turns`.
+pub(crate) fn set_turns(joints: &mut [Joint], turns: &[Quat]) {
+    for (j, t) in joints.iter_mut().zip(turns) {
+        if let JointKind::Ball { rotation, .. } = &mut j.kind {
+            *rotation = *t;
+        }
+    }
 }
 
 #[cfg(test)]

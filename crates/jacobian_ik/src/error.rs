@@ -63,16 +63,6 @@ pub enum IkError {
         /// Index of the joint in the chain.
         index: usize,
     },
-    /// A skeleton joint is a [ball](crate::JointKind::Ball): ball joints solve on chains
-    /// ([`Solver::solve`](crate::Solver::solve)), not yet in skeletons or pose goals.
-    ///
-    /// To fix this error, solve the limb as a chain with a position goal, or give the skeleton
-    /// hinges.
-    #[error("joint {index} is a ball joint, which skeletons and pose goals do not solve yet")]
-    BallInSkeleton {
-        /// Index of the joint in the skeleton.
-        index: usize,
-    },
     /// A skeleton joint names a parent that does not come before it (parents must be listed
     /// first, so that index order is a valid forward-kinematics order and there are no cycles).
     #[error("joint {index} names a parent that is not an earlier joint")]

@@ -152,7 +152,7 @@ pub struct EffectorError {
     pub reachable: bool,
 }
 
-/// A tree of revolute joints with any number of effectors.
+/// A tree of joints (hinges and balls) with any number of effectors.
 ///
 /// Joints are listed parent before child: [`parents`](Self::parents)`[i]` is `None` for a joint
 /// hanging on [`root`](Self::root), else an index below `i`. A [`Chain`] is the special case of
@@ -260,9 +260,6 @@ impl Skeleton {
         }
         for (index, (joint, parent)) in self.joints.iter().zip(&self.parents).enumerate() {
             joint.validate(index)?;
-            if joint.is_ball() {
-                return Err(IkError::BallInSkeleton { index });
-            }
             if parent.is_some_and(|p| p >= index) {
                 return Err(IkError::InvalidParent { index });
             }
@@ -334,7 +331,9 @@ impl Skeleton {
     /// How effector `effector`'s frame moves per radian of `joint` at the pose in `frames`: its
     /// linear velocity `aⱼ × (p − pⱼ)` and angular velocity `aⱼ` (world axis `aⱼ`, pivot `pⱼ`,
     /// effector position `p`), both zero when the joint is not on the effector's path. These
-    /// are the task Jacobian's columns.
+    /// are the task Jacobian's columns. For a [ball](crate::JointKind::Ball) joint it is the
+    /// motion per radian about its twist axis (the bone); its other two columns turn about the
+    /// other two axes of its turned frame.
     #[must_use]
     pub fn velocity(&self, frames: &[Frame], joint: usize, effector: usize) -> (Vec3, Vec3) {
         if !self.moves(joint, effector) {

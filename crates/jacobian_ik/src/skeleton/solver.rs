@@ -1,15 +1,16 @@
 //! [`SkeletonSolver`]: the stacked task of a skeleton's goals, solved by the one solve loop.
 
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Quat, Vec3};
 use nalgebra::{DMatrix, DVector};
 
 use super::dense::{dense_step, rotation_error, set_block, set_row_block};
 use super::{EffectorError, Goal, Skeleton};
+use crate::ball::{log, set_turns, turned, turns_into};
 use crate::solver::{
     Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, has_limits,
     nudge, run, seed_pose,
 };
-use crate::{Frame, IkError, SolveReport, SolverSettings, StopReason};
+use crate::{Frame, IkError, JointKind, SolveReport, SolverSettings, StopReason};
 
 /// One goal as the solve loop uses it.
 #[derive(Clone, Copy, Debug)]
@@ -45,12 +46,16 @@ pub struct SkeletonSolver {
     best: Vec<f32>,
     /// The best angles before a nudge left them.
     stash: Vec<f32>,
+    /// The ball joints' rotations at the start, the best pose and the stash (one per joint).
+    turns: [Vec<Quat>; 3],
+    /// Each joint's first degree of freedom (a row of `jt`); a ball has three.
+    dof_of: Vec<usize>,
     delta: DVector<f64>,
     scales: Vec<f64>,
     held: Vec<bool>,
     /// `moves[k * n + j]`: joint `j` moves effector `k`.
     moves: Vec<bool>,
-    /// `Jᵀ`, `n × m`: row `j` is joint `j`'s column of the task Jacobian.
+    /// `Jᵀ`, `dofs × m`: row `d` is degree of freedom `d`'s column of the task Jacobian.
     jt: DMatrix<f64>,
     /// `Jᵀ` as one step solves with it: weighted, zero rows for held joints.
     effective: DMatrix<f64>,
@@ -110,6 +115,10 @@ impl SkeletonSolver {
         angles_into(skeleton, &mut self.start);
         self.best.clone_from(&self.start);
         self.stash.clone_from(&self.start);
+        for turns in &mut self.turns {
+            turns.resize(skeleton.joints.len(), Quat::IDENTITY);
+            turns_into(&skeleton.joints, turns);
+        }
         let scale = self
             .tasks
             .iter()
@@ -124,7 +133,7 @@ impl SkeletonSolver {
         let free_chain = skeleton
             .joints
             .iter()
-            .all(|j| j.limits.is_none() && j.weight == 1.0);
+            .all(|j| !j.has_limits() && j.weight == 1.0);
         let all_reachable = self.tasks.iter().all(|t| t.reachable);
         let mut progress = Progress::new(settings.damping, free_chain);
         let outcome = run(
@@ -157,8 +166,14 @@ impl SkeletonSolver {
         self.frames.resize(n, Frame::IDENTITY);
         self.tips.resize(k, Frame::IDENTITY);
         self.errors.resize(k, EffectorError::default());
-        self.scales.resize(n, 1.0);
-        self.held.resize(n, false);
+        self.dof_of.clear();
+        let mut dofs = 0;
+        for joint in &skeleton.joints {
+            self.dof_of.push(dofs);
+            dofs += joint.dofs();
+        }
+        self.scales.resize(dofs, 1.0);
+        self.held.resize(dofs, false);
         // One walk up each effector's path marks the joints that move it.
         self.moves.clear();
         self.moves.resize(n * k, false);
@@ -194,14 +209,14 @@ impl SkeletonSolver {
             row += goal.rows();
         }
         let m = row;
-        if self.jt.shape() != (n, m) {
-            self.jt = DMatrix::zeros(n, m);
-            self.effective = DMatrix::zeros(n, m);
+        if self.jt.shape() != (dofs, m) {
+            self.jt = DMatrix::zeros(dofs, m);
+            self.effective = DMatrix::zeros(dofs, m);
             self.jjt = DMatrix::zeros(m, m);
             self.error = DVector::zeros(m);
             self.remaining = DVector::zeros(m);
             self.task = DVector::zeros(m);
-            self.delta = DVector::zeros(n);
+            self.delta = DVector::zeros(dofs);
         }
     }
 
@@ -245,20 +260,28 @@ impl SkeletonSolver {
         let n = skeleton.joints.len();
         self.jt.fill(0.0);
         for (j, (joint, frame)) in skeleton.joints.iter().zip(&self.frames).enumerate() {
-            let axis = (frame.rotation * joint.axis).as_dvec3();
             let pivot = frame.translation.as_dvec3();
-            for (e, ((goal, task), tip)) in
-                goals.iter().zip(&self.tasks).zip(&self.tips).enumerate()
-            {
-                if !self.moves[e * n + j] {
-                    continue;
-                }
-                let w = f64::from(goal.weight).sqrt();
-                let column = axis.cross(tip.translation.as_dvec3() - pivot) * w;
-                set_row_block(&mut self.jt, j, task.row, column);
-                if goal.rotation.is_some() {
-                    let r = w * f64::from(goal.rotation_weight);
-                    set_row_block(&mut self.jt, j, task.row + 3, axis * r);
+            // A hinge's world axis; a ball's three, the axes of its turned frame.
+            let local: &[Vec3] = match joint.kind {
+                JointKind::Hinge => core::slice::from_ref(&joint.axis),
+                JointKind::Ball { .. } => &[Vec3::X, Vec3::Y, Vec3::Z],
+            };
+            for (k, local) in local.iter().enumerate() {
+                let axis = (frame.rotation * *local).as_dvec3();
+                let d = self.dof_of[j] + k;
+                for (e, ((goal, task), tip)) in
+                    goals.iter().zip(&self.tasks).zip(&self.tips).enumerate()
+                {
+                    if !self.moves[e * n + j] {
+                        continue;
+                    }
+                    let w = f64::from(goal.weight).sqrt();
+                    let column = axis.cross(tip.translation.as_dvec3() - pivot) * w;
+                    set_row_block(&mut self.jt, d, task.row, column);
+                    if goal.rotation.is_some() {
+                        let r = w * f64::from(goal.rotation_weight);
+                        set_row_block(&mut self.jt, d, task.row + 3, axis * r);
+                    }
                 }
             }
         }
@@ -277,22 +300,26 @@ impl SkeletonSolver {
         }
     }
 
-    /// One update of the angles, holding joints at their limits inside the step.
+    /// One update of the angles, holding joints at their limits inside the step (a ball that
+    /// would leave its cone or twist range is moved onto them and held, as in the chain's
+    /// step).
     fn step(&mut self, skeleton: &mut Skeleton, lambda: f32, line_search: f32, free_chain: bool) {
         let n = skeleton.joints.len();
+        let dofs = self.delta.len();
         let settings = self.settings;
-        for (s, joint) in self.scales.iter_mut().zip(&skeleton.joints) {
-            *s = f64::from(joint.weight).sqrt();
+        for (joint, &first) in skeleton.joints.iter().zip(&self.dof_of) {
+            let s = f64::from(joint.weight).sqrt();
+            self.scales[first..first + joint.dofs()].fill(s);
         }
         self.held.fill(false);
         for _ in 0..=n {
             if free_chain {
                 self.effective.copy_from(&self.jt);
             } else {
-                for j in 0..n {
-                    let s = if self.held[j] { 0.0 } else { self.scales[j] };
-                    let mut row = self.effective.row_mut(j);
-                    row.copy_from(&self.jt.row(j));
+                for d in 0..dofs {
+                    let s = if self.held[d] { 0.0 } else { self.scales[d] };
+                    let mut row = self.effective.row_mut(d);
+                    row.copy_from(&self.jt.row(d));
                     row *= s;
                 }
             }
@@ -316,33 +343,69 @@ impl SkeletonSolver {
             };
             let mut crossed = false;
             for j in 0..n {
+                let d = self.dof_of[j];
                 let joint = &mut skeleton.joints[j];
-                let Some(limits) = joint.limits else { continue };
-                if self.held[j] {
+                if self.held[d] || !joint.has_limits() {
                     continue;
                 }
-                let wanted = joint.angle + self.delta[j] as f32 * scale;
-                if !limits.contains(wanted) {
-                    let at_limit = limits.clamp(wanted);
-                    let moved = f64::from(at_limit - joint.angle);
-                    for (r, c) in self.remaining.iter_mut().zip(self.jt.row(j).iter()) {
+                let moved: &[f64] = match joint.kind {
+                    JointKind::Hinge => {
+                        let Some(limits) = joint.limits else { continue };
+                        let wanted = joint.angle + self.delta[d] as f32 * scale;
+                        if limits.contains(wanted) {
+                            continue;
+                        }
+                        let at_limit = limits.clamp(wanted);
+                        let moved = f64::from(at_limit - joint.angle);
+                        joint.angle = at_limit;
+                        &[moved]
+                    }
+                    JointKind::Ball { rotation, .. } => {
+                        let wanted = turned(rotation, self.omega(d, scale));
+                        let allowed = joint.admissible_rotation(wanted);
+                        if allowed == wanted {
+                            continue;
+                        }
+                        joint.set_rotation(allowed);
+                        &log(rotation.conjugate() * allowed)
+                            .as_dvec3()
+                            .to_array()
+                            .clone()
+                    }
+                };
+                for (k, moved) in moved.iter().enumerate() {
+                    for (r, c) in self.remaining.iter_mut().zip(self.jt.row(d + k).iter()) {
                         *r -= c * moved;
                     }
-                    joint.angle = at_limit;
-                    self.held[j] = true;
-                    crossed = true;
+                    self.held[d + k] = true;
                 }
+                crossed = true;
             }
             if !crossed {
                 for (j, joint) in skeleton.joints.iter_mut().enumerate() {
-                    if !self.held[j] {
-                        joint.angle =
-                            joint.admissible_angle(joint.angle + self.delta[j] as f32 * scale);
+                    let d = self.dof_of[j];
+                    if self.held[d] {
+                        continue;
+                    }
+                    match joint.kind {
+                        JointKind::Hinge => {
+                            joint.angle =
+                                joint.admissible_angle(joint.angle + self.delta[d] as f32 * scale);
+                        }
+                        JointKind::Ball { rotation, .. } => {
+                            let omega = self.omega(d, scale);
+                            joint.set_rotation(turned(rotation, omega));
+                        }
                     }
                 }
                 return;
             }
         }
+    }
+
+    /// A ball's rotation vector from its three entries of the step, from `d` on.
+    fn omega(&self, d: usize, scale: f32) -> Vec3 {
+        DVec3::new(self.delta[d], self.delta[d + 1], self.delta[d + 2]).as_vec3() * scale
     }
 }
 
@@ -400,22 +463,28 @@ impl Objective for Stacked<'_> {
 impl Poses for Stacked<'_> {
     fn keep_best(&mut self) {
         angles_into(self.skeleton, &mut self.solver.best);
+        turns_into(&self.skeleton.joints, &mut self.solver.turns[BEST]);
     }
 
     fn restore_best(&mut self) {
         self.skeleton.set_angles(&self.solver.best);
+        set_turns(&mut self.skeleton.joints, &self.solver.turns[BEST]);
     }
 
     fn stash_best(&mut self) {
         self.solver.stash.clone_from(&self.solver.best);
+        let [_, best, stash] = &mut self.solver.turns;
+        stash.clone_from(best);
     }
 
     fn restore_stash(&mut self) {
         self.skeleton.set_angles(&self.solver.stash);
+        set_turns(&mut self.skeleton.joints, &self.solver.turns[STASH]);
     }
 
     fn restore_start(&mut self) {
         self.skeleton.set_angles(&self.solver.start);
+        set_turns(&mut self.skeleton.joints, &self.solver.turns[START]);
     }
 
     fn nudge(&mut self, seed: &mut u32) {
@@ -431,6 +500,11 @@ impl Poses for Stacked<'_> {
         true
     }
 }
+
+/// Which of [`SkeletonSolver::turns`] holds which pose.
+const START: usize = 0;
+const BEST: usize = 1;
+const STASH: usize = 2;
 
 fn angles_into(skeleton: &Skeleton, out: &mut Vec<f32>) {
     out.clear();

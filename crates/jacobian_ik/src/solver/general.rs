@@ -8,7 +8,7 @@ use super::solve_loop::{
     Poses, Progress, clamp_into_limits, has_limits, is_stuck, nudge, seed_pose, step_scale,
 };
 use super::yaw_pitch::YawPitch;
-use crate::ball::{log, turned};
+use crate::ball::{log, set_turns, turned, turns_into};
 use crate::{
     Chain, Frame, Joint, JointKind, adaptive_damped_step, damped_least_squares_step,
     jacobian_transpose_step, pseudo_inverse_step, selectively_damped_step,
@@ -68,24 +68,6 @@ impl Workspace {
             if self.sliding.len() < n {
                 self.sliding.resize(n, Sliding::default());
             }
-        }
-    }
-}
-
-/// Copies the ball joints' rotations (identity for hinges) into `out`.
-fn turns_into(joints: &[Joint], out: &mut [Quat]) {
-    for (o, j) in out.iter_mut().zip(joints) {
-        if let JointKind::Ball { rotation, .. } = j.kind {
-            *o = rotation;
-        }
-    }
-}
-
-/// Sets the ball joints' rotations from `turns`.
-fn set_turns(joints: &mut [Joint], turns: &[Quat]) {
-    for (j, t) in joints.iter_mut().zip(turns) {
-        if let JointKind::Ball { rotation, .. } = &mut j.kind {
-            *rotation = *t;
         }
     }
 }
@@ -260,15 +242,7 @@ fn general_step(
     let effective = &mut work.effective[..n];
     let held = &mut work.held[..n];
     let delta = &mut work.delta[..n];
-    // A column below `NEGLIGIBLE_COLUMN` of the longest is rounding noise (a joint whose axis
-    // passes through the effector), not a direction: normalized it would be blown up to unit
-    // length, so it counts as zero.
-    let floor = if progress.scaled {
-        let longest = columns.iter().fold(0.0f32, |m, c| m.max(c.length()));
-        (NEGLIGIBLE_COLUMN * longest).max(f32::MIN_POSITIVE)
-    } else {
-        0.0
-    };
+    let floor = column_floor(columns, progress.scaled);
     for ((s, c), joint) in scales.iter_mut().zip(columns).zip(&chain.joints) {
         let normalize = if progress.scaled {
             let length = c.length();
@@ -356,6 +330,19 @@ fn general_step(
     }
 }
 
+/// The length below which a column counts as zero when the step normalizes columns (`scaled`;
+/// otherwise 0). A column below `NEGLIGIBLE_COLUMN` of the longest is rounding noise (a joint
+/// whose axis passes through the effector), not a direction: normalized it would be blown up to
+/// unit length.
+fn column_floor(columns: &[Vec3], scaled: bool) -> f32 {
+    if scaled {
+        let longest = columns.iter().fold(0.0f32, |m, c| m.max(c.length()));
+        (NEGLIGIBLE_COLUMN * longest).max(f32::MIN_POSITIVE)
+    } else {
+        0.0
+    }
+}
+
 /// [`general_step`] for a chain with ball joints: one entry of the step per degree of freedom.
 ///
 /// A ball turns by the rotation vector of its three entries, `q ← q · exp(ω)`. Its limits act
@@ -383,12 +370,7 @@ fn ball_step(
     let held = &mut work.held[..dofs];
     let delta = &mut work.delta[..dofs];
     let sliding = &mut work.sliding[..n];
-    let floor = if progress.scaled {
-        let longest = columns.iter().fold(0.0f32, |m, c| m.max(c.length()));
-        (NEGLIGIBLE_COLUMN * longest).max(f32::MIN_POSITIVE)
-    } else {
-        0.0
-    };
+    let floor = column_floor(columns, progress.scaled);
     let mut d = 0;
     for joint in &chain.joints {
         for _ in 0..joint.dofs() {

@@ -376,6 +376,7 @@ impl Solver {
             .solve(&mut work.skeleton, core::slice::from_ref(goal))?;
         for (joint, solved) in chain.joints.iter_mut().zip(&work.skeleton.joints) {
             joint.angle = solved.angle;
+            joint.kind = solved.kind;
         }
         Ok(report)
     }

@@ -1,6 +1,6 @@
 //! Ball joints: their three Jacobian columns against central finite differences of the
 //! exponential-map update in `f64`, reaching with a shoulder ball and an elbow hinge, limits
-//! held, and the errors for what they do not support.
+//! held, bad balls refused, and balls on the skeleton path (pose goals, two effectors).
 
 use jacobian_ik::glam::{DQuat, DVec3, Quat, Vec3};
 use jacobian_ik::{
@@ -185,7 +185,7 @@ fn a_ball_turns_only_as_far_as_its_cone() {
 }
 
 #[test]
-fn bad_balls_are_refused_and_skeletons_say_they_take_none() {
+fn bad_balls_are_refused_and_leave_the_chain_as_it_was() {
     let ball = |joint: Joint| Chain::new(vec![joint], Vec3::X);
     let mut solver = Solver::new(SolverSettings::default());
     let nan = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
@@ -223,13 +223,116 @@ fn bad_balls_are_refused_and_skeletons_say_they_take_none() {
         solver.solve(&mut chain, Vec3::Y),
         Err(IkError::NonFiniteJoint { index: 0 })
     );
+}
 
-    let mut skeleton = Skeleton::default();
-    let joint = skeleton.add_joint(None, Joint::ball(Vec3::ZERO, Vec3::X));
-    skeleton.effectors.push(Effector::new(joint, Vec3::X));
-    assert_eq!(
-        SkeletonSolver::new(SolverSettings::default())
-            .solve(&mut skeleton, &[Goal::position(Vec3::Y)]),
-        Err(IkError::BallInSkeleton { index: 0 })
+/// An arm of seven degrees of freedom: a ball shoulder, an elbow hinge and a ball wrist.
+fn seven_dof_arm() -> Chain {
+    Chain::new(
+        vec![
+            Joint::ball(Vec3::ZERO, Vec3::X).with_swing(2.0),
+            Joint::revolute(Vec3::new(0.3, 0.0, 0.0), Vec3::Z).with_limits(0.0, 2.6),
+            Joint::ball(Vec3::new(0.28, 0.0, 0.0), Vec3::X).with_swing(1.2),
+        ],
+        Vec3::new(0.08, 0.0, 0.0),
+    )
+}
+
+#[test]
+fn ball_joints_meet_pose_goals_through_the_skeleton_path() {
+    // 6D goals from poses inside the limits; the chain solves them as a one-effector skeleton.
+    let mut rng = Rng::new(14);
+    let settings = SolverSettings::default()
+        .with_tolerance(1e-4)
+        .with_max_iterations(50)
+        .with_restarts(8);
+    let mut solver = Solver::new(settings);
+    let (mut converged, cases) = (0, 300);
+    for _ in 0..cases {
+        let mut posed = seven_dof_arm();
+        for joint in &mut posed.joints {
+            if joint.is_ball() {
+                let turn = Quat::from_axis_angle(rng.direction(), rng.range(0.0, 2.0));
+                *joint = joint.with_rotation(joint.admissible_rotation(turn));
+            } else {
+                joint.angle = rng.range(0.2, 2.4);
+            }
+        }
+        let aim = posed.effector_frame();
+        let goal = Goal::pose(aim.translation, aim.rotation)
+            .with_rotation_weight(0.5)
+            .with_angle_tolerance(1e-3);
+        let mut chain = seven_dof_arm();
+        let report = solver.solve_pose(&mut chain, &goal).expect("valid");
+        let drawn = chain.effector_frame();
+        if report.converged() {
+            assert!(drawn.translation.distance(aim.translation) <= 1e-4 + 1e-6);
+            let turn = drawn.rotation.conjugate() * aim.rotation;
+            let angle = 2.0 * Vec3::new(turn.x, turn.y, turn.z).length().asin();
+            assert!(angle <= 1e-3 + 1e-5, "{angle}");
+            converged += 1;
+        }
+        for joint in &chain.joints {
+            if let JointKind::Ball { rotation, swing } = joint.kind {
+                let (s, _) = swing_twist(rotation, joint.axis);
+                assert!(s <= swing.unwrap() + 1e-4 && (rotation.length() - 1.0).abs() < 1e-5);
+            }
+        }
+    }
+    // Measured 295 of 300.
+    assert!(
+        converged * 100 >= cases * 95,
+        "{converged} of {cases} pose goals met"
+    );
+}
+
+#[test]
+fn a_skeleton_with_a_ball_reaches_two_goals_at_once() {
+    // A ball "spine" carrying two arms of a hinge each: both hands reach targets drawn from
+    // poses of the same skeleton.
+    let build = || {
+        let mut body = Skeleton::default();
+        let spine = body.add_joint(None, Joint::ball(Vec3::ZERO, Vec3::Y).with_swing(1.0));
+        let left = body.add_joint(
+            Some(spine),
+            Joint::revolute(Vec3::new(-0.3, 0.5, 0.0), Vec3::Z),
+        );
+        let right = body.add_joint(
+            Some(spine),
+            Joint::revolute(Vec3::new(0.3, 0.5, 0.0), Vec3::Z),
+        );
+        body.effectors
+            .push(Effector::new(left, Vec3::new(-0.4, 0.0, 0.0)));
+        body.effectors
+            .push(Effector::new(right, Vec3::new(0.4, 0.0, 0.0)));
+        body
+    };
+    let mut rng = Rng::new(15);
+    let mut solver = SkeletonSolver::new(SolverSettings::default().with_restarts(4));
+    let (mut converged, cases) = (0, 300);
+    for _ in 0..cases {
+        let mut posed = build();
+        let turn = Quat::from_axis_angle(rng.direction(), rng.range(0.0, 0.9));
+        posed.joints[0] = posed.joints[0].with_rotation(turn);
+        posed.joints[1].angle = rng.angle();
+        posed.joints[2].angle = rng.angle();
+        let aims = posed.effector_frames();
+        let goals = [
+            Goal::position(aims[0].translation),
+            Goal::position(aims[1].translation),
+        ];
+        let mut body = build();
+        let report = solver.solve(&mut body, &goals).expect("valid");
+        let drawn = body.effector_frames();
+        if report.converged() {
+            for (d, g) in drawn.iter().zip(&goals) {
+                assert!(d.translation.distance(g.position) <= 1e-4 + 1e-6);
+            }
+            converged += 1;
+        }
+    }
+    // Measured 293 of 300.
+    assert!(
+        converged * 100 >= cases * 95,
+        "{converged} of {cases} pairs of goals met"
     );
 }
