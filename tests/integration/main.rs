@@ -6,6 +6,7 @@
 
 mod animation;
 mod bad_input;
+mod batching;
 mod character;
 mod common;
 mod fixed_schedule;

@@ -5,6 +5,7 @@ use bevy::math::Affine3A;
 use bevy::prelude::*;
 use jacobian_ik::{Chain, IkError, Solver};
 
+use crate::structure::{JointSeen, NO_SLOT};
 use crate::{IkEffector, Joint};
 
 /// Deeper than this, a hierarchy walk assumes a `ChildOf` cycle.
@@ -75,7 +76,9 @@ pub struct IkChain {
 /// Private; added with every [`IkChain`].
 #[derive(Component, Default, Debug, Clone)]
 pub(crate) struct ChainState {
-    pub(crate) solver: Solver,
+    /// The chain's own solver, for the solves that do not go through a task's lanes (made at
+    /// the first such solve; boxed, so that the per-chain state the passes visit stays small).
+    pub(crate) solver: Option<Box<Solver>>,
     /// The inverse of [`IkChain::parent_to_world`] (not finite for a singular parent).
     pub(crate) world_to_parent: Affine3A,
     /// Whether `world_to_parent` and `uniform_scale` are those of `parent_to_world`.
@@ -116,6 +119,12 @@ pub(crate) struct ChainState {
     pub(crate) effector_local: Option<Vec3>,
     /// The target this effector reaches for, as last worked out (see `TargetClaims`).
     pub(crate) claim: Option<Claim>,
+    /// The chain fits the solver's SIMD lanes ([`Chain::fits_lanes`]), as last built.
+    pub(crate) lanes: bool,
+    /// Each joint's slot in the solved values (see `structure::JointValues`), as last built.
+    pub(crate) slots: Vec<u32>,
+    /// Left by `prepare_chains` for the grouping this step (see `systems::Deferred`).
+    pub(crate) deferred: bool,
 }
 
 impl IkChain {
@@ -260,15 +269,28 @@ pub(crate) fn placed_in_world(
 }
 
 impl IkChain {
+    /// Stages the chain's solved angles for the joints' write pass.
+    pub(crate) fn stage<P: crate::systems::Pass>(
+        &self,
+        state: &ChainState,
+        values: &mut crate::structure::JointValues<P>,
+    ) {
+        for (&slot, joint) in state.slots.iter().zip(&self.chain.joints) {
+            values.stage(slot, joint);
+        }
+    }
+
     /// Rebuilds the chain ending at `effector` from the hierarchy, reusing this chain's buffers.
     pub(crate) fn rebuild(
         &mut self,
         state: &mut ChainState,
         hierarchy: &Hierarchy,
+        seen: &Query<&JointSeen>,
         effector: Entity,
         max_joints: Option<u32>,
     ) -> Result<(), ChainProblem> {
         self.joints.clear();
+        state.slots.clear();
         self.chain.joints.clear();
         self.chain.root = jacobian_ik::Frame::IDENTITY;
 
@@ -331,6 +353,9 @@ impl IkChain {
                 return Err(ChainProblem::Cycle(effector));
             }
             self.joints.push(current);
+            state
+                .slots
+                .push(seen.get(current).map_or(NO_SLOT, |seen| seen.slot));
             self.chain
                 .joints
                 .push(joint.to_solver(transform.translation));
@@ -341,8 +366,10 @@ impl IkChain {
             };
         }
         self.joints.reverse();
+        state.slots.reverse();
         self.chain.joints.reverse();
         state.effector_local = None;
+        state.lanes = self.chain.fits_lanes();
 
         state.above = above.map(|(entity, _)| entity);
         let parent_to_world = match above {

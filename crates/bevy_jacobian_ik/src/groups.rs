@@ -7,7 +7,8 @@ use bevy::tasks::{ComputeTaskPool, ParallelSliceMut};
 use jacobian_ik::{Goal, Skeleton, SkeletonSolver, StopReason};
 
 use crate::chain::{ChainProblem, ChainState};
-use crate::systems::{Pass, warn_once, world_error};
+use crate::structure::JointValues;
+use crate::systems::{Deferred, Pass, warn_once, world_error};
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus};
 
 /// The groups of this step and the scratch that finds them, kept to reuse their buffers; one
@@ -81,7 +82,13 @@ type Members<'w, 's, F> = Query<
 pub(crate) fn group_chains<P: Pass>(
     mut chains: Members<P::Effectors>,
     mut groups: ResMut<IkGroups<P>>,
+    deferred: Res<Deferred<P>>,
 ) {
+    if deferred.0 == 0 {
+        // Every chain was solved on its own already: no groups this step.
+        groups.groups.truncate(0);
+        return;
+    }
     let IkGroups {
         groups,
         leaders,
@@ -218,6 +225,7 @@ impl Group {
 pub(crate) fn solve_groups<P: Pass>(
     mut chains: Query<(&IkSettings, &mut IkChain, &mut ChainState, &mut IkReport), P::Effectors>,
     mut groups: ResMut<IkGroups<P>>,
+    mut values: ResMut<JointValues<P>>,
 ) {
     let groups = &mut groups.groups;
     for group in groups.iter_mut() {
@@ -257,6 +265,7 @@ pub(crate) fn solve_groups<P: Pass>(
                         joint.kind = solved.kind;
                     }
                     state.solved = true;
+                    chain.stage(state, &mut values);
                     state.effector_local = None;
                     chain.problem = None;
                     let error = group.solver.errors()[k];

@@ -28,7 +28,7 @@ pub use interpolation::{IkInterpolation, IkInterpolationPlugin};
 pub use jacobian_ik;
 /// The solver core's types that the components hold, under their one name.
 pub use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
-pub use plugin::{IkPlugin, IkSystems};
+pub use plugin::{IkExecution, IkPlugin, IkSystems};
 #[cfg(feature = "gltf")]
 pub use rig::{AxisSpace, IkRig, IkRigPlugin, IkRigStatus, RigError, RigJoint, RigJointKind};
 #[cfg(feature = "gltf")]

@@ -57,6 +57,38 @@ impl IkPlugin {
     }
 }
 
+/// How the plugin runs its per-chain solves: a resource the plugin adds with these defaults;
+/// change it at any time.
+///
+/// The chains that need a solve in a step are split into chunks solved in parallel on Bevy's
+/// compute pool, a few chunks per thread and at least [`min_chunk`](Self::min_chunk) chains
+/// each (fewer chains than that run on the calling thread, so a game with a handful pays
+/// nothing for the pool). With [`batching`](Self::batching), the chains of a chunk that are
+/// free yaw-pitch arms ([`Chain::fits_lanes`](jacobian_ik::Chain::fits_lanes)) with the same
+/// settings are solved four at a time in SIMD lanes
+/// ([`Solver::solve_many`](jacobian_ik::Solver::solve_many)). Neither changes a result:
+/// batched or not, in one chunk or many, every chain ends with the angles, report and
+/// `Transform`s its own solve gives, to the bit.
+#[derive(Resource, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Resource, Default, Debug, PartialEq)]
+pub struct IkExecution {
+    /// Solve the arms that fit in the solver's SIMD lanes there (on by default).
+    pub batching: bool,
+    /// The fewest chains a parallel task takes (256 by default, about 25 µs of solving on a
+    /// 2020s desktop core); below twice this a pass does not use the pool. `usize::MAX` turns
+    /// the parallel solve off.
+    pub min_chunk: usize,
+}
+
+impl Default for IkExecution {
+    fn default() -> Self {
+        Self {
+            batching: true,
+            min_chunk: 256,
+        }
+    }
+}
+
 /// The plugin's system sets, chained in this order in the plugin's schedule, all before
 /// [`TransformSystems::Propagate`].
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -97,6 +129,12 @@ impl Plugin for IkPlugin {
             .register_type::<IkLayer>()
             .register_type::<IkFade>()
             .register_type::<JointLayer>()
+            .register_type::<IkExecution>()
+            .init_resource::<IkExecution>()
+            .init_resource::<systems::Deferred<Fixed>>()
+            .init_resource::<systems::Deferred<Layered>>()
+            .init_resource::<structure::JointValues<Fixed>>()
+            .init_resource::<structure::JointValues<Layered>>()
             .init_resource::<groups::IkGroups<Fixed>>()
             .init_resource::<groups::IkGroups<Layered>>()
             // What the systems keep on joints and effectors. Registered here rather than in the
@@ -134,12 +172,7 @@ impl Plugin for IkPlugin {
                     )
                         .chain()
                         .in_set(IkSystems::Solve),
-                    (
-                        systems::write_joint_angles::<Fixed>,
-                        systems::apply_joint_rotations::<Fixed>,
-                    )
-                        .chain()
-                        .in_set(IkSystems::Writeback),
+                    systems::write_joints::<Fixed>.in_set(IkSystems::Writeback),
                 ),
             )
             .configure_sets(
@@ -159,9 +192,8 @@ impl Plugin for IkPlugin {
                     groups::group_chains::<Layered>,
                     systems::solve_chains::<Layered>,
                     groups::solve_groups::<Layered>,
-                    systems::write_joint_angles::<Layered>,
                     layer::draw_layers,
-                    systems::apply_joint_rotations::<Layered>,
+                    systems::write_joints::<Layered>,
                 )
                     .chain()
                     .in_set(IkSystems::Layered),

@@ -26,6 +26,8 @@ use bevy::ecs::change_detection::Tick;
 use bevy::ecs::system::SystemChangeTick;
 use bevy::prelude::*;
 
+use jacobian_ik::JointKind;
+
 use crate::systems::Pass;
 use crate::{IkEffector, IkTarget, Joint, JointLayer};
 
@@ -47,16 +49,121 @@ impl IkStructure {
     }
 }
 
-/// A joint's translation as the plugin last saw it (on every [`Joint`]).
+/// A joint's translation as the plugin last saw it, and its slot in [`JointValues`] (on every
+/// [`Joint`]).
 #[derive(Component, Debug, Clone, Copy)]
 pub(crate) struct JointSeen {
     offset: Vec3,
+    /// Its index in each pass's [`JointValues`], while it is a [`Joint`] ([`NO_SLOT`] before).
+    pub(crate) slot: u32,
 }
+
+/// A joint's slot before it has one.
+pub(crate) const NO_SLOT: u32 = u32::MAX;
 
 impl Default for JointSeen {
     fn default() -> Self {
         // Never equal to a translation: the first look counts as a change.
-        Self { offset: Vec3::NAN }
+        Self {
+            offset: Vec3::NAN,
+            slot: NO_SLOT,
+        }
+    }
+}
+
+/// Hands out the joints' slots: dense indices, reused after a joint goes, so that the values
+/// below stay as long as the most joints there have been at once.
+#[derive(Resource, Default, Debug)]
+pub(crate) struct JointSlots {
+    next: u32,
+    free: Vec<u32>,
+}
+
+/// A joint was added: it gets a slot.
+fn on_joint_added(
+    event: On<Add, Joint>,
+    mut seen: Query<&mut JointSeen>,
+    mut slots: ResMut<JointSlots>,
+) {
+    if let Ok(mut seen) = seen.get_mut(event.entity)
+        && seen.slot == NO_SLOT
+    {
+        seen.slot = slots.free.pop().unwrap_or_else(|| {
+            slots.next += 1;
+            slots.next - 1
+        });
+    }
+}
+
+/// A joint goes (removed, or its entity despawned): its slot is free again.
+fn on_joint_removed(
+    event: On<Remove, Joint>,
+    mut seen: Query<&mut JointSeen>,
+    mut slots: ResMut<JointSlots>,
+) {
+    if let Ok(mut seen) = seen.get_mut(event.entity)
+        && seen.slot != NO_SLOT
+    {
+        slots.free.push(seen.slot);
+        seen.slot = NO_SLOT;
+    }
+}
+
+/// The angles one pass solved this step, by joint slot: written by the solves (contiguous
+/// stores, no entity lookups), read by the one pass over the joints that writes their
+/// [`Joint`]s, `Transform`s and [`JointPose`](crate::JointPose)s.
+#[derive(Resource, Debug)]
+pub(crate) struct JointValues<P: Pass> {
+    /// Per slot: the step it was last written in, and the angle.
+    angles: Vec<(u32, f32)>,
+    /// Per slot: the joint's kind, written for ball joints (and for a slot that held one);
+    /// `Hinge` otherwise.
+    kinds: Vec<JointKind>,
+    /// This step's number (never 0, which no slot was written in).
+    step: u32,
+    pass: core::marker::PhantomData<P>,
+}
+
+impl<P: Pass> Default for JointValues<P> {
+    fn default() -> Self {
+        Self {
+            angles: Vec::new(),
+            kinds: Vec::new(),
+            step: 1,
+            pass: core::marker::PhantomData,
+        }
+    }
+}
+
+impl<P: Pass> JointValues<P> {
+    /// A new step: nothing is staged.
+    pub(crate) fn begin_step(&mut self) {
+        self.step = self.step.wrapping_add(1).max(1);
+    }
+
+    /// Stages a solved joint's angle (and ball rotation) for the joint in `slot`.
+    pub(crate) fn stage(&mut self, slot: u32, joint: &jacobian_ik::Joint) {
+        let slot = slot as usize;
+        if slot == NO_SLOT as usize {
+            return;
+        }
+        if self.angles.len() <= slot {
+            self.angles.resize(slot + 1, (0, 0.0));
+            self.kinds.resize(slot + 1, JointKind::Hinge);
+        }
+        self.angles[slot] = (self.step, joint.angle);
+        if joint.is_ball() || self.kinds[slot] != JointKind::Hinge {
+            self.kinds[slot] = joint.kind;
+        }
+    }
+
+    /// What was staged for the joint in `slot` this step: its angle and kind.
+    pub(crate) fn staged(&self, slot: u32) -> Option<(f32, &JointKind)> {
+        let slot = slot as usize;
+        match self.angles.get(slot) {
+            Some(&(step, angle)) if step == self.step => Some((angle, &self.kinds[slot])),
+            _ => None,
+        }
     }
 }
 
@@ -132,6 +239,9 @@ pub(crate) fn on_target_removed(_event: On<Remove, IkTarget>, mut structure: Res
 /// Registers the resource and the observers (the layer's are in `layer`).
 pub(crate) fn build(app: &mut App) {
     app.init_resource::<IkStructure>()
+        .init_resource::<JointSlots>()
+        .add_observer(on_joint_added)
+        .add_observer(on_joint_removed)
         .add_observer(on_link::<Insert>)
         .add_observer(on_link::<Remove>)
         .add_observer(on_marker::<Remove, Joint>)

@@ -6,13 +6,14 @@ use bevy::ecs::entity::EntityHashMap;
 use bevy::ecs::query::QueryFilter;
 use bevy::ecs::system::SystemChangeTick;
 use bevy::prelude::*;
-use jacobian_ik::StopReason;
+use bevy::tasks::ComputeTaskPool;
+use jacobian_ik::{IkError, SolveReport, Solver, StopReason};
 
 use crate::chain::{ChainProblem, ChainState, Claim, Hierarchy, placed_in_world};
-use crate::structure::IkStructure;
+use crate::structure::{IkStructure, JointSeen, JointValues};
 use crate::{
-    IkChain, IkEffector, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointLayer,
-    JointPose,
+    IkChain, IkEffector, IkExecution, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint,
+    JointLayer, JointPose,
 };
 
 /// Which chains a run of the systems solves.
@@ -72,14 +73,20 @@ type Effectors = (
 /// Gathers each chain (rebuilt from the hierarchy's `Transform`s when something it is built from
 /// changed, else kept from the last step; see `structure`) and its target's position, the world
 /// above the chain and the target composed fresh from `Transform`s.
+#[expect(clippy::too_many_arguments, reason = "a system's parameters")]
 pub(crate) fn prepare_chains<P: Pass>(
     mut effectors: Query<Effectors, P::Effectors>,
     all_effectors: Query<(), With<IkEffector>>,
     targets: Query<(Entity, &IkTarget)>,
     changed_targets: Query<(), Changed<IkTarget>>,
     hierarchy: Hierarchy,
+    joint_slots: Query<&JointSeen>,
     structure: Res<IkStructure>,
+    execution: Option<Res<IkExecution>>,
+    mut values: ResMut<JointValues<P>>,
+    mut deferred: ResMut<Deferred<P>>,
     mut claims: Local<TargetClaims>,
+    mut solvers: Local<TaskSolvers>,
 ) {
     let generation = structure.generation;
     let TargetClaims {
@@ -139,122 +146,263 @@ pub(crate) fn prepare_chains<P: Pass>(
     }
 
     let claims = &*claims;
-    effectors.par_iter_mut().for_each(
-        |(effector, settings, tip, config, mut chain, mut state, mut report)| {
-            let (chain, state) = (&mut *chain, &mut *state);
-            state.target_local = None;
-            chain.target = None;
-            state.target_rotation = None;
-            chain.grouped = false;
-            state.solved = false;
-            report.steps += 1;
-            // `Ok(Some(used))`: several targets name this effector, `used` is the one taken.
-            // Unchanged since the last build (see `structure`): the chain as it was, its angles
-            // those last solved and written; only the world above it is read again.
-            let kept = state.built == Some(generation)
-                && state.direct
-                && !settings.is_changed()
-                && state.tip_seen == *tip;
-            let built = if kept {
-                chain.refresh_parent(state, &hierarchy)
-            } else {
-                state.built = None;
-                chain
-                    .rebuild(state, &hierarchy, effector, settings.max_joints)
-                    .map(|()| {
-                        state.built = Some(generation);
-                        state.tip_seen = *tip;
-                    })
+    let prepare = |job: &mut PrepareJob| {
+        let PrepareJob {
+            settings,
+            tip,
+            job:
+                SolveJob {
+                    effector,
+                    settings: config,
+                    chain,
+                    state,
+                    report,
+                    ..
+                },
+        } = job;
+        let (effector, tip, config) = (*effector, *tip, *config);
+        let (chain, state, report) = (&mut **chain, &mut **state, &mut **report);
+        state.deferred = false;
+        state.target_local = None;
+        chain.target = None;
+        state.target_rotation = None;
+        chain.grouped = false;
+        state.solved = false;
+        report.steps += 1;
+        // `Ok(Some(used))`: several targets name this effector, `used` is the one taken.
+        // Unchanged since the last build (see `structure`): the chain as it was, its angles
+        // those last solved and written; only the world above it is read again.
+        let kept = state.built == Some(generation)
+            && state.direct
+            && !settings.is_changed()
+            && state.tip_seen == *tip;
+        let built = if kept {
+            chain.refresh_parent(state, &hierarchy)
+        } else {
+            state.built = None;
+            chain
+                .rebuild(
+                    state,
+                    &hierarchy,
+                    &joint_slots,
+                    effector,
+                    settings.max_joints,
+                )
+                .map(|()| {
+                    state.built = Some(generation);
+                    state.tip_seen = *tip;
+                })
+        };
+        let result = built.and_then(|()| {
+            report.joints = chain.joints.len() as u32;
+            if stale {
+                state.claim = claims.get(&effector).copied();
+            }
+            let Some(Claim {
+                target,
+                rotation_weight,
+                angle_tolerance,
+                pole,
+                rest_pull,
+                count,
+            }) = state.claim
+            else {
+                return Ok(None);
             };
-            let result = built.and_then(|()| {
-                report.joints = chain.joints.len() as u32;
-                if stale {
-                    state.claim = claims.get(&effector).copied();
-                }
-                let Some(Claim {
-                    target,
-                    rotation_weight,
-                    angle_tolerance,
-                    pole,
-                    rest_pull,
-                    count,
-                }) = state.claim
-                else {
-                    return Ok(None);
-                };
-                // The target's world transform, composed fresh (it moves every step).
-                let Ok((transform, parent, ..)) = hierarchy.get(target) else {
-                    return Ok(None);
-                };
-                let world = placed_in_world(&hierarchy, transform, parent)?;
-                let target_world = Vec3::from(world.translation);
-                state.rotation_weight = rotation_weight;
-                state.angle_tolerance = angle_tolerance;
-                if state.rotation_weight != 0.0 {
-                    let (_, rotation, _) = world.to_scale_rotation_translation();
-                    state.target_rotation = Some(rotation);
-                }
-                let inverse = state.world_to_parent;
-                if !inverse.is_finite() {
-                    return Err(ChainProblem::SingularParent(effector));
-                }
-                chain.target = Some(target_world);
-                state.target_local = Some(inverse.transform_point3(target_world));
-                // A pole that is gone (or broken) is no pole this step.
-                let pole = pole
-                    .and_then(|pole| hierarchy.get(pole).ok())
-                    .and_then(|(transform, parent, ..)| {
-                        placed_in_world(&hierarchy, transform, parent).ok()
-                    })
-                    .map(|world| inverse.transform_point3(Vec3::from(world.translation)))
-                    .filter(|p| p.is_finite());
-                state.preference = jacobian_ik::Preference {
-                    pole,
-                    pole_joint: None,
-                    rest_pull: rest_pull.clamp(0.0, 1.0),
-                };
-                Ok((count > 1).then_some(target))
-            });
-            match result {
-                Err(problem) => {
-                    warn_once(chain, problem);
-                    state.target_local = None;
-                    report.status = IkStatus::Invalid;
-                    return;
-                }
-                Ok(shared) => {
-                    // Sharing a target is worth one warning but does not stop the solve.
-                    match shared {
-                        Some(used) if state.warned_shared != Some(used) => {
-                            warn!("{}", ChainProblem::SharedTarget { effector, used });
-                            state.warned_shared = Some(used);
-                        }
-                        Some(_) => {}
-                        None => state.warned_shared = None,
-                    }
-                    // The hierarchy is fine now. A solver problem stands until a solve
-                    // succeeds (the solve below checks it again), or there is nothing to solve.
-                    let solver_problem = matches!(chain.problem, Some(ChainProblem::Solver { .. }));
-                    if !solver_problem || state.target_local.is_none() || !config.enabled {
-                        chain.problem = None;
-                    }
-                }
+            // The target's world transform, composed fresh (it moves every step).
+            let Ok((transform, parent, ..)) = hierarchy.get(target) else {
+                return Ok(None);
+            };
+            let world = placed_in_world(&hierarchy, transform, parent)?;
+            let target_world = Vec3::from(world.translation);
+            state.rotation_weight = rotation_weight;
+            state.angle_tolerance = angle_tolerance;
+            if state.rotation_weight != 0.0 {
+                let (_, rotation, _) = world.to_scale_rotation_translation();
+                state.target_rotation = Some(rotation);
             }
-            if !config.enabled {
-                // Not solved, but measured: the pose as it is drawn (the joints' own angles),
-                // from the target.
-                report.status = IkStatus::Disabled;
-                report.iterations = 0;
-                report.rotation_error = f32::NAN;
-                report.error = chain
-                    .target
-                    .map_or(f32::NAN, |t| chain.effector_world().distance(t));
+            let inverse = state.world_to_parent;
+            if !inverse.is_finite() {
+                return Err(ChainProblem::SingularParent(effector));
+            }
+            chain.target = Some(target_world);
+            state.target_local = Some(inverse.transform_point3(target_world));
+            // A pole that is gone (or broken) is no pole this step.
+            let pole = pole
+                .and_then(|pole| hierarchy.get(pole).ok())
+                .and_then(|(transform, parent, ..)| {
+                    placed_in_world(&hierarchy, transform, parent).ok()
+                })
+                .map(|world| inverse.transform_point3(Vec3::from(world.translation)))
+                .filter(|p| p.is_finite());
+            state.preference = jacobian_ik::Preference {
+                pole,
+                pole_joint: None,
+                rest_pull: rest_pull.clamp(0.0, 1.0),
+            };
+            Ok((count > 1).then_some(target))
+        });
+        match result {
+            Err(problem) => {
+                warn_once(chain, problem);
                 state.target_local = None;
-            } else if state.target_local.is_none() {
-                report.status = IkStatus::NoTarget;
+                report.status = IkStatus::Invalid;
+                return;
             }
-        },
-    );
+            Ok(shared) => {
+                // Sharing a target is worth one warning but does not stop the solve.
+                match shared {
+                    Some(used) if state.warned_shared != Some(used) => {
+                        warn!("{}", ChainProblem::SharedTarget { effector, used });
+                        state.warned_shared = Some(used);
+                    }
+                    Some(_) => {}
+                    None => state.warned_shared = None,
+                }
+                // The hierarchy is fine now. A solver problem stands until a solve
+                // succeeds (the solve below checks it again), or there is nothing to solve.
+                let solver_problem = matches!(chain.problem, Some(ChainProblem::Solver { .. }));
+                if !solver_problem || state.target_local.is_none() || !config.enabled {
+                    chain.problem = None;
+                }
+            }
+        }
+        if !config.enabled {
+            // Not solved, but measured: the pose as it is drawn (the joints' own angles),
+            // from the target.
+            report.status = IkStatus::Disabled;
+            report.iterations = 0;
+            report.rotation_error = f32::NAN;
+            report.error = chain
+                .target
+                .map_or(f32::NAN, |t| chain.effector_world().distance(t));
+            state.target_local = None;
+        } else if state.target_local.is_none() {
+            report.status = IkStatus::NoTarget;
+        }
+    };
+
+    // Each chain is prepared and, unless it may be solved together with others (`groups`),
+    // solved at once, while what it reads is in cache: one visit per chain.
+    values.begin_step();
+    let execution = execution.map_or_else(IkExecution::default, |e| *e);
+    let mut jobs: Vec<PrepareJob> = effectors
+        .iter_mut()
+        .map(
+            |(effector, settings, tip, config, chain, state, report)| PrepareJob {
+                settings,
+                tip,
+                job: SolveJob {
+                    effector,
+                    settings: config,
+                    chain,
+                    state,
+                    report,
+                    lane: false,
+                },
+            },
+        )
+        .collect();
+    let batching = execution.batching;
+    deferred.0 = run_chunks(&mut jobs, &mut solvers, execution, |jobs, solver| {
+        jobs.iter_mut().for_each(&prepare);
+        // The layered pass solves after the animated pose is taken (`layer`), so all later.
+        let defer = if P::LAYERED {
+            Defer::All
+        } else {
+            Defer::Groupable
+        };
+        solve_chunk(jobs, solver, batching, defer)
+    });
+    stage_solved(&jobs, &mut values);
+}
+
+/// Which chains [`solve_chunk`] leaves for later.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Defer {
+    /// None: it solves every chain with a target.
+    None,
+    /// Those that may be solved together with others: they may share joints, or they reach for
+    /// a rotation.
+    Groupable,
+    /// All.
+    All,
+}
+
+/// An effector as [`prepare_chains`] takes it: what it reads to build the chain, then the solve.
+struct PrepareJob<'a> {
+    settings: Ref<'a, IkEffector>,
+    tip: &'a Transform,
+    job: SolveJob<'a>,
+}
+
+impl<'a> core::borrow::BorrowMut<SolveJob<'a>> for PrepareJob<'a> {
+    fn borrow_mut(&mut self) -> &mut SolveJob<'a> {
+        &mut self.job
+    }
+}
+
+impl<'a> core::borrow::Borrow<SolveJob<'a>> for PrepareJob<'a> {
+    fn borrow(&self) -> &SolveJob<'a> {
+        &self.job
+    }
+}
+
+/// How many chains of a pass [`prepare_chains`] left for after the grouping (they may share
+/// joints with others, or reach for a rotation): when none, the grouping and the second solve
+/// have nothing to look at.
+#[derive(Resource)]
+pub(crate) struct Deferred<P: Pass>(pub(crate) usize, core::marker::PhantomData<P>);
+
+impl<P: Pass> Default for Deferred<P> {
+    fn default() -> Self {
+        Self(0, core::marker::PhantomData)
+    }
+}
+
+/// Runs `work` over `jobs` in chunks, in parallel on the compute pool when there are several
+/// (see [`chunk_size`]), each chunk with a solver of its own; returns the sum of what the
+/// chunks return.
+fn run_chunks<J: Send>(
+    jobs: &mut [J],
+    solvers: &mut TaskSolvers,
+    execution: IkExecution,
+    work: impl Fn(&mut [J], &mut Solver) -> usize + Sync,
+) -> usize {
+    let solvers = &mut solvers.0;
+    let pool = ComputeTaskPool::try_get();
+    let threads = pool.map_or(1, |pool| pool.thread_num().max(1));
+    let chunk = chunk_size(jobs.len(), threads, execution.min_chunk);
+    let tasks = jobs.len().div_ceil(chunk).max(1);
+    if solvers.len() < tasks {
+        solvers.resize_with(tasks, Solver::default);
+    }
+    match pool {
+        Some(pool) if tasks > 1 => {
+            let work = &work;
+            pool.scope(|scope| {
+                for (jobs, solver) in jobs.chunks_mut(chunk).zip(solvers.iter_mut()) {
+                    scope.spawn(async move { work(jobs, solver) });
+                }
+            })
+            .into_iter()
+            .sum()
+        }
+        _ => work(jobs, &mut solvers[0]),
+    }
+}
+
+/// Stages the angles of the chains solved this step for the pass over the joints.
+fn stage_solved<'a, J: core::borrow::Borrow<SolveJob<'a>>, P: Pass>(
+    jobs: &[J],
+    values: &mut JointValues<P>,
+) {
+    for job in jobs {
+        let job = job.borrow();
+        if job.state.solved {
+            job.chain.stage(&job.state, values);
+        }
+    }
 }
 
 pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
@@ -264,7 +412,24 @@ pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
     }
 }
 
-/// Solves every chain that has a target, in parallel; the chains are independent.
+/// One chain this step's solve pass looks at.
+struct SolveJob<'a> {
+    effector: Entity,
+    settings: &'a IkSettings,
+    chain: Mut<'a, IkChain>,
+    state: Mut<'a, ChainState>,
+    report: Mut<'a, IkReport>,
+    /// Waiting for the lanes.
+    lane: bool,
+}
+
+/// The per-task solvers of [`solve_chains`], kept to reuse their scratch space; the lanes of a
+/// task all run through its one solver.
+#[derive(Default)]
+pub(crate) struct TaskSolvers(Vec<Solver>);
+
+/// Solves the chains [`prepare_chains`] left for after the grouping that were not grouped, in
+/// chunks like the rest (see [`prepare_chains`]).
 pub(crate) fn solve_chains<P: Pass>(
     mut effectors: Query<
         (
@@ -276,62 +441,172 @@ pub(crate) fn solve_chains<P: Pass>(
         ),
         P::Effectors,
     >,
+    execution: Option<Res<IkExecution>>,
+    mut values: ResMut<JointValues<P>>,
+    deferred: Res<Deferred<P>>,
+    mut solvers: Local<TaskSolvers>,
 ) {
-    effectors
-        .par_iter_mut()
-        .for_each(|(effector, settings, mut chain, mut state, mut report)| {
-            let (chain, state) = (&mut *chain, &mut *state);
-            let Some(target) = state.target_local else {
-                return;
-            };
-            if chain.grouped {
-                // Solved with the chains it shares joints with (`solve_groups`).
-                return;
+    if deferred.0 == 0 {
+        return;
+    }
+    let execution = execution.map_or_else(IkExecution::default, |e| *e);
+    let mut jobs: Vec<SolveJob> = effectors
+        .iter_mut()
+        .filter(|(_, _, chain, state, _)| {
+            state.deferred && state.target_local.is_some() && !chain.grouped
+        })
+        .map(|(effector, settings, chain, state, report)| SolveJob {
+            effector,
+            settings,
+            chain,
+            state,
+            report,
+            lane: false,
+        })
+        .collect();
+    let batching = execution.batching;
+    run_chunks(&mut jobs, &mut solvers, execution, |jobs, solver| {
+        solve_chunk(jobs, solver, batching, Defer::None)
+    });
+    stage_solved(&jobs, &mut values);
+}
+
+/// Chains per parallel task: a few tasks per thread (so that a slow chunk does not hold the
+/// others up), but never fewer than `min_chunk` chains.
+fn chunk_size(jobs: usize, threads: usize, min_chunk: usize) -> usize {
+    jobs.div_ceil(4 * threads.max(1)).max(min_chunk.max(1))
+}
+
+/// Solves one chunk of chains: the free yaw-pitch arms with the same settings through
+/// `solver`'s lanes (`batching`), every other chain through its own solver; the chains `defer`
+/// names are only marked, for after the grouping. Returns how many were.
+fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>>(
+    jobs: &mut [J],
+    solver: &mut Solver,
+    batching: bool,
+    defer: Defer,
+) -> usize {
+    let mut lanes = 0;
+    let mut deferred = 0;
+    for job in jobs.iter_mut() {
+        let SolveJob {
+            effector,
+            settings,
+            chain,
+            state,
+            report,
+            lane,
+            ..
+        } = job.borrow_mut();
+        let (chain, state) = (&mut **chain, &mut **state);
+        let Some(target) = state.target_local else {
+            continue;
+        };
+        let groupable = state.may_share || state.target_rotation.is_some();
+        if defer == Defer::All || (defer == Defer::Groupable && groupable) {
+            state.deferred = true;
+            deferred += 1;
+            continue;
+        }
+        let prefers = !state.preference.is_empty();
+        if let Some(effector) = state.effector_local.filter(|_| !prefers) {
+            // Kept since a solve that left the effector here: if the target is still within
+            // tolerance of it, a solve would end at once, Converged, having changed nothing.
+            let distance = effector.distance(target);
+            if distance <= settings.tolerance {
+                state.solved = false;
+                report.status = StopReason::Converged.into();
+                report.iterations = 0;
+                report.rotation_error = f32::NAN;
+                report.error = world_error(chain, state.uniform_scale, distance);
+                chain.problem = None;
+                continue;
             }
-            let prefers = !state.preference.is_empty();
-            if let Some(effector) = state.effector_local.filter(|_| !prefers) {
-                // Kept since a solve that left the effector here: if the target is still within
-                // tolerance of it, a solve would end at once, Converged, having changed nothing.
-                let distance = effector.distance(target);
-                if distance <= settings.tolerance {
-                    state.solved = false;
-                    report.status = StopReason::Converged.into();
-                    report.iterations = 0;
-                    report.rotation_error = f32::NAN;
-                    report.error = world_error(chain, state.uniform_scale, distance);
-                    chain.problem = None;
-                    return;
-                }
-            }
-            state.solver.settings = settings.solver;
-            state.effector_local = None;
-            let solved = if prefers {
-                state
-                    .solver
-                    .solve_preferring(&mut chain.chain, target, &state.preference)
-            } else {
-                state.solver.solve(&mut chain.chain, target)
-            };
-            match solved {
-                Ok(solve) => {
-                    state.effector_local = Some(solve.effector);
-                    // A solve that took no iteration left the angles as they were read: there
-                    // is nothing to write back (most steps of a tracking arm at a loose
-                    // tolerance).
-                    state.solved = solve.iterations > 0;
-                    report.status = solve.stop.into();
-                    report.iterations = solve.iterations;
-                    report.rotation_error = f32::NAN;
-                    report.error = world_error(chain, state.uniform_scale, solve.error);
-                    chain.problem = None;
-                }
-                Err(error) => {
-                    report.status = IkStatus::Invalid;
-                    report.iterations = 0;
-                    warn_once(chain, ChainProblem::Solver { effector, error });
-                }
-            }
-        });
+        }
+        state.effector_local = None;
+        if batching && !prefers && state.lanes {
+            // Solved in the lanes below.
+            *lane = true;
+            lanes += 1;
+            continue;
+        }
+        let own = state.solver.get_or_insert_with(Box::default);
+        own.settings = settings.solver;
+        let solved = if prefers {
+            own.solve_preferring(&mut chain.chain, target, &state.preference)
+        } else {
+            own.solve(&mut chain.chain, target)
+        };
+        finish_solve(*effector, chain, state, report, solved);
+    }
+    // The lanes take one settings at a time (nearly always there is just one).
+    let mut order = Vec::with_capacity(lanes);
+    let mut solved = Vec::with_capacity(lanes);
+    while lanes > 0 {
+        let Some(settings) = jobs
+            .iter()
+            .map(J::borrow)
+            .find(|j| j.lane)
+            .map(|j| j.settings.solver)
+        else {
+            break;
+        };
+        solver.settings = settings;
+        order.clear();
+        solved.clear();
+        let pairs = jobs
+            .iter_mut()
+            .map(J::borrow_mut)
+            .enumerate()
+            .filter(|(_, job)| job.lane && job.settings.solver == settings)
+            .map(|(index, job)| {
+                order.push(index);
+                job.lane = false;
+                let target = job.state.target_local.unwrap_or(Vec3::NAN);
+                (&mut job.chain.chain, target)
+            });
+        solver.solve_many(pairs, |k, result| solved.push((k, result)));
+        lanes -= order.len();
+        for &(k, result) in &solved {
+            let SolveJob {
+                effector,
+                chain,
+                state,
+                report,
+                ..
+            } = jobs[order[k]].borrow_mut();
+            finish_solve(*effector, chain, state, report, result);
+        }
+    }
+    deferred
+}
+
+/// Records a chain's solve: where it left the effector, the report, a problem.
+fn finish_solve(
+    effector: Entity,
+    chain: &mut IkChain,
+    state: &mut ChainState,
+    report: &mut IkReport,
+    solved: Result<SolveReport, IkError>,
+) {
+    match solved {
+        Ok(solve) => {
+            state.effector_local = Some(solve.effector);
+            // A solve that took no iteration left the angles as they were read: there is
+            // nothing to write back (most steps of a tracking arm at a loose tolerance).
+            state.solved = solve.iterations > 0;
+            report.status = solve.stop.into();
+            report.iterations = solve.iterations;
+            report.rotation_error = f32::NAN;
+            report.error = world_error(chain, state.uniform_scale, solve.error);
+            chain.problem = None;
+        }
+        Err(error) => {
+            report.status = IkStatus::Invalid;
+            report.iterations = 0;
+            warn_once(chain, ChainProblem::Solver { effector, error });
+        }
+    }
 }
 
 /// A solve's error (chain parent space) in world units: the chain's parent may be scaled
@@ -346,44 +621,40 @@ pub(crate) fn world_error(chain: &IkChain, uniform_scale: Option<f32>, error: f3
     }
 }
 
-/// Copies solved angles into the chains' [`Joint`]s.
-pub(crate) fn write_joint_angles<P: Pass>(
-    effectors: Query<(&IkChain, &ChainState), P::Effectors>,
-    mut joints: Query<&mut Joint>,
+/// The one pass over the joints that writes them: the angles this step's solves staged (see
+/// `JointValues`) into their [`Joint`]s, every changed joint's angle into its `Transform`
+/// rotation, and the interpolation pair shifted. The layered pass writes the rotation of every
+/// joint of a layered chain, every frame (the animation wrote the bone since); the fixed pass
+/// leaves those joints alone.
+pub(crate) fn write_joints<P: Pass>(
+    mut joints: Query<(
+        &mut Joint,
+        &JointSeen,
+        &JointLayer,
+        &mut Transform,
+        &mut JointPose,
+    )>,
+    values: Res<JointValues<P>>,
     ticks: SystemChangeTick,
     mut structure: ResMut<IkStructure>,
 ) {
+    // The tick the joints written here carry, which is not someone else's edit.
     structure.note_angles_written(P::LAYERED, &ticks);
-    for (chain, state) in &effectors {
-        if !state.solved {
-            continue;
-        }
-        for (&entity, solved) in chain.joints.iter().zip(&chain.chain.joints) {
-            if let Ok(mut joint) = joints.get_mut(entity) {
-                // Unchanged angles stay unchanged for change detection, so their rotations are
-                // not recomputed below.
-                if joint.angle != solved.angle {
-                    joint.angle = solved.angle;
-                }
-                if joint.kind != solved.kind {
-                    joint.kind = solved.kind;
-                }
-            }
-        }
-    }
-}
-
-/// Turns every joint's angle into its `Transform` rotation, and shifts the interpolation pair.
-/// The layered pass writes the rotation of every joint of a layered chain, every frame (the
-/// animation wrote the bone since); the fixed pass leaves those joints alone.
-pub(crate) fn apply_joint_rotations<P: Pass>(
-    mut joints: Query<(Ref<Joint>, &JointLayer, &mut Transform, &mut JointPose)>,
-) {
     joints
         .par_iter_mut()
-        .for_each(|(joint, layer, mut transform, mut pose)| {
+        .for_each(|(mut joint, seen, layer, mut transform, mut pose)| {
             if layer.active != P::LAYERED {
                 return;
+            }
+            if let Some((angle, kind)) = values.staged(seen.slot) {
+                // Unchanged angles stay unchanged for change detection, so their rotations are
+                // not recomputed below.
+                if joint.angle != angle {
+                    joint.angle = angle;
+                }
+                if joint.kind != *kind {
+                    joint.kind = *kind;
+                }
             }
             if P::LAYERED {
                 let rotation = layer.rotation(&joint);

@@ -2,7 +2,9 @@
 //! IK systems, single- and multi-threaded, against `bevy_mod_inverse_kinematics` on the same
 //! arms at its tolerance (it stops at 0.0316 m, `distance² < 0.001`, which it cannot change).
 //!
-//! `cargo bench -p ik_bench --bench ecs [-- STEPS]`
+//! `cargo bench -p ik_bench --bench ecs [-- STEPS [THREADS [ARMS]]]`: THREADS a comma-separated
+//! list of compute-thread counts (by default `1,2`), ARMS one of arm counts (by default
+//! `1,10,1000,10000,100000`).
 
 use std::time::{Duration, Instant};
 
@@ -11,6 +13,7 @@ use bevy::app::{
 };
 use bevy::ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use bevy::prelude::*;
+use bevy_jacobian_ik::IkExecution;
 use bevy_jacobian_ik::prelude::*;
 use bevy_mod_inverse_kinematics::{IkConstraint, InverseKinematicsPlugin};
 use ik_bench::{LENGTHS, Lcg, median, pretty};
@@ -117,11 +120,13 @@ fn spawn_arms(world: &mut World, n: usize, contender: Contender) -> Vec<(Entity,
         .collect()
 }
 
-/// Task pools with `threads` compute threads. (`TaskPoolOptions::with_num_threads(2)` gives the
-/// IO and async-compute pools one thread each first and leaves compute a single one, so on two
-/// cores "two threads" would have run the parallel queries on one.) Nothing here uses the IO
-/// and async-compute pools, so they get no threads.
-fn compute_threads(threads: usize) -> TaskPoolOptions {
+/// Task pools for `threads` cores of work: the thread that runs the schedule, which helps run
+/// the parallel queries and tasks it starts, and `threads − 1` compute threads (at least one:
+/// Bevy's parallel queries need a pool thread). The row's process is pinned to `threads` cores
+/// (see [`row`]), so one thread means one core. Nothing here uses the IO and async-compute
+/// pools, so they get no threads. (Bevy's pools are global, made once per process: each row is
+/// measured in a process of its own.)
+fn pools(threads: usize) -> TaskPoolOptions {
     let pool = |n: usize| TaskPoolThreadAssignmentPolicy {
         min_threads: n,
         max_threads: n,
@@ -129,12 +134,13 @@ fn compute_threads(threads: usize) -> TaskPoolOptions {
         on_thread_spawn: None,
         on_thread_destroy: None,
     };
+    let compute = threads.saturating_sub(1).max(1);
     TaskPoolOptions {
-        min_total_threads: threads,
-        max_total_threads: threads,
+        min_total_threads: compute,
+        max_total_threads: compute,
         io: pool(0),
         async_compute: pool(0),
-        compute: pool(threads),
+        compute: pool(compute),
     }
 }
 
@@ -144,12 +150,18 @@ struct Measurement {
     within_tolerance: f64,
 }
 
-fn measure(n: usize, contender: Contender, threads: usize, steps: usize) -> Measurement {
+fn measure(
+    n: usize,
+    contender: Contender,
+    threads: usize,
+    batching: bool,
+    steps: usize,
+) -> Measurement {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins
             .set(TaskPoolPlugin {
-                task_pool_options: compute_threads(threads),
+                task_pool_options: pools(threads),
             })
             .set(ScheduleRunnerPlugin::run_once()),
         TransformPlugin,
@@ -159,7 +171,11 @@ fn measure(n: usize, contender: Contender, threads: usize, steps: usize) -> Meas
     // The schedule that is timed holds only the contender's IK systems.
     let timed = match contender {
         Contender::Ours => {
-            app.add_plugins(IkPlugin::default());
+            app.add_plugins(IkPlugin::default())
+                .insert_resource(IkExecution {
+                    batching,
+                    ..IkExecution::default()
+                });
             FixedUpdate.intern()
         }
         Contender::Peer => {
@@ -167,7 +183,9 @@ fn measure(n: usize, contender: Contender, threads: usize, steps: usize) -> Meas
             Update.intern()
         }
     };
-    if threads == 1 {
+    // The systems of either run one after the other (ours are chained): the threads are for
+    // the work inside them.
+    {
         app.edit_schedule(timed, |s| {
             s.set_executor(SingleThreadedExecutor::new());
         });
@@ -209,30 +227,113 @@ fn measure(n: usize, contender: Contender, threads: usize, steps: usize) -> Meas
     }
 }
 
+/// The `k`-th argument (cargo's `--bench` skipped) as a comma-separated list of counts
+/// (`1,2,4,8,16`), or `default`.
+fn list_arg(k: usize, default: &[usize]) -> Vec<usize> {
+    std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .nth(k)
+        .map_or_else(
+            || default.to_vec(),
+            |list| {
+                list.split(',')
+                    .map(|n| n.trim().parse().expect("a comma-separated list of counts"))
+                    .collect()
+            },
+        )
+}
+
+/// One row, measured in this process: `row CONTENDER THREADS ARMS STEPS BATCHING`; prints the
+/// median in nanoseconds and the share within tolerance.
+fn child(args: &[String]) {
+    let contender = if args[0] == "ours" {
+        Contender::Ours
+    } else {
+        Contender::Peer
+    };
+    let [threads, n, steps] = [1, 2, 3].map(|i| args[i].parse::<usize>().expect("a count"));
+    let batching = args[4] == "batched";
+    // The first measurement in a process runs slower (see BENCHMARKS.md): a short one first.
+    measure(n.min(1_000), contender, threads, batching, 20);
+    let m = measure(n, contender, threads, batching, steps);
+    println!("{} {}", m.median.as_nanos(), m.within_tolerance);
+}
+
+/// Measures a row in a process of its own (the task pools are per process), pinned to the
+/// first `threads` cores with `taskset` (util-linux).
+fn row(
+    contender: Contender,
+    threads: usize,
+    n: usize,
+    steps: usize,
+    batching: bool,
+) -> Measurement {
+    let name = match contender {
+        Contender::Ours => "ours",
+        Contender::Peer => "peer",
+    };
+    let output = std::process::Command::new("taskset")
+        .args(["-c", &format!("0-{}", threads - 1)])
+        .arg(std::env::current_exe().expect("this program"))
+        .args(["row", name])
+        .args([threads, n, steps].map(|c| c.to_string()))
+        .arg(if batching { "batched" } else { "alone" })
+        .output()
+        .expect("the row's process runs");
+    let text = String::from_utf8_lossy(&output.stdout);
+    let mut fields = text.split_whitespace();
+    let (Some(median), Some(within)) = (fields.next(), fields.next()) else {
+        panic!(
+            "the row's process printed {text:?} ({})",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    };
+    Measurement {
+        median: Duration::from_nanos(median.parse().expect("nanoseconds")),
+        within_tolerance: within.parse().expect("a share"),
+    }
+}
+
 fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(at) = args.iter().position(|a| a == "row") {
+        return child(&args[at + 1..]);
+    }
     let steps = ik_bench::count_arg(200);
+    let threads = list_arg(1, &[1, 2]);
+    let sizes = list_arg(2, &[1, 10, 1_000, 10_000, 100_000]);
     println!(
         "\n{steps} fixed steps per row, arms tracking targets on 1.2 m loops at 0.8 rad/s; \
          tolerance {PEER_TOLERANCE} m for both (the peer's fixed one); this machine has {} cores",
         std::thread::available_parallelism().map_or(1, usize::from)
     );
     println!(
-        "\n| arms | solver | threads | median per fixed step | arms within tolerance | time vs the peer |\n|---|---|---|---|---|---|"
+        "\n| arms | solver | threads | median per fixed step | per arm | arms within tolerance | time vs the peer |\n|---|---|---|---|---|---|---|"
     );
-    for n in [1_000, 10_000] {
-        let peer = measure(n, Contender::Peer, 1, steps);
-        for (contender, threads, m) in [
-            (Contender::Ours, 1, measure(n, Contender::Ours, 1, steps)),
-            (Contender::Ours, 2, measure(n, Contender::Ours, 2, steps)),
-            (Contender::Peer, 1, peer),
-        ] {
-            let name = match contender {
-                Contender::Ours => "bevy_jacobian_ik (DLS, 10 it/step)",
-                Contender::Peer => "bevy_mod_inverse_kinematics 0.12 (20 it)",
-            };
+    for n in sizes {
+        let peer = row(Contender::Peer, 1, n, steps, true);
+        let mut rows: Vec<(&str, usize, Measurement)> = threads
+            .iter()
+            .map(|&t| {
+                (
+                    "bevy_jacobian_ik (DLS, 10 it/step)",
+                    t,
+                    row(Contender::Ours, t, n, steps, true),
+                )
+            })
+            .collect();
+        rows.push((
+            "bevy_jacobian_ik, lanes off",
+            1,
+            row(Contender::Ours, 1, n, steps, false),
+        ));
+        rows.push(("bevy_mod_inverse_kinematics 0.12 (20 it)", 1, peer));
+        for (name, threads, m) in rows {
             println!(
-                "| {n} | {name} | {threads} | {} | {:.1} % | {:.2}× |",
+                "| {n} | {name} | {threads} | {} | {} | {:.1} % | {:.2}× |",
                 pretty(m.median),
+                pretty(m.median / n as u32),
                 100.0 * m.within_tolerance,
                 m.median.as_secs_f64() / peer.median.as_secs_f64()
             );

@@ -65,6 +65,32 @@ impl LaneJob {
     }
 }
 
+impl Chain {
+    /// Whether [`Solver::solve_many`] solves this chain in its SIMD lanes (given damped least
+    /// squares, a step clamp of at most π, angles within `[-π, π]` and a reachable target, which
+    /// it checks per solve): a valid free yaw-pitch arm of 2 to 5 joints, a base yaw then
+    /// pitches, no limits, unit weights, no ball joints. Everything else it solves one by one.
+    ///
+    /// ```
+    /// use jacobian_ik::{AngleLimits, Chain};
+    ///
+    /// let mut arm = Chain::arm([1.0, 0.8, 0.6]);
+    /// assert!(arm.fits_lanes());
+    /// arm.joints[1].limits = Some(AngleLimits::new(-1.0, 1.0));
+    /// assert!(!arm.fits_lanes());
+    /// ```
+    #[must_use]
+    pub fn fits_lanes(&self) -> bool {
+        (2..=5).contains(&self.len())
+            && self.validate().is_ok()
+            && self
+                .joints
+                .iter()
+                .all(|j| j.limits.is_none() && j.weight == 1.0 && !j.is_ball())
+            && YawPitch::detect(self).is_some()
+    }
+}
+
 impl Solver {
     /// What a lane of [`solve_many`](Self::solve_many) needs of this solve, if one can take it:
     /// damped least squares on a free yaw-pitch chain of 2 to 5 joints whose angles are within

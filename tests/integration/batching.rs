@@ -1,0 +1,210 @@
+//! The plugin's batched, parallel solve against its one-by-one solve: the same scene, stepped
+//! with [`IkExecution`]'s batching and chunking on and off, gives the same joint `Transform`s,
+//! angles and reports, to the bit, every step. (Small chunks make several tasks whatever the
+//! size of the compute pool, which is the process's and set by whichever test starts first.)
+
+use bevy::prelude::*;
+use bevy_jacobian_ik::IkExecution;
+use bevy_jacobian_ik::prelude::*;
+
+use crate::common::{LENGTHS, bits, fixed_steps, random_angles, spawn_arm};
+
+fn app(execution: IkExecution) -> App {
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin, IkPlugin::default()))
+        .insert_resource(execution);
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// What the scene's targets do each step.
+#[derive(Component)]
+struct Orbit {
+    centre: Vec3,
+    radius: f32,
+    phase: f32,
+}
+
+/// Arms of every kind the solve pass meets: plain arms (the lanes' kind) with other bone
+/// lengths, tilted and scaled roots and random starts, arms with limits, with weights, with a
+/// pole, with a transpose or a one-iteration budget, a disabled one,
+/// targets out of reach, a NaN target, and a second effector on a shared joint (a group).
+fn scene(world: &mut World) -> Vec<Entity> {
+    let mut seed = 17u64;
+    let mut effectors = Vec::new();
+    for i in 0..600 {
+        let origin = Vec3::new((i % 25) as f32 * 4.0, 0.0, (i / 25) as f32 * 4.0);
+        let settings = match i % 13 {
+            5 => IkSettings::from(Method::JacobianTranspose),
+            7 => IkSettings::default().with_max_iterations(1),
+            _ => IkSettings::default(),
+        };
+        let arm = spawn_arm(world, origin, settings);
+        if i % 4 == 1 {
+            // Another frame above the arm: tilted, scaled.
+            world.entity_mut(arm.root).insert(
+                Transform::from_translation(origin)
+                    .with_rotation(Quat::from_rotation_x(0.3 + 0.01 * i as f32))
+                    .with_scale(Vec3::splat(1.5)),
+            );
+        }
+        for (&joint, angle) in arm.joints.iter().zip(random_angles(&mut seed)) {
+            world.get_mut::<Joint>(joint).unwrap().angle = 0.5 * angle;
+        }
+        if i % 3 == 2 {
+            // Other bone lengths.
+            world
+                .get_mut::<Transform>(arm.joints[3])
+                .unwrap()
+                .translation
+                .x = 0.5;
+        }
+        match i % 11 {
+            3 => {
+                let joint = Joint::new(Vec3::Z).with_limits(-0.4, 0.4);
+                world.entity_mut(arm.joints[2]).insert(joint);
+            }
+            4 => {
+                world.get_mut::<Joint>(arm.joints[1]).unwrap().weight = 0.5;
+            }
+            _ => {}
+        }
+        if i == 77 {
+            world.get_mut::<IkSettings>(arm.effector).unwrap().enabled = false;
+        }
+        if i % 50 == 9 {
+            // A second effector hanging off the elbow: the two chains share joints.
+            let extra = world
+                .spawn((
+                    IkEffector::default(),
+                    IkSettings::default(),
+                    Transform::from_xyz(0.3, 0.2, 0.0),
+                    ChildOf(arm.joints[2]),
+                ))
+                .id();
+            world.spawn((
+                IkTarget::new(extra),
+                Transform::from_translation(origin + Vec3::new(0.5, 1.2, 0.3)),
+            ));
+            effectors.push(extra);
+        }
+        let reach: f32 = LENGTHS.iter().sum();
+        let radius = match i {
+            101 => f32::NAN,
+            _ if i % 17 == 4 => 1.4 * reach,
+            _ => 0.9,
+        };
+        let mut target = IkTarget::new(arm.effector);
+        if i % 19 == 6 {
+            let pole = world
+                .spawn(Transform::from_translation(
+                    origin + Vec3::new(0.0, 3.0, 2.0),
+                ))
+                .id();
+            target = target.with_pole(pole);
+        }
+        world.spawn((
+            target,
+            Orbit {
+                centre: origin + Vec3::new(0.3, 1.0, 0.0),
+                radius,
+                phase: i as f32,
+            },
+            Transform::from_translation(origin + Vec3::new(1.2, 1.2, 0.0)),
+        ));
+        effectors.push(arm.effector);
+    }
+    effectors
+}
+
+fn move_targets(world: &mut World, step: usize) {
+    let t = step as f32 / 64.0;
+    let mut targets = world.query::<(&Orbit, &mut Transform)>();
+    for (orbit, mut transform) in targets.iter_mut(world) {
+        let a = 1.3 * t + orbit.phase;
+        transform.translation =
+            orbit.centre + orbit.radius * Vec3::new(a.cos(), 0.3 * (2.0 * a).sin(), a.sin());
+    }
+}
+
+/// Every entity's `Transform` and `Joint` angle, and every effector's report, as bits.
+fn snapshot(world: &mut World) -> Vec<(Entity, [u32; 10], Option<u32>)> {
+    let mut all = world.query::<(Entity, &Transform, Option<&Joint>)>();
+    let mut out: Vec<_> = all
+        .iter(world)
+        .map(|(e, t, j)| (e, bits(t), j.map(|j| j.angle.to_bits())))
+        .collect();
+    out.sort_by_key(|(e, ..)| *e);
+    out
+}
+
+fn reports(world: &World, effectors: &[Entity]) -> Vec<(IkStatus, u32, u32)> {
+    effectors
+        .iter()
+        .map(|&e| {
+            let r = world.get::<IkReport>(e).unwrap();
+            (r.status, r.iterations, r.error.to_bits())
+        })
+        .collect()
+}
+
+#[test]
+fn batched_parallel_solves_write_what_one_by_one_solves_write() {
+    let batched = IkExecution {
+        batching: true,
+        min_chunk: 16,
+    };
+    let alone = IkExecution {
+        batching: false,
+        min_chunk: usize::MAX,
+    };
+    let mut apps = [app(batched), app(alone)];
+    let effectors: Vec<Vec<Entity>> = apps.iter_mut().map(|a| scene(a.world_mut())).collect();
+    assert_eq!(effectors[0], effectors[1], "the same scene in both");
+    let mut lane_solves = 0;
+    let mut solved_in_lanes_kind = 0;
+    for step in 0..40 {
+        for app in &mut apps {
+            move_targets(app.world_mut(), step);
+            fixed_steps(app, 1);
+        }
+        let [a, b] = &mut apps;
+        assert!(
+            snapshot(a.world_mut()) == snapshot(b.world_mut()),
+            "step {step}: a Transform or an angle differs"
+        );
+        assert_eq!(
+            reports(a.world(), &effectors[0]),
+            reports(b.world(), &effectors[1]),
+            "step {step}: a report differs"
+        );
+        for &effector in &effectors[0] {
+            let world = a.world();
+            let chain = world.get::<IkChain>(effector).unwrap();
+            let report = world.get::<IkReport>(effector).unwrap();
+            if chain.chain().fits_lanes() && report.iterations > 0 {
+                lane_solves += 1;
+                if !chain.grouped() {
+                    solved_in_lanes_kind += 1;
+                }
+            }
+        }
+    }
+    // What the comparison covers: most steps solve hundreds of lane-shaped arms, and the other
+    // kinds (limits, weights, poles, groups, other methods, bad input) are in the scene.
+    assert!(
+        solved_in_lanes_kind > 5_000,
+        "{solved_in_lanes_kind} solves of lane-shaped arms ({lane_solves} with grouped ones)"
+    );
+    let world = apps[0].world();
+    let kinds = |f: &dyn Fn(&IkReport, &IkChain) -> bool| {
+        effectors[0]
+            .iter()
+            .filter(|&&e| f(world.get(e).unwrap(), world.get(e).unwrap()))
+            .count()
+    };
+    assert!(kinds(&|_, c| c.grouped()) >= 24, "grouped chains");
+    assert!(kinds(&|r, _| r.status == IkStatus::Disabled) == 1);
+    assert!(kinds(&|_, c| !c.chain().fits_lanes() && !c.joints().is_empty()) > 100);
+}
