@@ -95,10 +95,13 @@ impl Default for IkExecution {
 pub enum IkSystems {
     /// Empty: a hook for systems that must run before anything IK does (moving targets, say).
     First,
-    /// Builds each chain from the hierarchy, reads its target, and groups the chains that share
-    /// joints (or reach for a rotation) into skeletons.
+    /// Builds each chain from the hierarchy and reads its target; solves at once, in the same
+    /// visit, each chain that cannot share joints with another and reaches for a position only
+    /// (in the fixed pass); groups the chains that share joints (or reach for a rotation) into
+    /// skeletons.
     Prepare,
-    /// Solves every chain, in parallel, then every group of chains as one skeleton.
+    /// Solves the chains left: each group as one skeleton, the others one by one (all in
+    /// parallel).
     Solve,
     /// Writes solved angles into [`Joint`]s and joint rotations into `Transform`s.
     Writeback,
