@@ -292,14 +292,7 @@ pub(crate) fn prepare_chains<P: Pass>(
             |(effector, settings, tip, config, chain, state, report)| PrepareJob {
                 settings,
                 tip,
-                job: SolveJob {
-                    effector,
-                    settings: config,
-                    chain,
-                    state,
-                    report,
-                    lane: false,
-                },
+                job: SolveJob::new(effector, config, chain, state, report),
             },
         )
         .collect();
@@ -423,6 +416,25 @@ struct SolveJob<'a> {
     lane: bool,
 }
 
+impl<'a> SolveJob<'a> {
+    fn new(
+        effector: Entity,
+        settings: &'a IkSettings,
+        chain: Mut<'a, IkChain>,
+        state: Mut<'a, ChainState>,
+        report: Mut<'a, IkReport>,
+    ) -> Self {
+        Self {
+            effector,
+            settings,
+            chain,
+            state,
+            report,
+            lane: false,
+        }
+    }
+}
+
 /// The per-task solvers of [`solve_chains`], kept to reuse their scratch space; the lanes of a
 /// task all run through its one solver.
 #[derive(Default)]
@@ -455,13 +467,8 @@ pub(crate) fn solve_chains<P: Pass>(
         .filter(|(_, _, chain, state, _)| {
             state.deferred && state.target_local.is_some() && !chain.grouped
         })
-        .map(|(effector, settings, chain, state, report)| SolveJob {
-            effector,
-            settings,
-            chain,
-            state,
-            report,
-            lane: false,
+        .map(|(effector, settings, chain, state, report)| {
+            SolveJob::new(effector, settings, chain, state, report)
         })
         .collect();
     let batching = execution.batching;
