@@ -260,9 +260,7 @@ pub(crate) fn solve_groups<P: Pass>(
             match &result {
                 Ok(solve) => {
                     for (entity, joint) in chain.joints.iter().zip(&mut chain.chain.joints) {
-                        let solved = &group.skeleton.joints[group.index[entity]];
-                        joint.angle = solved.angle;
-                        joint.kind = solved.kind;
+                        joint.take_pose(&group.skeleton.joints[group.index[entity]]);
                     }
                     state.solved = true;
                     chain.stage(state, &mut values);

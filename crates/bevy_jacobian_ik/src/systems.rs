@@ -297,7 +297,7 @@ pub(crate) fn prepare_chains<P: Pass>(
         )
         .collect();
     let batching = execution.batching;
-    deferred.0 = run_chunks(&mut jobs, &mut solvers, execution, |jobs, solver| {
+    deferred.0 = run_chunks(&mut jobs, &mut solvers, execution, |jobs, task| {
         jobs.iter_mut().for_each(&prepare);
         // The layered pass solves after the animated pose is taken (`layer`), so all later.
         let defer = if P::LAYERED {
@@ -305,7 +305,7 @@ pub(crate) fn prepare_chains<P: Pass>(
         } else {
             Defer::Groupable
         };
-        solve_chunk(jobs, solver, batching, defer)
+        solve_chunk(jobs, task, batching, defer)
     });
     stage_solved(&jobs, &mut values);
 }
@@ -354,13 +354,13 @@ impl<P: Pass> Default for Deferred<P> {
 }
 
 /// Runs `work` over `jobs` in chunks, in parallel on the compute pool when there are several
-/// (see [`chunk_size`]), each chunk with a solver of its own; returns the sum of what the
+/// (see [`chunk_size`]), each chunk with a [`TaskWork`] of its own; returns the sum of what the
 /// chunks return.
 fn run_chunks<J: Send>(
     jobs: &mut [J],
     solvers: &mut TaskSolvers,
     execution: IkExecution,
-    work: impl Fn(&mut [J], &mut Solver) -> usize + Sync,
+    work: impl Fn(&mut [J], &mut TaskWork) -> usize + Sync,
 ) -> usize {
     let solvers = &mut solvers.0;
     let pool = ComputeTaskPool::try_get();
@@ -368,14 +368,14 @@ fn run_chunks<J: Send>(
     let chunk = chunk_size(jobs.len(), threads, execution.min_chunk);
     let tasks = jobs.len().div_ceil(chunk).max(1);
     if solvers.len() < tasks {
-        solvers.resize_with(tasks, Solver::default);
+        solvers.resize_with(tasks, TaskWork::default);
     }
     match pool {
         Some(pool) if tasks > 1 => {
             let work = &work;
             pool.scope(|scope| {
-                for (jobs, solver) in jobs.chunks_mut(chunk).zip(solvers.iter_mut()) {
-                    scope.spawn(async move { work(jobs, solver) });
+                for (jobs, task) in jobs.chunks_mut(chunk).zip(solvers.iter_mut()) {
+                    scope.spawn(async move { work(jobs, task) });
                 }
             })
             .into_iter()
@@ -435,10 +435,20 @@ impl<'a> SolveJob<'a> {
     }
 }
 
-/// The per-task solvers of [`solve_chains`], kept to reuse their scratch space; the lanes of a
-/// task all run through its one solver.
+/// What each parallel task of [`prepare_chains`] and [`solve_chains`] works with, kept from step
+/// to step so that its buffers are reused.
 #[derive(Default)]
-pub(crate) struct TaskSolvers(Vec<Solver>);
+pub(crate) struct TaskSolvers(Vec<TaskWork>);
+
+/// One task's solver (the lanes of a task all run through it) and the lanes' bookkeeping.
+#[derive(Default)]
+pub(crate) struct TaskWork {
+    solver: Solver,
+    /// The chunk index of each pair handed to the lanes.
+    order: Vec<usize>,
+    /// The lanes' results, by pair.
+    solved: Vec<(usize, Result<SolveReport, IkError>)>,
+}
 
 /// Solves the chains [`prepare_chains`] left for after the grouping that were not grouped, in
 /// chunks like the rest (see [`prepare_chains`]).
@@ -472,8 +482,8 @@ pub(crate) fn solve_chains<P: Pass>(
         })
         .collect();
     let batching = execution.batching;
-    run_chunks(&mut jobs, &mut solvers, execution, |jobs, solver| {
-        solve_chunk(jobs, solver, batching, Defer::None)
+    run_chunks(&mut jobs, &mut solvers, execution, |jobs, task| {
+        solve_chunk(jobs, task, batching, Defer::None)
     });
     stage_solved(&jobs, &mut values);
 }
@@ -489,10 +499,15 @@ fn chunk_size(jobs: usize, threads: usize, min_chunk: usize) -> usize {
 /// names are only marked, for after the grouping. Returns how many were.
 fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>>(
     jobs: &mut [J],
-    solver: &mut Solver,
+    work: &mut TaskWork,
     batching: bool,
     defer: Defer,
 ) -> usize {
+    let TaskWork {
+        solver,
+        order,
+        solved,
+    } = work;
     let mut lanes = 0;
     let mut deferred = 0;
     for job in jobs.iter_mut() {
@@ -547,8 +562,6 @@ fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>>(
         finish_solve(*effector, chain, state, report, solved);
     }
     // The lanes take one settings at a time (nearly always there is just one).
-    let mut order = Vec::with_capacity(lanes);
-    let mut solved = Vec::with_capacity(lanes);
     while lanes > 0 {
         let Some(settings) = jobs
             .iter()
@@ -574,7 +587,7 @@ fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>>(
             });
         solver.solve_many(pairs, |k, result| solved.push((k, result)));
         lanes -= order.len();
-        for &(k, result) in &solved {
+        for &(k, result) in &*solved {
             let SolveJob {
                 effector,
                 chain,

@@ -184,6 +184,14 @@ impl Joint {
         }
     }
 
+    /// Takes `solved`'s pose (its angle and, for a ball, its rotation): a solve's result copied
+    /// back into the joint it was solved from.
+    #[inline]
+    pub fn take_pose(&mut self, solved: &Joint) {
+        self.angle = solved.angle;
+        self.kind = solved.kind;
+    }
+
     /// The joint's turn in its rest frame: the rotation about the axis (a hinge), or the
     /// ball's rotation.
     #[inline]
@@ -555,6 +563,14 @@ impl Chain {
     #[must_use]
     pub fn has_balls(&self) -> bool {
         self.joints.iter().any(Joint::is_ball)
+    }
+
+    /// Whether every joint is a free hinge: no limits, unit weight, no ball (the shape the
+    /// fast paths take).
+    pub(crate) fn is_free(&self) -> bool {
+        self.joints
+            .iter()
+            .all(|j| j.limits.is_none() && j.weight == 1.0 && !j.is_ball())
     }
 
     /// Copies the joint angles into `out` (which must have [`len`](Self::len) elements).

@@ -83,10 +83,7 @@ impl Chain {
     pub fn fits_lanes(&self) -> bool {
         (2..=5).contains(&self.len())
             && self.validate().is_ok()
-            && self
-                .joints
-                .iter()
-                .all(|j| j.limits.is_none() && j.weight == 1.0 && !j.is_ball())
+            && self.is_free()
             && YawPitch::detect(self).is_some()
     }
 }

@@ -150,10 +150,7 @@ impl Solver {
             self.shape.inner = chain.inner_reach();
             self.shape.base = chain.base();
             self.shape.yaw_pitch = YawPitch::detect(chain);
-            self.shape.free_chain = chain
-                .joints
-                .iter()
-                .all(|j| j.limits.is_none() && j.weight == 1.0 && !j.is_ball());
+            self.shape.free_chain = chain.is_free();
         }
         self.settings.validate()
     }
@@ -375,8 +372,7 @@ impl Solver {
             .solver
             .solve(&mut work.skeleton, core::slice::from_ref(goal))?;
         for (joint, solved) in chain.joints.iter_mut().zip(&work.skeleton.joints) {
-            joint.angle = solved.angle;
-            joint.kind = solved.kind;
+            joint.take_pose(solved);
         }
         Ok(report)
     }
