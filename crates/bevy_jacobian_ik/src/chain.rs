@@ -24,6 +24,10 @@ pub(crate) type Hierarchy<'w, 's> = Query<
     ),
 >;
 
+/// The narrower view for placing an entity in the world (a chain's parent, a target): cheaper
+/// to look an entity up in than the whole [`Hierarchy`].
+pub(crate) type Placement<'w, 's> = Query<'w, 's, (&'static Transform, Option<&'static ChildOf>)>;
+
 /// Whether an entity on a chain's path could be where another effector's path joins it: it
 /// branches (two or more children), or is another effector.
 fn may_join(children: Option<&Children>, effector: bool) -> bool {
@@ -234,7 +238,7 @@ pub enum ChainProblem {
 
 /// The world transform of `entity`, composed from the `Transform`s of it and its ancestors.
 pub(crate) fn world_affine(
-    hierarchy: &Hierarchy,
+    hierarchy: &Placement,
     entity: Entity,
 ) -> Result<Affine3A, ChainProblem> {
     let mut affine = Affine3A::IDENTITY;
@@ -244,7 +248,7 @@ pub(crate) fn world_affine(
             return Ok(affine);
         };
         match hierarchy.get(current) {
-            Ok((transform, parent, ..)) => {
+            Ok((transform, parent)) => {
                 affine = transform.compute_affine() * affine;
                 node = parent.map(ChildOf::parent);
             }
@@ -258,7 +262,7 @@ pub(crate) fn world_affine(
 /// The world transform of an entity (the one above a chain's top joint, a target), from its
 /// `Transform` and parent.
 pub(crate) fn placed_in_world(
-    hierarchy: &Hierarchy,
+    hierarchy: &Placement,
     transform: &Transform,
     parent: Option<&ChildOf>,
 ) -> Result<Affine3A, ChainProblem> {
@@ -280,11 +284,28 @@ impl IkChain {
         }
     }
 
+    /// Stages the chain's solved angles from a parallel task; its balls' rotations, which need
+    /// the values to themselves, go to `balls`, for later.
+    pub(crate) fn stage_shared<P: crate::systems::Pass>(
+        &self,
+        state: &ChainState,
+        values: &crate::structure::JointValues<P>,
+        balls: &mut Vec<(u32, jacobian_ik::JointKind)>,
+    ) {
+        for (&slot, joint) in state.slots.iter().zip(&self.chain.joints) {
+            values.stage_angle(slot, joint.angle);
+            if joint.is_ball() {
+                balls.push((slot, joint.kind));
+            }
+        }
+    }
+
     /// Rebuilds the chain ending at `effector` from the hierarchy, reusing this chain's buffers.
     pub(crate) fn rebuild(
         &mut self,
         state: &mut ChainState,
         hierarchy: &Hierarchy,
+        placement: &Placement,
         seen: &Query<&JointSeen>,
         effector: Entity,
         max_joints: Option<u32>,
@@ -373,7 +394,7 @@ impl IkChain {
 
         state.above = above.map(|(entity, _)| entity);
         let parent_to_world = match above {
-            Some((_, (transform, next, ..))) => placed_in_world(hierarchy, transform, next)?,
+            Some((_, (transform, next, ..))) => placed_in_world(placement, transform, next)?,
             None => Affine3A::IDENTITY,
         };
         self.set_parent_to_world(state, parent_to_world);
@@ -385,10 +406,10 @@ impl IkChain {
     pub(crate) fn refresh_parent(
         &mut self,
         state: &mut ChainState,
-        hierarchy: &Hierarchy,
+        placement: &Placement,
     ) -> Result<(), ChainProblem> {
-        let parent_to_world = match state.above.map(|above| hierarchy.get(above)) {
-            Some(Ok((transform, next, ..))) => placed_in_world(hierarchy, transform, next)?,
+        let parent_to_world = match state.above.map(|above| placement.get(above)) {
+            Some(Ok((transform, next))) => placed_in_world(placement, transform, next)?,
             // Gone since (a despawn also removes the top joint's `ChildOf`, which rebuilds the
             // chain next step).
             Some(Err(_)) | None => Affine3A::IDENTITY,

@@ -20,7 +20,7 @@
 //! (a cheap, conservative rule: such edits are rare next to the steps in between). The world
 //! transform above a chain is not part of its structure: it is composed fresh every step.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use bevy::ecs::change_detection::Tick;
 use bevy::ecs::system::SystemChangeTick;
@@ -110,15 +110,20 @@ fn on_joint_removed(
 }
 
 /// The angles one pass solved this step, by joint slot: written by the solves (contiguous
-/// stores, no entity lookups), read by the one pass over the joints that writes their
-/// [`Joint`]s, `Transform`s and [`JointPose`](crate::JointPose)s.
+/// stores, no entity lookups, from the parallel tasks that solve), read by the one pass over the
+/// joints that writes their [`Joint`]s, `Transform`s and [`JointPose`](crate::JointPose)s.
+///
+/// A slot belongs to one joint, and a joint to at most one chain solved on its own (chains that
+/// could share a joint are solved as one group), so no two tasks write a slot in one step; the
+/// slots are atomics so that the tasks can write them through a shared borrow, with relaxed
+/// stores (plain stores on the usual targets): the pool's join orders them before the read.
 #[derive(Resource, Debug)]
 pub(crate) struct JointValues<P: Pass> {
-    /// Per slot: the step it was last written in, and the angle.
-    angles: Vec<(u32, f32)>,
-    /// Per slot: the joint's kind, written for ball joints (and for a slot that held one);
-    /// `Hinge` otherwise.
-    kinds: Vec<JointKind>,
+    /// Per slot: the step it was last written in (high 32 bits), and the angle's bits.
+    angles: Vec<AtomicU64>,
+    /// Per slot: the step a ball's rotation was last written in, and the ball (hinges have
+    /// nothing here: their kind never changes in a solve).
+    kinds: Vec<(u32, JointKind)>,
     /// This step's number (never 0, which no slot was written in).
     step: u32,
     pass: core::marker::PhantomData<P>,
@@ -136,34 +141,60 @@ impl<P: Pass> Default for JointValues<P> {
 }
 
 impl<P: Pass> JointValues<P> {
-    /// A new step: nothing is staged.
-    pub(crate) fn begin_step(&mut self) {
+    /// A new step, with room for the slots handed out so far: nothing is staged.
+    pub(crate) fn begin_step(&mut self, slots: &JointSlots) {
         self.step = self.step.wrapping_add(1).max(1);
+        let len = slots.next as usize;
+        if self.angles.len() < len {
+            self.angles.resize_with(len, || AtomicU64::new(0));
+        }
     }
 
-    /// Stages a solved joint's angle (and ball rotation) for the joint in `slot`.
+    /// Stages a solved hinge's angle for the joint in `slot`, through a shared borrow (see the
+    /// type's note); a slot past the ones [`begin_step`](Self::begin_step) made room for is
+    /// not one a joint holds.
+    pub(crate) fn stage_angle(&self, slot: u32, angle: f32) {
+        if let Some(cell) = self.angles.get(slot as usize) {
+            cell.store(
+                (u64::from(self.step) << 32) | u64::from(angle.to_bits()),
+                Ordering::Relaxed,
+            );
+        }
+    }
+
+    /// Stages a solved joint: its angle, and a ball's rotation.
     pub(crate) fn stage(&mut self, slot: u32, joint: &jacobian_ik::Joint) {
+        self.stage_angle(slot, joint.angle);
+        if joint.is_ball() {
+            self.stage_ball(slot, joint.kind);
+        }
+    }
+
+    /// Stages a ball's rotation (its `kind`) for the joint in `slot`.
+    pub(crate) fn stage_ball(&mut self, slot: u32, kind: JointKind) {
         let slot = slot as usize;
-        if slot == NO_SLOT as usize {
+        if slot >= self.angles.len() {
             return;
         }
-        if self.angles.len() <= slot {
-            self.angles.resize(slot + 1, (0, 0.0));
-            self.kinds.resize(slot + 1, JointKind::Hinge);
+        if self.kinds.len() <= slot {
+            self.kinds.resize(slot + 1, (0, JointKind::Hinge));
         }
-        self.angles[slot] = (self.step, joint.angle);
-        if joint.is_ball() || self.kinds[slot] != JointKind::Hinge {
-            self.kinds[slot] = joint.kind;
-        }
+        self.kinds[slot] = (self.step, kind);
     }
 
-    /// What was staged for the joint in `slot` this step: its angle and kind.
-    pub(crate) fn staged(&self, slot: u32) -> Option<(f32, &JointKind)> {
+    /// What was staged for the joint in `slot` this step: its angle, and its kind if it is a
+    /// ball.
+    pub(crate) fn staged(&self, slot: u32) -> Option<(f32, Option<&JointKind>)> {
         let slot = slot as usize;
-        match self.angles.get(slot) {
-            Some(&(step, angle)) if step == self.step => Some((angle, &self.kinds[slot])),
-            _ => None,
+        let packed = self.angles.get(slot)?.load(Ordering::Relaxed);
+        if (packed >> 32) as u32 != self.step {
+            return None;
         }
+        let kind = match self.kinds.get(slot) {
+            Some((step, kind)) if *step == self.step => Some(kind),
+            _ => None,
+        };
+        Some((f32::from_bits(packed as u32), kind))
     }
 }
 

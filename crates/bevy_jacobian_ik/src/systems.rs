@@ -9,8 +9,8 @@ use bevy::prelude::*;
 use bevy::tasks::ComputeTaskPool;
 use jacobian_ik::{IkError, SolveReport, Solver, StopReason};
 
-use crate::chain::{ChainProblem, ChainState, Claim, Hierarchy, placed_in_world};
-use crate::structure::{IkStructure, JointSeen, JointValues};
+use crate::chain::{ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world};
+use crate::structure::{IkStructure, JointSeen, JointSlots, JointValues};
 use crate::{
     IkChain, IkEffector, IkExecution, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint,
     JointLayer, JointPose,
@@ -80,9 +80,11 @@ pub(crate) fn prepare_chains<P: Pass>(
     targets: Query<(Entity, &IkTarget)>,
     changed_targets: Query<(), Changed<IkTarget>>,
     hierarchy: Hierarchy,
+    placement: Placement,
     joint_slots: Query<&JointSeen>,
     structure: Res<IkStructure>,
     execution: Option<Res<IkExecution>>,
+    slots: Res<JointSlots>,
     mut values: ResMut<JointValues<P>>,
     mut deferred: ResMut<Deferred<P>>,
     mut claims: Local<TargetClaims>,
@@ -149,6 +151,7 @@ pub(crate) fn prepare_chains<P: Pass>(
     let prepare = |job: &mut PrepareJob| {
         let PrepareJob {
             settings,
+            settings_changed,
             tip,
             job:
                 SolveJob {
@@ -174,16 +177,17 @@ pub(crate) fn prepare_chains<P: Pass>(
         // those last solved and written; only the world above it is read again.
         let kept = state.built == Some(generation)
             && state.direct
-            && !settings.is_changed()
+            && !*settings_changed
             && state.tip_seen == *tip;
         let built = if kept {
-            chain.refresh_parent(state, &hierarchy)
+            chain.refresh_parent(state, &placement)
         } else {
             state.built = None;
             chain
                 .rebuild(
                     state,
                     &hierarchy,
+                    &placement,
                     &joint_slots,
                     effector,
                     settings.max_joints,
@@ -210,17 +214,23 @@ pub(crate) fn prepare_chains<P: Pass>(
                 return Ok(None);
             };
             // The target's world transform, composed fresh (it moves every step).
-            let Ok((transform, parent, ..)) = hierarchy.get(target) else {
+            let Ok((transform, parent)) = placement.get(target) else {
                 return Ok(None);
             };
-            let world = placed_in_world(&hierarchy, transform, parent)?;
-            let target_world = Vec3::from(world.translation);
             state.rotation_weight = rotation_weight;
             state.angle_tolerance = angle_tolerance;
-            if state.rotation_weight != 0.0 {
-                let (_, rotation, _) = world.to_scale_rotation_translation();
-                state.target_rotation = Some(rotation);
-            }
+            let target_world = if parent.is_none() && rotation_weight == 0.0 {
+                // A target at the top of its hierarchy reaching for a position only: its
+                // translation is its world position (what the composed affine's would be).
+                transform.translation
+            } else {
+                let world = placed_in_world(&placement, transform, parent)?;
+                if rotation_weight != 0.0 {
+                    let (_, rotation, _) = world.to_scale_rotation_translation();
+                    state.target_rotation = Some(rotation);
+                }
+                Vec3::from(world.translation)
+            };
             let inverse = state.world_to_parent;
             if !inverse.is_finite() {
                 return Err(ChainProblem::SingularParent(effector));
@@ -229,10 +239,8 @@ pub(crate) fn prepare_chains<P: Pass>(
             state.target_local = Some(inverse.transform_point3(target_world));
             // A pole that is gone (or broken) is no pole this step.
             let pole = pole
-                .and_then(|pole| hierarchy.get(pole).ok())
-                .and_then(|(transform, parent, ..)| {
-                    placed_in_world(&hierarchy, transform, parent).ok()
-                })
+                .and_then(|pole| placement.get(pole).ok())
+                .and_then(|(transform, parent)| placed_in_world(&placement, transform, parent).ok())
                 .map(|world| inverse.transform_point3(Vec3::from(world.translation)))
                 .filter(|p| p.is_finite());
             state.preference = jacobian_ik::Preference {
@@ -284,19 +292,21 @@ pub(crate) fn prepare_chains<P: Pass>(
 
     // Each chain is prepared and, unless it may be solved together with others (`groups`),
     // solved at once, while what it reads is in cache: one visit per chain.
-    values.begin_step();
+    values.begin_step(&slots);
     let execution = execution.map_or_else(IkExecution::default, |e| *e);
     let mut jobs: Vec<PrepareJob> = effectors
         .iter_mut()
         .map(
             |(effector, settings, tip, config, chain, state, report)| PrepareJob {
-                settings,
+                settings_changed: settings.is_changed(),
+                settings: settings.into_inner(),
                 tip,
                 job: SolveJob::new(effector, config, chain, state, report),
             },
         )
         .collect();
     let batching = execution.batching;
+    let shared = &*values;
     deferred.0 = run_chunks(&mut jobs, &mut solvers, execution, |jobs, task| {
         jobs.iter_mut().for_each(&prepare);
         // The layered pass solves after the animated pose is taken (`layer`), so all later.
@@ -305,9 +315,9 @@ pub(crate) fn prepare_chains<P: Pass>(
         } else {
             Defer::Groupable
         };
-        solve_chunk(jobs, task, batching, defer)
+        solve_chunk(jobs, task, shared, batching, defer)
     });
-    stage_solved(&jobs, &mut values);
+    solvers.stage_balls(&mut values);
 }
 
 /// Which chains [`solve_chunk`] leaves for later.
@@ -324,7 +334,9 @@ enum Defer {
 
 /// An effector as [`prepare_chains`] takes it: what it reads to build the chain, then the solve.
 struct PrepareJob<'a> {
-    settings: Ref<'a, IkEffector>,
+    settings: &'a IkEffector,
+    /// Whether `settings` changed since the last step.
+    settings_changed: bool,
     tip: &'a Transform,
     job: SolveJob<'a>,
 }
@@ -385,19 +397,6 @@ fn run_chunks<J: Send>(
     }
 }
 
-/// Stages the angles of the chains solved this step for the pass over the joints.
-fn stage_solved<'a, J: core::borrow::Borrow<SolveJob<'a>>, P: Pass>(
-    jobs: &[J],
-    values: &mut JointValues<P>,
-) {
-    for job in jobs {
-        let job = job.borrow();
-        if job.state.solved {
-            job.chain.stage(&job.state, values);
-        }
-    }
-}
-
 pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
     if chain.problem != Some(problem) {
         warn!("{problem}; the chain keeps its last good pose");
@@ -405,13 +404,14 @@ pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
     }
 }
 
-/// One chain this step's solve pass looks at.
+/// One chain this step's solve pass looks at: plain references, which every job writes (so
+/// they are taken marked changed), small so that the jobs of many chains stay in cache.
 struct SolveJob<'a> {
     effector: Entity,
     settings: &'a IkSettings,
-    chain: Mut<'a, IkChain>,
-    state: Mut<'a, ChainState>,
-    report: Mut<'a, IkReport>,
+    chain: &'a mut IkChain,
+    state: &'a mut ChainState,
+    report: &'a mut IkReport,
     /// Waiting for the lanes.
     lane: bool,
 }
@@ -427,9 +427,9 @@ impl<'a> SolveJob<'a> {
         Self {
             effector,
             settings,
-            chain,
-            state,
-            report,
+            chain: chain.into_inner(),
+            state: state.into_inner(),
+            report: report.into_inner(),
             lane: false,
         }
     }
@@ -440,6 +440,17 @@ impl<'a> SolveJob<'a> {
 #[derive(Default)]
 pub(crate) struct TaskSolvers(Vec<TaskWork>);
 
+impl TaskSolvers {
+    /// Stages the balls' rotations the tasks left (see [`IkChain::stage_shared`]).
+    fn stage_balls<P: Pass>(&mut self, values: &mut JointValues<P>) {
+        for work in &mut self.0 {
+            for (slot, kind) in work.balls.drain(..) {
+                values.stage_ball(slot, kind);
+            }
+        }
+    }
+}
+
 /// One task's solver (the lanes of a task all run through it) and the lanes' bookkeeping.
 #[derive(Default)]
 pub(crate) struct TaskWork {
@@ -448,6 +459,8 @@ pub(crate) struct TaskWork {
     order: Vec<usize>,
     /// The lanes' results, by pair.
     solved: Vec<(usize, Result<SolveReport, IkError>)>,
+    /// The balls of the chains it solved, by slot, staged after the tasks.
+    balls: Vec<(u32, jacobian_ik::JointKind)>,
 }
 
 /// Solves the chains [`prepare_chains`] left for after the grouping that were not grouped, in
@@ -482,10 +495,11 @@ pub(crate) fn solve_chains<P: Pass>(
         })
         .collect();
     let batching = execution.batching;
+    let shared = &*values;
     run_chunks(&mut jobs, &mut solvers, execution, |jobs, task| {
-        solve_chunk(jobs, task, batching, Defer::None)
+        solve_chunk(jobs, task, shared, batching, Defer::None)
     });
-    stage_solved(&jobs, &mut values);
+    solvers.stage_balls(&mut values);
 }
 
 /// Chains per parallel task: a few tasks per thread (so that a slow chunk does not hold the
@@ -497,9 +511,10 @@ fn chunk_size(jobs: usize, threads: usize, min_chunk: usize) -> usize {
 /// Solves one chunk of chains: the free yaw-pitch arms with the same settings through
 /// `solver`'s lanes (`batching`), every other chain through its own solver; the chains `defer`
 /// names are only marked, for after the grouping. Returns how many were.
-fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>>(
+fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>(
     jobs: &mut [J],
     work: &mut TaskWork,
+    values: &JointValues<P>,
     batching: bool,
     defer: Defer,
 ) -> usize {
@@ -507,6 +522,7 @@ fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>>(
         solver,
         order,
         solved,
+        balls,
     } = work;
     let mut lanes = 0;
     let mut deferred = 0;
@@ -560,6 +576,9 @@ fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>>(
             own.solve(&mut chain.chain, target)
         };
         finish_solve(*effector, chain, state, report, solved);
+        if state.solved {
+            chain.stage_shared(state, values, balls);
+        }
     }
     // The lanes take one settings at a time (nearly always there is just one).
     while lanes > 0 {
@@ -596,6 +615,9 @@ fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>>(
                 ..
             } = jobs[order[k]].borrow_mut();
             finish_solve(*effector, chain, state, report, result);
+            if state.solved {
+                chain.stage_shared(state, values, balls);
+            }
         }
     }
     deferred
@@ -672,7 +694,9 @@ pub(crate) fn write_joints<P: Pass>(
                 if joint.angle != angle {
                     joint.angle = angle;
                 }
-                if joint.kind != *kind {
+                if let Some(kind) = kind
+                    && joint.kind != *kind
+                {
                     joint.kind = *kind;
                 }
             }

@@ -50,6 +50,18 @@ fn move_targets(
     }
 }
 
+/// When the bench runs with `IK_PHASES` set: the time at the start of each of the plugin's
+/// system sets, in the timed schedule, for a table of where a step's time goes.
+#[derive(Resource, Default)]
+struct Phases {
+    stamps: Vec<(usize, Instant)>,
+    spans: Vec<Vec<Duration>>,
+}
+
+fn stamp<const K: usize>(mut phases: ResMut<Phases>) {
+    phases.stamps.push((K, Instant::now()));
+}
+
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 enum Contender {
     Ours,
@@ -120,12 +132,12 @@ fn spawn_arms(world: &mut World, n: usize, contender: Contender) -> Vec<(Entity,
         .collect()
 }
 
-/// Task pools for `threads` cores of work: the thread that runs the schedule, which helps run
-/// the parallel queries and tasks it starts, and `threads − 1` compute threads (at least one:
-/// Bevy's parallel queries need a pool thread). The row's process is pinned to `threads` cores
-/// (see [`row`]), so one thread means one core. Nothing here uses the IO and async-compute
-/// pools, so they get no threads. (Bevy's pools are global, made once per process: each row is
-/// measured in a process of its own.)
+/// Task pools with `threads` compute threads, for a process pinned to `threads` cores (see
+/// [`row`]): one thread means one core. The thread that runs the schedule helps run the tasks
+/// it starts, beside them. (A pool of one thread runs Bevy's parallel queries on the calling
+/// thread alone.) Nothing here uses the IO and async-compute pools, so they get no threads.
+/// (Bevy's pools are global, made once per process: each row is measured in a process of its
+/// own.)
 fn pools(threads: usize) -> TaskPoolOptions {
     let pool = |n: usize| TaskPoolThreadAssignmentPolicy {
         min_threads: n,
@@ -134,7 +146,7 @@ fn pools(threads: usize) -> TaskPoolOptions {
         on_thread_spawn: None,
         on_thread_destroy: None,
     };
-    let compute = threads.saturating_sub(1).max(1);
+    let compute = threads.max(1);
     TaskPoolOptions {
         min_total_threads: compute,
         max_total_threads: compute,
@@ -174,8 +186,26 @@ fn measure(
             app.add_plugins(IkPlugin::default())
                 .insert_resource(IkExecution {
                     batching,
-                    ..IkExecution::default()
+                    min_chunk: std::env::var("IK_MIN_CHUNK")
+                        .ok()
+                        .and_then(|n| n.parse().ok())
+                        .unwrap_or(IkExecution::default().min_chunk),
                 });
+            if std::env::var_os("IK_PHASES").is_some() {
+                app.init_resource::<Phases>().add_systems(
+                    FixedUpdate,
+                    (
+                        stamp::<0>.in_set(IkSystems::First),
+                        stamp::<1>
+                            .after(IkSystems::Prepare)
+                            .before(IkSystems::Solve),
+                        stamp::<2>
+                            .after(IkSystems::Solve)
+                            .before(IkSystems::Writeback),
+                        stamp::<3>.in_set(IkSystems::Last),
+                    ),
+                );
+            }
             FixedUpdate.intern()
         }
         Contender::Peer => {
@@ -204,6 +234,15 @@ fn measure(
         let start = Instant::now();
         app.world_mut().run_schedule(timed);
         times.push(start.elapsed());
+        if let Some(mut phases) = app.world_mut().get_resource_mut::<Phases>() {
+            let stamps = std::mem::take(&mut phases.stamps);
+            phases
+                .spans
+                .resize(stamps.len().saturating_sub(1), Vec::new());
+            for (k, pair) in stamps.windows(2).enumerate() {
+                phases.spans[k].push(pair[1].1 - pair[0].1);
+            }
+        }
         // The peer writes GlobalTransforms itself; ours writes Transforms, so propagate.
         app.world_mut().run_schedule(PostUpdate);
         if step >= steps / 4 {
@@ -219,6 +258,12 @@ fn measure(
                     within += 1;
                 }
             }
+        }
+    }
+    if let Some(mut phases) = app.world_mut().remove_resource::<Phases>() {
+        let names = ["prepare", "solve", "write back"];
+        for (name, spans) in names.iter().zip(&mut phases.spans) {
+            eprintln!("{n} arms, {name}: {}", pretty(median(spans)));
         }
     }
     Measurement {
