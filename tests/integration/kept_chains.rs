@@ -310,3 +310,47 @@ fn a_target_component_removed_from_its_entity_stops_the_chain() {
         "the arm followed"
     );
 }
+
+/// A joint translation to set in the fixed step, after the plugin has looked at the joints and
+/// before it writes them back.
+#[derive(Resource, Default)]
+struct EditInStep(Option<(Entity, f32)>);
+
+fn edit_in_step(mut edit: ResMut<EditInStep>, mut transforms: Query<&mut Transform>) {
+    if let Some((joint, x)) = edit.0.take()
+        && let Ok(mut transform) = transforms.get_mut(joint)
+    {
+        transform.translation.x = x;
+    }
+}
+
+#[test]
+fn a_bone_lengthened_between_the_look_and_the_write_back_is_seen() {
+    let target = Vec3::new(0.9, 1.1, 0.6);
+    let (mut app, arm, goal) = converged_arm(target);
+    app.init_resource::<EditInStep>().add_systems(
+        FixedUpdate,
+        edit_in_step
+            .after(IkSystems::Prepare)
+            .before(IkSystems::Writeback),
+    );
+    // In one step: the target moves, so the write-back turns the wrist and writes its
+    // `Transform` after the edit (its tick then is the plugin's own).
+    let moved = Vec3::new(0.7, 1.2, 0.8);
+    app.world_mut().get_mut::<Transform>(goal).unwrap().translation = moved;
+    app.world_mut().resource_mut::<EditInStep>().0 = Some((arm.joints[3], 0.5));
+    let before = *app.world().get::<Transform>(arm.joints[3]).unwrap();
+    fixed_steps(&mut app, 1);
+    let after = *app.world().get::<Transform>(arm.joints[3]).unwrap();
+    assert_eq!(after.translation.x, 0.5, "the edit did not happen");
+    assert_ne!(
+        after.rotation, before.rotation,
+        "the write-back did not turn the wrist in the edit's step"
+    );
+    fixed_steps(&mut app, 6);
+    assert_reached(&app, &arm, moved, "after the forearm shrank mid-step");
+    let reach = app.world().get::<IkChain>(arm.effector).unwrap().reach();
+    let lengths = crate::common::LENGTHS;
+    let expected = lengths[0] + 0.5 + lengths[2];
+    assert!((reach - expected).abs() < 1e-6, "{reach} vs {expected}");
+}
