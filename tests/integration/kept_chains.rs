@@ -337,7 +337,10 @@ fn a_bone_lengthened_between_the_look_and_the_write_back_is_seen() {
     // In one step: the target moves, so the write-back turns the wrist and writes its
     // `Transform` after the edit (its tick then is the plugin's own).
     let moved = Vec3::new(0.7, 1.2, 0.8);
-    app.world_mut().get_mut::<Transform>(goal).unwrap().translation = moved;
+    app.world_mut()
+        .get_mut::<Transform>(goal)
+        .unwrap()
+        .translation = moved;
     app.world_mut().resource_mut::<EditInStep>().0 = Some((arm.joints[3], 0.5));
     let before = *app.world().get::<Transform>(arm.joints[3]).unwrap();
     fixed_steps(&mut app, 1);

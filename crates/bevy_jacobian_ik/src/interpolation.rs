@@ -4,7 +4,7 @@
 use bevy::app::RunFixedMainLoopSystems;
 use bevy::prelude::*;
 
-use crate::{JointLayer, JointPose};
+use crate::{IkExecution, JointLayer, JointPose};
 
 /// Interpolates rendered joint rotations between the last two solver steps (see
 /// [`IkInterpolation`]); [`IkPlugin`](crate::IkPlugin) adds it.
@@ -51,31 +51,41 @@ fn interpolation_enabled(interpolation: Res<IkInterpolation>) -> bool {
 
 /// Before the fixed steps: put the solved rotation back, so fixed-schedule code sees it.
 /// (Joints layered over an animation are drawn once per frame, not interpolated.)
-fn restore_solved_rotations(mut joints: Query<(&JointPose, &JointLayer, &mut Transform)>) {
-    joints
-        .par_iter_mut()
-        .for_each(|(pose, layer, mut transform)| {
-            if !layer.active && transform.rotation != pose.current {
-                transform.rotation = pose.current;
-            }
-        });
+fn restore_solved_rotations(
+    mut joints: Query<(&JointPose, &JointLayer, &mut Transform)>,
+    execution: Option<Res<IkExecution>>,
+) {
+    let restore = |(pose, layer, mut transform): (&JointPose, &JointLayer, Mut<Transform>)| {
+        if !layer.active && transform.rotation != pose.current {
+            transform.rotation = pose.current;
+        }
+    };
+    if IkExecution::or_default(execution).joints_in_parallel(joints.iter().len()) {
+        joints.par_iter_mut().for_each(restore);
+    } else {
+        joints.iter_mut().for_each(restore);
+    }
 }
 
 /// After the fixed steps: show the rotation part-way between the last two solver steps.
 fn interpolate_rotations(
     time: Res<Time<Fixed>>,
     mut joints: Query<(&JointPose, &JointLayer, &mut Transform)>,
+    execution: Option<Res<IkExecution>>,
 ) {
     let t = time.overstep_fraction();
-    joints
-        .par_iter_mut()
-        .for_each(|(pose, layer, mut transform)| {
-            if layer.active {
-                return;
-            }
-            let rotation = pose.previous.slerp(pose.current, t);
-            if transform.rotation != rotation {
-                transform.rotation = rotation;
-            }
-        });
+    let show = |(pose, layer, mut transform): (&JointPose, &JointLayer, Mut<Transform>)| {
+        if layer.active {
+            return;
+        }
+        let rotation = pose.previous.slerp(pose.current, t);
+        if transform.rotation != rotation {
+            transform.rotation = rotation;
+        }
+    };
+    if IkExecution::or_default(execution).joints_in_parallel(joints.iter().len()) {
+        joints.par_iter_mut().for_each(show);
+    } else {
+        joints.iter_mut().for_each(show);
+    }
 }

@@ -68,7 +68,9 @@ impl IkPlugin {
 /// settings are solved four at a time in SIMD lanes
 /// ([`Solver::solve_many`](jacobian_ik::Solver::solve_many)). Neither changes a result:
 /// batched or not, in one chunk or many, every chain ends with the angles, report and
-/// `Transform`s its own solve gives, to the bit.
+/// `Transform`s its own solve gives, to the bit. The passes over the joints (the look for
+/// edits, the write-back, the interpolation) use the pool from four times `min_chunk` joints,
+/// and run on the calling thread below that: waking the pool costs more than a few joints do.
 #[derive(Resource, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Resource, Default, Debug, PartialEq)]
 pub struct IkExecution {
@@ -78,6 +80,18 @@ pub struct IkExecution {
     /// 2020s desktop core); below twice this a pass does not use the pool. `usize::MAX` turns
     /// the parallel solve off.
     pub min_chunk: usize,
+}
+
+impl IkExecution {
+    /// Whether a pass over `joints` joints is worth the compute pool.
+    pub(crate) fn joints_in_parallel(&self, joints: usize) -> bool {
+        joints >= self.min_chunk.saturating_mul(4)
+    }
+
+    /// The resource's value, or the defaults where the app has none.
+    pub(crate) fn or_default(execution: Option<Res<Self>>) -> Self {
+        execution.map_or_else(Self::default, |e| *e)
+    }
 }
 
 impl Default for IkExecution {

@@ -29,7 +29,7 @@ use bevy::prelude::*;
 use jacobian_ik::JointKind;
 
 use crate::systems::Pass;
-use crate::{IkEffector, IkTarget, Joint, JointLayer};
+use crate::{IkEffector, IkExecution, IkTarget, Joint, JointLayer};
 
 /// Counts the edits after which every chain is rebuilt (see the module docs).
 #[derive(Resource, Default, Debug)]
@@ -204,27 +204,38 @@ pub(crate) fn watch_joints<P: Pass>(
     // A translation can only change with the `Transform`'s tick: joints whose `Joint` and
     // `Transform` are both untouched are skipped on their ticks alone.
     mut joints: Query<(Ref<Joint>, &JointLayer, &Transform, &mut JointSeen), Touched>,
+    execution: Option<Res<IkExecution>>,
     mut structure: ResMut<IkStructure>,
 ) {
     let written = structure.angles_written;
     let changed = AtomicBool::new(false);
-    joints
-        .par_iter_mut()
-        .for_each(|(joint, layer, transform, mut seen)| {
-            if layer.active != P::LAYERED {
-                return;
-            }
-            let foreign = joint.is_changed() && !written.contains(&joint.last_changed());
-            // (A NaN never equals itself: a broken translation counts as a change whenever it
-            // is looked at; the solver then reports it.)
-            let moved = seen.offset != transform.translation;
-            if moved {
-                seen.offset = transform.translation;
-            }
-            if foreign || moved {
-                changed.store(true, Ordering::Relaxed);
-            }
-        });
+    let look = |(joint, layer, transform, mut seen): (
+        Ref<Joint>,
+        &JointLayer,
+        &Transform,
+        Mut<JointSeen>,
+    )| {
+        if layer.active != P::LAYERED {
+            return;
+        }
+        let foreign = joint.is_changed() && !written.contains(&joint.last_changed());
+        // (A NaN never equals itself: a broken translation counts as a change whenever it
+        // is looked at; the solver then reports it.)
+        let moved = seen.offset != transform.translation;
+        if moved {
+            seen.offset = transform.translation;
+        }
+        if foreign || moved {
+            changed.store(true, Ordering::Relaxed);
+        }
+    };
+    // (The upper bound: how many joints the filter's archetypes hold.)
+    let joints_at_most = joints.iter().size_hint().1.unwrap_or(usize::MAX);
+    if IkExecution::or_default(execution).joints_in_parallel(joints_at_most) {
+        joints.par_iter_mut().for_each(look);
+    } else {
+        joints.iter_mut().for_each(look);
+    }
     if changed.into_inner() {
         structure.generation += 1;
     }

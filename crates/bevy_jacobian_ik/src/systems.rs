@@ -293,7 +293,7 @@ pub(crate) fn prepare_chains<P: Pass>(
     // Each chain is prepared and, unless it may be solved together with others (`groups`),
     // solved at once, while what it reads is in cache: one visit per chain.
     values.begin_step(&slots);
-    let execution = execution.map_or_else(IkExecution::default, |e| *e);
+    let execution = IkExecution::or_default(execution);
     let mut jobs: Vec<PrepareJob> = effectors
         .iter_mut()
         .map(
@@ -484,7 +484,7 @@ pub(crate) fn solve_chains<P: Pass>(
     if deferred.0 == 0 {
         return;
     }
-    let execution = execution.map_or_else(IkExecution::default, |e| *e);
+    let execution = IkExecution::or_default(execution);
     let mut jobs: Vec<SolveJob> = effectors
         .iter_mut()
         .filter(|(_, _, chain, state, _)| {
@@ -678,60 +678,70 @@ pub(crate) fn write_joints<P: Pass>(
     )>,
     values: Res<JointValues<P>>,
     ticks: SystemChangeTick,
+    execution: Option<Res<IkExecution>>,
     mut structure: ResMut<IkStructure>,
 ) {
     // The tick the joints written here carry, which is not someone else's edit.
     structure.note_angles_written(P::LAYERED, &ticks);
-    joints
-        .par_iter_mut()
-        .for_each(|(mut joint, seen, layer, mut transform, mut pose)| {
-            if layer.active != P::LAYERED {
-                return;
+    let write = |(mut joint, seen, layer, mut transform, mut pose): (
+        Mut<Joint>,
+        &JointSeen,
+        &JointLayer,
+        Mut<Transform>,
+        Mut<JointPose>,
+    )| {
+        if layer.active != P::LAYERED {
+            return;
+        }
+        if let Some((angle, kind)) = values.staged(seen.slot) {
+            // Unchanged angles stay unchanged for change detection, so their rotations are
+            // not recomputed below.
+            if joint.angle != angle {
+                joint.angle = angle;
             }
-            if let Some((angle, kind)) = values.staged(seen.slot) {
-                // Unchanged angles stay unchanged for change detection, so their rotations are
-                // not recomputed below.
-                if joint.angle != angle {
-                    joint.angle = angle;
-                }
-                if let Some(kind) = kind
-                    && joint.kind != *kind
-                {
-                    joint.kind = *kind;
-                }
+            if let Some(kind) = kind
+                && joint.kind != *kind
+            {
+                joint.kind = *kind;
             }
-            if P::LAYERED {
-                let rotation = layer.rotation(&joint);
-                let length_squared = rotation.length_squared();
-                if !length_squared.is_finite() || length_squared < 1e-12 {
-                    return;
-                }
-                // Unit already, to rounding (the base is a unit rotation, the turn too); the
-                // base itself at weight 0, to the bit.
-                pose.previous = rotation;
-                pose.current = rotation;
-                if transform.rotation != rotation {
-                    transform.rotation = rotation;
-                }
-                return;
-            }
-            if pose.previous != pose.current {
-                pose.previous = pose.current;
-            }
-            if !joint.is_changed() {
-                // Same angle as last step: the rotation is the one already there.
-                return;
-            }
-            let rotation = joint.rotation();
+        }
+        if P::LAYERED {
+            let rotation = layer.rotation(&joint);
             let length_squared = rotation.length_squared();
             if !length_squared.is_finite() || length_squared < 1e-12 {
-                // A NaN angle or a zero axis set by hand: keep the last good rotation.
                 return;
             }
-            let rotation = rotation / length_squared.sqrt();
+            // Unit already, to rounding (the base is a unit rotation, the turn too); the
+            // base itself at weight 0, to the bit.
+            pose.previous = rotation;
             pose.current = rotation;
             if transform.rotation != rotation {
                 transform.rotation = rotation;
             }
-        });
+            return;
+        }
+        if pose.previous != pose.current {
+            pose.previous = pose.current;
+        }
+        if !joint.is_changed() {
+            // Same angle as last step: the rotation is the one already there.
+            return;
+        }
+        let rotation = joint.rotation();
+        let length_squared = rotation.length_squared();
+        if !length_squared.is_finite() || length_squared < 1e-12 {
+            // A NaN angle or a zero axis set by hand: keep the last good rotation.
+            return;
+        }
+        let rotation = rotation / length_squared.sqrt();
+        pose.current = rotation;
+        if transform.rotation != rotation {
+            transform.rotation = rotation;
+        }
+    };
+    if IkExecution::or_default(execution).joints_in_parallel(joints.iter().len()) {
+        joints.par_iter_mut().for_each(write);
+    } else {
+        joints.iter_mut().for_each(write);
+    }
 }
