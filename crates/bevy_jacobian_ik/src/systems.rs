@@ -2,8 +2,9 @@
 //! two passes over disjoint chains: [`Fixed`], in the plugin's schedule, and [`Layered`], each
 //! frame after the animation, for chains with an [`IkLayer`].
 
+use bevy::ecs::change_detection::{ContiguousMut, ContiguousRef, Tick};
 use bevy::ecs::entity::EntityHashMap;
-use bevy::ecs::query::QueryFilter;
+use bevy::ecs::query::{ArchetypeFilter, QueryFilter};
 use bevy::ecs::system::SystemChangeTick;
 use bevy::prelude::*;
 use bevy::tasks::ComputeTaskPool;
@@ -19,7 +20,7 @@ use crate::{
 /// Which chains a run of the systems solves.
 pub(crate) trait Pass: Send + Sync + 'static {
     /// The effectors of this pass.
-    type Effectors: QueryFilter + 'static;
+    type Effectors: QueryFilter + ArchetypeFilter + 'static;
     /// The chains layered over an animation (their joints' [`JointLayer`] is active).
     const LAYERED: bool;
 }
@@ -294,20 +295,26 @@ pub(crate) fn prepare_chains<P: Pass>(
     // solved at once, while what it reads is in cache: one visit per chain.
     values.begin_step(&slots);
     let execution = IkExecution::or_default(execution);
-    let mut jobs: Vec<PrepareJob> = effectors
-        .iter_mut()
-        .map(
-            |(effector, settings, tip, config, chain, state, report)| PrepareJob {
-                settings_changed: settings.is_changed(),
-                settings: settings.into_inner(),
-                tip,
-                job: SolveJob::new(effector, config, chain, state, report),
-            },
-        )
-        .collect();
+    // The effectors' components as slices, table by table (all of them are table components):
+    // each task takes its rows from these, so nothing is gathered chain by chain beforehand.
+    let Ok(tables) = effectors.contiguous_iter_mut() else {
+        unreachable!("the effectors' components are all stored in tables");
+    };
+    let tables: Vec<EffectorRows> = tables.map(EffectorRows::new).collect();
+    let total = tables.iter().map(EffectorRows::len).sum();
+    let threads = ComputeTaskPool::try_get().map_or(1, |pool| pool.thread_num().max(1));
+    let chunk = chunk_size(total, threads, execution.min_chunk);
+    let mut pieces = Vec::new();
+    for mut rows in tables {
+        while rows.len() > 0 {
+            pieces.push(rows.take_front(chunk));
+        }
+    }
     let batching = execution.batching;
     let shared = &*values;
-    deferred.0 = run_chunks(&mut jobs, &mut solvers, execution, |jobs, task| {
+    let parallel = total.div_ceil(chunk) > 1;
+    deferred.0 = run_tasks(pieces, parallel, &mut solvers, |rows, task| {
+        let mut jobs: Vec<PrepareJob> = rows.into_jobs().collect();
         jobs.iter_mut().for_each(&prepare);
         // The layered pass solves after the animated pose is taken (`layer`), so all later.
         let defer = if P::LAYERED {
@@ -315,7 +322,7 @@ pub(crate) fn prepare_chains<P: Pass>(
         } else {
             Defer::Groupable
         };
-        solve_chunk(jobs, task, shared, batching, defer)
+        solve_chunk(&mut jobs, task, shared, batching, defer)
     });
     solvers.stage_balls(&mut values);
 }
@@ -330,6 +337,125 @@ enum Defer {
     Groupable,
     /// All.
     All,
+}
+
+/// Rows of effectors from one table, as slices of their components: a task's share of
+/// [`prepare_chains`].
+struct EffectorRows<'w> {
+    entities: &'w [Entity],
+    settings: &'w [IkEffector],
+    /// The change ticks of `settings`, and the ticks to read them against.
+    settings_changed: &'w [Tick],
+    last_run: Tick,
+    this_run: Tick,
+    tips: &'w [Transform],
+    configs: &'w [IkSettings],
+    chains: &'w mut [IkChain],
+    states: &'w mut [ChainState],
+    reports: &'w mut [IkReport],
+}
+
+/// One table's slices of [`Effectors`].
+type EffectorSlices<'w> = (
+    &'w [Entity],
+    ContiguousRef<'w, IkEffector>,
+    &'w [Transform],
+    &'w [IkSettings],
+    ContiguousMut<'w, IkChain>,
+    ContiguousMut<'w, ChainState>,
+    ContiguousMut<'w, IkReport>,
+);
+
+impl<'w> EffectorRows<'w> {
+    /// A table's rows; its chains, states and reports are marked changed (every prepared
+    /// chain writes them).
+    fn new(
+        (entities, settings, tips, configs, chains, states, reports): EffectorSlices<'w>,
+    ) -> Self {
+        Self {
+            entities,
+            settings_changed: settings.changed_ticks_slice(),
+            last_run: settings.last_run_tick(),
+            this_run: settings.this_run_tick(),
+            settings: settings.into_inner(),
+            tips,
+            configs,
+            chains: ContiguousMut::split(chains).0,
+            states: ContiguousMut::split(states).0,
+            reports: ContiguousMut::split(reports).0,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.entities.len()
+    }
+
+    /// The first `n` rows (all, if fewer), taken off these.
+    fn take_front(&mut self, n: usize) -> Self {
+        let n = n.min(self.len());
+        let (entities, rest) = self.entities.split_at(n);
+        self.entities = rest;
+        let (settings, rest) = self.settings.split_at(n);
+        self.settings = rest;
+        let (settings_changed, rest) = self.settings_changed.split_at(n);
+        self.settings_changed = rest;
+        let (tips, rest) = self.tips.split_at(n);
+        self.tips = rest;
+        let (configs, rest) = self.configs.split_at(n);
+        self.configs = rest;
+        let (chains, rest) = core::mem::take(&mut self.chains).split_at_mut(n);
+        self.chains = rest;
+        let (states, rest) = core::mem::take(&mut self.states).split_at_mut(n);
+        self.states = rest;
+        let (reports, rest) = core::mem::take(&mut self.reports).split_at_mut(n);
+        self.reports = rest;
+        Self {
+            entities,
+            settings,
+            settings_changed,
+            last_run: self.last_run,
+            this_run: self.this_run,
+            tips,
+            configs,
+            chains,
+            states,
+            reports,
+        }
+    }
+
+    /// The rows as jobs.
+    fn into_jobs(self) -> impl Iterator<Item = PrepareJob<'w>> {
+        let (last_run, this_run) = (self.last_run, self.this_run);
+        self.entities
+            .iter()
+            .zip(self.settings)
+            .zip(self.settings_changed)
+            .zip(self.tips)
+            .zip(self.configs)
+            .zip(self.chains)
+            .zip(self.states)
+            .zip(self.reports)
+            .map(
+                move |(
+                    ((((((&effector, settings), changed), tip), config), chain), state),
+                    report,
+                )| {
+                    PrepareJob {
+                        settings,
+                        settings_changed: changed.is_newer_than(last_run, this_run),
+                        tip,
+                        job: SolveJob {
+                            effector,
+                            settings: config,
+                            chain,
+                            state,
+                            report,
+                            lane: false,
+                        },
+                    }
+                },
+            )
+    }
 }
 
 /// An effector as [`prepare_chains`] takes it: what it reads to build the chain, then the solve.
@@ -365,35 +491,35 @@ impl<P: Pass> Default for Deferred<P> {
     }
 }
 
-/// Runs `work` over `jobs` in chunks, in parallel on the compute pool when there are several
-/// (see [`chunk_size`]), each chunk with a [`TaskWork`] of its own; returns the sum of what the
-/// chunks return.
-fn run_chunks<J: Send>(
-    jobs: &mut [J],
+/// Runs `work` on each piece of work, in parallel on the compute pool when `parallel` (see
+/// [`chunk_size`]), each piece with a [`TaskWork`] of its own; returns the sum of what the pieces
+/// return.
+fn run_tasks<T: Send>(
+    pieces: Vec<T>,
+    parallel: bool,
     solvers: &mut TaskSolvers,
-    execution: IkExecution,
-    work: impl Fn(&mut [J], &mut TaskWork) -> usize + Sync,
+    work: impl Fn(T, &mut TaskWork) -> usize + Sync,
 ) -> usize {
     let solvers = &mut solvers.0;
-    let pool = ComputeTaskPool::try_get();
-    let threads = pool.map_or(1, |pool| pool.thread_num().max(1));
-    let chunk = chunk_size(jobs.len(), threads, execution.min_chunk);
-    let tasks = jobs.len().div_ceil(chunk).max(1);
-    if solvers.len() < tasks {
-        solvers.resize_with(tasks, TaskWork::default);
+    if solvers.len() < pieces.len() {
+        solvers.resize_with(pieces.len(), TaskWork::default);
     }
-    match pool {
-        Some(pool) if tasks > 1 => {
+    match ComputeTaskPool::try_get() {
+        Some(pool) if parallel && pieces.len() > 1 => {
             let work = &work;
             pool.scope(|scope| {
-                for (jobs, task) in jobs.chunks_mut(chunk).zip(solvers.iter_mut()) {
-                    scope.spawn(async move { work(jobs, task) });
+                for (piece, task) in pieces.into_iter().zip(solvers.iter_mut()) {
+                    scope.spawn(async move { work(piece, task) });
                 }
             })
             .into_iter()
             .sum()
         }
-        _ => work(jobs, &mut solvers[0]),
+        _ => pieces
+            .into_iter()
+            .zip(solvers.iter_mut())
+            .map(|(piece, task)| work(piece, task))
+            .sum(),
     }
 }
 
@@ -496,9 +622,15 @@ pub(crate) fn solve_chains<P: Pass>(
         .collect();
     let batching = execution.batching;
     let shared = &*values;
-    run_chunks(&mut jobs, &mut solvers, execution, |jobs, task| {
-        solve_chunk(jobs, task, shared, batching, Defer::None)
-    });
+    let threads = ComputeTaskPool::try_get().map_or(1, |pool| pool.thread_num().max(1));
+    let chunk = chunk_size(jobs.len(), threads, execution.min_chunk);
+    let parallel = jobs.len().div_ceil(chunk) > 1;
+    run_tasks(
+        jobs.chunks_mut(chunk).collect(),
+        parallel,
+        &mut solvers,
+        |jobs, task| solve_chunk(jobs, task, shared, batching, Defer::None),
+    );
     solvers.stage_balls(&mut values);
 }
 
