@@ -4,7 +4,9 @@
 //!
 //! `cargo bench -p ik_bench --bench ecs [-- STEPS [THREADS [ARMS]]]`: THREADS a comma-separated
 //! list of compute-thread counts (by default `1,2`), ARMS one of arm counts (by default
-//! `1,10,1000,10000,100000`).
+//! `1,10,1000,10000,100000`). With `IK_PHASES` set, each row also prints (on stderr) the median
+//! time of the plugin's `Prepare`, `Solve` and `Writeback` sets; `IK_MIN_CHUNK=N` sets
+//! `IkExecution::min_chunk`.
 
 use std::time::{Duration, Instant};
 
