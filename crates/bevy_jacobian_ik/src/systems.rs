@@ -90,6 +90,7 @@ pub(crate) fn prepare_chains<P: Pass>(
     mut deferred: ResMut<Deferred<P>>,
     mut claims: Local<TargetClaims>,
     mut solvers: Local<TaskSolvers>,
+    mut not_dense: Local<bool>,
 ) {
     let generation = structure.generation;
     let TargetClaims {
@@ -298,7 +299,12 @@ pub(crate) fn prepare_chains<P: Pass>(
     // The effectors' components as slices, table by table (all of them are table components):
     // each task takes its rows from these, so nothing is gathered chain by chain beforehand.
     let Ok(tables) = effectors.contiguous_iter_mut() else {
-        unreachable!("the effectors' components are all stored in tables");
+        // Cannot happen (the components are all table components), but never panic here.
+        if !*not_dense {
+            error!("the effectors' components are not all in tables; IK cannot run");
+            *not_dense = true;
+        }
+        return;
     };
     let tables: Vec<EffectorRows> = tables.map(EffectorRows::new).collect();
     let total = tables.iter().map(EffectorRows::len).sum();
