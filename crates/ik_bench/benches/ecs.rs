@@ -64,6 +64,30 @@ fn stamp<const K: usize>(mut phases: ResMut<Phases>) {
     phases.stamps.push((K, Instant::now()));
 }
 
+/// What a row of ours runs.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Variant {
+    /// The defaults: batching on.
+    Batched,
+    /// `IkExecution::batching` off.
+    Alone,
+    /// Batching on, the arms in three sizes in turn (bones ×1, ×0.9, ×1.15): neighbouring chains
+    /// differ in shape, as in a crowd of several rigs.
+    ThreeSizes,
+}
+
+impl Variant {
+    const ALL: [Self; 3] = [Self::Batched, Self::Alone, Self::ThreeSizes];
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::Batched => "batched",
+            Self::Alone => "alone",
+            Self::ThreeSizes => "three-sizes",
+        }
+    }
+}
+
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 enum Contender {
     Ours,
@@ -72,7 +96,12 @@ enum Contender {
 
 /// Spawns `n` arms in a grid; each reaches for its own moving target. Returns the effectors and
 /// their targets.
-fn spawn_arms(world: &mut World, n: usize, contender: Contender) -> Vec<(Entity, Entity)> {
+fn spawn_arms(
+    world: &mut World,
+    n: usize,
+    contender: Contender,
+    variant: Variant,
+) -> Vec<(Entity, Entity)> {
     let mut rng = Lcg(5);
     let side = (n as f32).sqrt().ceil() as usize;
     (0..n)
@@ -80,7 +109,11 @@ fn spawn_arms(world: &mut World, n: usize, contender: Contender) -> Vec<(Entity,
             let origin = Vec3::new((i % side) as f32 * 6.0, 0.0, (i / side) as f32 * 6.0);
             let root = world.spawn(Transform::from_translation(origin)).id();
             let mut parent = root;
-            let offsets = [0.0, 0.0, LENGTHS[0], LENGTHS[1]];
+            let scale = match variant {
+                Variant::ThreeSizes => [1.0, 0.9, 1.15][i % 3],
+                Variant::Batched | Variant::Alone => 1.0,
+            };
+            let offsets = [0.0, 0.0, LENGTHS[0] * scale, LENGTHS[1] * scale];
             let axes = [Vec3::Y, Vec3::Z, Vec3::Z, Vec3::Z];
             for (offset, axis) in offsets.iter().zip(axes) {
                 let transform = Transform::from_xyz(*offset, 0.0, 0.0);
@@ -100,7 +133,7 @@ fn spawn_arms(world: &mut World, n: usize, contender: Contender) -> Vec<(Entity,
                     Transform::from_translation(origin + Vec3::new(1.2, 1.2, 0.0)),
                 ))
                 .id();
-            let tip = Transform::from_xyz(LENGTHS[2], 0.0, 0.0);
+            let tip = Transform::from_xyz(LENGTHS[2] * scale, 0.0, 0.0);
             let effector = match contender {
                 Contender::Ours => {
                     let effector = world
@@ -168,7 +201,7 @@ fn measure(
     n: usize,
     contender: Contender,
     threads: usize,
-    batching: bool,
+    variant: Variant,
     steps: usize,
 ) -> Measurement {
     let mut app = App::new();
@@ -187,7 +220,7 @@ fn measure(
         Contender::Ours => {
             app.add_plugins(IkPlugin::default())
                 .insert_resource(IkExecution {
-                    batching,
+                    batching: variant != Variant::Alone,
                     min_chunk: std::env::var("IK_MIN_CHUNK")
                         .ok()
                         .and_then(|n| n.parse().ok())
@@ -224,7 +257,7 @@ fn measure(
     }
     app.finish();
     app.cleanup();
-    let arms = spawn_arms(app.world_mut(), n, contender);
+    let arms = spawn_arms(app.world_mut(), n, contender, variant);
     // Propagate once so every GlobalTransform is right before the peer reads them.
     app.world_mut().run_schedule(PostUpdate);
 
@@ -291,7 +324,7 @@ fn list_arg(k: usize, default: &[usize]) -> Vec<usize> {
         )
 }
 
-/// One row, measured in this process: `row CONTENDER THREADS ARMS STEPS BATCHING`; prints the
+/// One row, measured in this process: `row CONTENDER THREADS ARMS STEPS VARIANT` (VARIANT `batched`, `alone` or `three-sizes`); prints the
 /// median in nanoseconds and the share within tolerance.
 fn child(args: &[String]) {
     let contender = if args[0] == "ours" {
@@ -300,10 +333,13 @@ fn child(args: &[String]) {
         Contender::Peer
     };
     let [threads, n, steps] = [1, 2, 3].map(|i| args[i].parse::<usize>().expect("a count"));
-    let batching = args[4] == "batched";
+    let variant = Variant::ALL
+        .into_iter()
+        .find(|v| v.name() == args[4])
+        .expect("batched, alone or three-sizes");
     // The first measurement in a process runs slower (see BENCHMARKS.md): a short one first.
-    measure(n.min(1_000), contender, threads, batching, 20);
-    let m = measure(n, contender, threads, batching, steps);
+    measure(n.min(1_000), contender, threads, variant, 20);
+    let m = measure(n, contender, threads, variant, steps);
     println!("{} {}", m.median.as_nanos(), m.within_tolerance);
 }
 
@@ -314,7 +350,7 @@ fn row(
     threads: usize,
     n: usize,
     steps: usize,
-    batching: bool,
+    variant: Variant,
 ) -> Measurement {
     let name = match contender {
         Contender::Ours => "ours",
@@ -325,7 +361,7 @@ fn row(
         .arg(std::env::current_exe().expect("this program"))
         .args(["row", name])
         .args([threads, n, steps].map(|c| c.to_string()))
-        .arg(if batching { "batched" } else { "alone" })
+        .arg(variant.name())
         .output()
         .expect("the row's process runs");
     let text = String::from_utf8_lossy(&output.stdout);
@@ -359,21 +395,26 @@ fn main() {
         "\n| arms | solver | threads | median per fixed step | per arm | arms within tolerance | time vs the peer |\n|---|---|---|---|---|---|---|"
     );
     for n in sizes {
-        let peer = row(Contender::Peer, 1, n, steps, true);
+        let peer = row(Contender::Peer, 1, n, steps, Variant::Batched);
         let mut rows: Vec<(&str, usize, Measurement)> = threads
             .iter()
             .map(|&t| {
                 (
                     "bevy_jacobian_ik (DLS, 10 it/step)",
                     t,
-                    row(Contender::Ours, t, n, steps, true),
+                    row(Contender::Ours, t, n, steps, Variant::Batched),
                 )
             })
             .collect();
         rows.push((
             "bevy_jacobian_ik, lanes off",
             1,
-            row(Contender::Ours, 1, n, steps, false),
+            row(Contender::Ours, 1, n, steps, Variant::Alone),
+        ));
+        rows.push((
+            "bevy_jacobian_ik, arms of three sizes",
+            1,
+            row(Contender::Ours, 1, n, steps, Variant::ThreeSizes),
         ));
         rows.push(("bevy_mod_inverse_kinematics 0.12 (20 it)", 1, peer));
         for (name, threads, m) in rows {

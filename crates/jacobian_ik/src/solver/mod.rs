@@ -56,6 +56,10 @@ pub struct Solver {
     work: Workspace,
     /// The last chain's validated shape.
     shape: Shape,
+    /// The shapes validated before it (at most [`SPARE_SHAPES`], the newest first): a solver
+    /// that takes turns among a few kinds of chain (a crowd of two or three rigs) finds each
+    /// one's again instead of validating it anew.
+    spare_shapes: Vec<Shape>,
     /// [`solve_pose`](Self::solve_pose) solves the chain as a one-effector skeleton.
     pose: PoseWork,
     /// [`solve_preferring`](Self::solve_preferring)'s null-space pass.
@@ -84,6 +88,9 @@ struct Shape {
     yaw_pitch: Option<YawPitch>,
     free_chain: bool,
 }
+
+/// How many shapes a [`Solver`] keeps besides the last chain's.
+const SPARE_SHAPES: usize = 3;
 
 /// Whether two joint kinds are the same structure: both hinges, or both balls with the same
 /// swing cone (a ball's rotation is state, like an angle, and is not compared).
@@ -129,8 +136,8 @@ impl Solver {
         if !target.is_finite() || target.abs().max_element() > MAX_COORDINATE {
             return Err(IkError::NonFiniteTarget);
         }
-        if self.shape.matches(chain) {
-            // The structure was validated last time; only the angles are new.
+        if self.shape.matches(chain) || self.recall_shape(chain) {
+            // The structure was validated before; only the angles are new.
             if let Some(index) = chain.joints.iter().position(|j| !j.angle.is_finite()) {
                 return Err(IkError::NonFiniteJoint { index });
             }
@@ -142,6 +149,31 @@ impl Solver {
             }
         } else {
             chain.validate()?;
+            // Every shape's buffer has room for the longest chain so far (made or grown
+            // together), so that once the longest chain was solved, taking turns among shapes
+            // allocates nothing.
+            let least = core::iter::once(&self.shape)
+                .chain(&self.spare_shapes)
+                .map(|s| s.chain.joints.capacity())
+                .min()
+                .unwrap_or(0);
+            if self.spare_shapes.len() < SPARE_SHAPES || least < chain.len() {
+                self.spare_shapes.resize_with(SPARE_SHAPES, Shape::default);
+                let most = core::iter::once(&self.shape)
+                    .chain(&self.spare_shapes)
+                    .map(|s| s.chain.joints.capacity())
+                    .max()
+                    .unwrap_or(0);
+                let room = most.max(chain.len());
+                for shape in core::iter::once(&mut self.shape).chain(&mut self.spare_shapes) {
+                    let joints = &mut shape.chain.joints;
+                    joints.reserve_exact(room - joints.len());
+                }
+            }
+            // The last shape joins the spares; the oldest spare's buffers take the new one.
+            let oldest = self.spare_shapes.pop().unwrap_or_default();
+            let last = core::mem::replace(&mut self.shape, oldest);
+            self.spare_shapes.insert(0, last);
             // Field by field: `Chain`'s derived `clone_from` would allocate a new `Vec`.
             self.shape.chain.root = chain.root;
             self.shape.chain.effector = chain.effector;
@@ -153,6 +185,16 @@ impl Solver {
             self.shape.free_chain = chain.is_free();
         }
         self.settings.validate()
+    }
+
+    /// Makes the spare shape `chain` has, if one has it, the current one. Returns whether one had.
+    fn recall_shape(&mut self, chain: &Chain) -> bool {
+        let Some(at) = self.spare_shapes.iter().position(|s| s.matches(chain)) else {
+            return false;
+        };
+        // The current shape takes the recalled one's place among the spares.
+        core::mem::swap(&mut self.shape, &mut self.spare_shapes[at]);
+        true
     }
 
     /// A solver with these settings and an empty workspace.

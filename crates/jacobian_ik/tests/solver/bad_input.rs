@@ -286,3 +286,73 @@ fn a_solver_that_solved_a_chain_still_checks_it_after_every_change() {
         assert!(solver.solve(&mut arm, target).unwrap().converged());
     }
 }
+
+#[test]
+fn a_solver_taking_turns_among_shapes_solves_each_as_a_fresh_solver_would() {
+    // The solver keeps a few validated shapes besides the last one. Taking turns among chains
+    // (arms of three sizes and a random chain, which it can keep all of; then three random
+    // chains more, which it cannot; a broken one), by single solves and in batches, every
+    // result must be a fresh solver's, to the bit, and the broken chain an error every time.
+    let mut rng = crate::rng::Rng::new(41);
+    let mut chains: Vec<Chain> = [1.0, 0.9, 1.15]
+        .iter()
+        .map(|s| Chain::arm([1.0 * s, 0.8 * s, 0.6 * s]))
+        .collect();
+    chains.push(crate::finite_differences::random_chain(&mut rng, 3));
+    let mut broken = posed_arm();
+    broken.joints[1].axis = Vec3::ZERO;
+    chains.push(broken);
+    let settings = SolverSettings::damped_least_squares(0.1);
+    let mut solver = Solver::new(settings);
+    let fresh = |chain: &Chain, target: Vec3| {
+        let mut chain = chain.clone();
+        let report = Solver::new(settings).solve(&mut chain, target);
+        (chain, report)
+    };
+    for round in 0..12 {
+        if round == 6 {
+            let more = (0..3).map(|i| crate::finite_differences::random_chain(&mut rng, 4 + i));
+            chains.splice(0..0, more);
+        }
+        let targets: Vec<Vec3> = chains
+            .iter()
+            .map(|_| rng.direction() * rng.range(0.2, 2.2))
+            .collect();
+        let expected: Vec<_> = chains
+            .iter()
+            .zip(&targets)
+            .map(|(chain, &target)| fresh(chain, target))
+            .collect();
+        let mut reports = vec![None; chains.len()];
+        if round % 2 == 0 {
+            for (k, (chain, &target)) in chains.iter_mut().zip(&targets).enumerate() {
+                reports[k] = Some(solver.solve(chain, target));
+            }
+        } else {
+            solver.solve_many(
+                chains.iter_mut().zip(targets.iter().copied()),
+                |k, report| {
+                    reports[k] = Some(report);
+                },
+            );
+        }
+        for (k, ((chain, report), (want_chain, want_report))) in
+            chains.iter().zip(&reports).zip(&expected).enumerate()
+        {
+            assert_eq!(
+                report.as_ref(),
+                Some(want_report),
+                "round {round}, chain {k}"
+            );
+            assert_eq!(
+                format!("{chain:?}"),
+                format!("{want_chain:?}"),
+                "round {round}, chain {k}"
+            );
+        }
+        assert_eq!(
+            reports.last(),
+            Some(&Some(Err(IkError::InvalidAxis { index: 1 })))
+        );
+    }
+}
