@@ -60,11 +60,7 @@ fn restore_solved_rotations(
             transform.rotation = pose.current;
         }
     };
-    if IkExecution::or_default(execution).joints_in_parallel(joints.iter().len()) {
-        joints.par_iter_mut().for_each(restore);
-    } else {
-        joints.iter_mut().for_each(restore);
-    }
+    IkExecution::or_default(execution).for_each_joint(&mut joints, restore);
 }
 
 /// After the fixed steps: show the rotation part-way between the last two solver steps.
@@ -83,9 +79,5 @@ fn interpolate_rotations(
             transform.rotation = rotation;
         }
     };
-    if IkExecution::or_default(execution).joints_in_parallel(joints.iter().len()) {
-        joints.par_iter_mut().for_each(show);
-    } else {
-        joints.iter_mut().for_each(show);
-    }
+    IkExecution::or_default(execution).for_each_joint(&mut joints, show);
 }

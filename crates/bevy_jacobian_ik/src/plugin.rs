@@ -2,6 +2,7 @@
 
 use bevy::app::AnimationSystems;
 use bevy::ecs::intern::Interned;
+use bevy::ecs::query::{IterQueryData, QueryFilter, QueryItem};
 use bevy::ecs::schedule::ScheduleLabel;
 use bevy::prelude::*;
 use bevy::transform::TransformSystems;
@@ -83,9 +84,20 @@ pub struct IkExecution {
 }
 
 impl IkExecution {
-    /// Whether a pass over `joints` joints is worth the compute pool.
-    pub(crate) fn joints_in_parallel(&self, joints: usize) -> bool {
-        joints >= self.min_chunk.saturating_mul(4)
+    /// Runs `work` on every item of a pass over the joints: on the compute pool from four times
+    /// `min_chunk` of them (counted as the query's archetypes hold them, an upper bound under a
+    /// change filter), else on the calling thread.
+    pub(crate) fn for_each_joint<'s, D: IterQueryData, F: QueryFilter>(
+        &self,
+        joints: &mut Query<'_, 's, D, F>,
+        work: impl for<'a> Fn(QueryItem<'a, 's, D>) + Send + Sync + Clone,
+    ) {
+        let count = joints.iter().size_hint().1.unwrap_or(usize::MAX);
+        if count >= self.min_chunk.saturating_mul(4) {
+            joints.par_iter_mut().for_each(work);
+        } else {
+            joints.iter_mut().for_each(work);
+        }
     }
 
     /// The resource's value, or the defaults where the app has none.

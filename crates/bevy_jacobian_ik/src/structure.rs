@@ -229,13 +229,7 @@ pub(crate) fn watch_joints<P: Pass>(
             changed.store(true, Ordering::Relaxed);
         }
     };
-    // (The upper bound: how many joints the filter's archetypes hold.)
-    let joints_at_most = joints.iter().size_hint().1.unwrap_or(usize::MAX);
-    if IkExecution::or_default(execution).joints_in_parallel(joints_at_most) {
-        joints.par_iter_mut().for_each(look);
-    } else {
-        joints.iter_mut().for_each(look);
-    }
+    IkExecution::or_default(execution).for_each_joint(&mut joints, look);
     if changed.into_inner() {
         structure.generation += 1;
     }

@@ -450,14 +450,7 @@ impl<'w> EffectorRows<'w> {
                         settings,
                         settings_changed: changed.is_newer_than(last_run, this_run),
                         tip,
-                        job: SolveJob {
-                            effector,
-                            settings: config,
-                            chain,
-                            state,
-                            report,
-                            lane: false,
-                        },
+                        job: SolveJob::new(effector, config, chain, state, report),
                     }
                 },
             )
@@ -552,16 +545,16 @@ impl<'a> SolveJob<'a> {
     fn new(
         effector: Entity,
         settings: &'a IkSettings,
-        chain: Mut<'a, IkChain>,
-        state: Mut<'a, ChainState>,
-        report: Mut<'a, IkReport>,
+        chain: &'a mut IkChain,
+        state: &'a mut ChainState,
+        report: &'a mut IkReport,
     ) -> Self {
         Self {
             effector,
             settings,
-            chain: chain.into_inner(),
-            state: state.into_inner(),
-            report: report.into_inner(),
+            chain,
+            state,
+            report,
             lane: false,
         }
     }
@@ -623,7 +616,13 @@ pub(crate) fn solve_chains<P: Pass>(
             state.deferred && state.target_local.is_some() && !chain.grouped
         })
         .map(|(effector, settings, chain, state, report)| {
-            SolveJob::new(effector, settings, chain, state, report)
+            SolveJob::new(
+                effector,
+                settings,
+                chain.into_inner(),
+                state.into_inner(),
+                report.into_inner(),
+            )
         })
         .collect();
     let batching = execution.batching;
@@ -877,9 +876,5 @@ pub(crate) fn write_joints<P: Pass>(
             transform.rotation = rotation;
         }
     };
-    if IkExecution::or_default(execution).joints_in_parallel(joints.iter().len()) {
-        joints.par_iter_mut().for_each(write);
-    } else {
-        joints.iter_mut().for_each(write);
-    }
+    IkExecution::or_default(execution).for_each_joint(&mut joints, write);
 }

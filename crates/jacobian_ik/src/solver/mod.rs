@@ -149,42 +149,48 @@ impl Solver {
             }
         } else {
             chain.validate()?;
-            // Every shape's buffer has room for the longest chain so far (made or grown
-            // together), so that once the longest chain was solved, taking turns among shapes
-            // allocates nothing.
-            let least = core::iter::once(&self.shape)
-                .chain(&self.spare_shapes)
-                .map(|s| s.chain.joints.capacity())
-                .min()
-                .unwrap_or(0);
-            if self.spare_shapes.len() < SPARE_SHAPES || least < chain.len() {
-                self.spare_shapes.resize_with(SPARE_SHAPES, Shape::default);
-                let most = core::iter::once(&self.shape)
-                    .chain(&self.spare_shapes)
-                    .map(|s| s.chain.joints.capacity())
-                    .max()
-                    .unwrap_or(0);
-                let room = most.max(chain.len());
-                for shape in core::iter::once(&mut self.shape).chain(&mut self.spare_shapes) {
-                    let joints = &mut shape.chain.joints;
-                    joints.reserve_exact(room - joints.len());
-                }
-            }
-            // The last shape joins the spares; the oldest spare's buffers take the new one.
-            let oldest = self.spare_shapes.pop().unwrap_or_default();
-            let last = core::mem::replace(&mut self.shape, oldest);
-            self.spare_shapes.insert(0, last);
-            // Field by field: `Chain`'s derived `clone_from` would allocate a new `Vec`.
-            self.shape.chain.root = chain.root;
-            self.shape.chain.effector = chain.effector;
-            self.shape.chain.joints.clone_from(&chain.joints);
-            self.shape.reach = chain.reach();
-            self.shape.inner = chain.inner_reach();
-            self.shape.base = chain.base();
-            self.shape.yaw_pitch = YawPitch::detect(chain);
-            self.shape.free_chain = chain.is_free();
+            self.remember_shape(chain);
         }
         self.settings.validate()
+    }
+
+    /// Keeps `chain`'s shape (validated) as the current one: the last one joins the spares, the
+    /// oldest spare's buffers take the new one.
+    fn remember_shape(&mut self, chain: &Chain) {
+        // Every shape's buffer has room for the longest chain so far (made or grown
+        // together), so that once the longest chain was solved, taking turns among shapes
+        // allocates nothing.
+        let least = core::iter::once(&self.shape)
+            .chain(&self.spare_shapes)
+            .map(|s| s.chain.joints.capacity())
+            .min()
+            .unwrap_or(0);
+        if self.spare_shapes.len() < SPARE_SHAPES || least < chain.len() {
+            self.spare_shapes.resize_with(SPARE_SHAPES, Shape::default);
+            let most = core::iter::once(&self.shape)
+                .chain(&self.spare_shapes)
+                .map(|s| s.chain.joints.capacity())
+                .max()
+                .unwrap_or(0);
+            let room = most.max(chain.len());
+            for shape in core::iter::once(&mut self.shape).chain(&mut self.spare_shapes) {
+                let joints = &mut shape.chain.joints;
+                joints.reserve_exact(room - joints.len());
+            }
+        }
+        // The last shape joins the spares; the oldest spare's buffers take the new one.
+        let oldest = self.spare_shapes.pop().unwrap_or_default();
+        let last = core::mem::replace(&mut self.shape, oldest);
+        self.spare_shapes.insert(0, last);
+        // Field by field: `Chain`'s derived `clone_from` would allocate a new `Vec`.
+        self.shape.chain.root = chain.root;
+        self.shape.chain.effector = chain.effector;
+        self.shape.chain.joints.clone_from(&chain.joints);
+        self.shape.reach = chain.reach();
+        self.shape.inner = chain.inner_reach();
+        self.shape.base = chain.base();
+        self.shape.yaw_pitch = YawPitch::detect(chain);
+        self.shape.free_chain = chain.is_free();
     }
 
     /// Makes the spare shape `chain` has, if one has it, the current one. Returns whether one had.
