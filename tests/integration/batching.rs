@@ -179,6 +179,18 @@ fn batched_parallel_solves_write_what_one_by_one_solves_write() {
             reports(b.world(), &effectors[1]),
             "step {step}: a report differs"
         );
+        // And what both draw is each joint's own rotation at its angle, to the bit (the solves
+        // work the rotations out from their copies of the joints).
+        let mut joints = a.world_mut().query::<(Entity, &Joint, &Transform)>();
+        for (entity, joint, transform) in joints.iter(a.world()) {
+            let rotation = joint.rotation();
+            let drawn = rotation / rotation.length_squared().sqrt();
+            assert_eq!(
+                transform.rotation.to_array().map(f32::to_bits),
+                drawn.to_array().map(f32::to_bits),
+                "step {step}: joint {entity} is drawn at another rotation than its angle's"
+            );
+        }
         for &effector in &effectors[0] {
             let world = a.world();
             let chain = world.get::<IkChain>(effector).unwrap();

@@ -357,3 +357,55 @@ fn a_bone_lengthened_between_the_look_and_the_write_back_is_seen() {
     let expected = lengths[0] + 0.5 + lengths[2];
     assert!((reach - expected).abs() < 1e-6, "{reach} vs {expected}");
 }
+
+/// A joint's rest rotation to set in the fixed step, after the plugin has solved and before it
+/// writes the joints back.
+#[derive(Resource, Default)]
+struct TurnRestInStep(Option<(Entity, Quat)>);
+
+fn turn_rest_in_step(mut edit: ResMut<TurnRestInStep>, mut joints: Query<&mut Joint>) {
+    if let Some((entity, rest)) = edit.0.take()
+        && let Ok(mut joint) = joints.get_mut(entity)
+    {
+        joint.rest = rest;
+    }
+}
+
+#[test]
+fn a_joint_turned_at_rest_between_the_solve_and_the_write_back_is_drawn_turned() {
+    let target = Vec3::new(0.9, 1.1, 0.6);
+    let (mut app, arm, goal) = converged_arm(target);
+    app.init_resource::<TurnRestInStep>().add_systems(
+        FixedUpdate,
+        turn_rest_in_step
+            .after(IkSystems::Solve)
+            .before(IkSystems::Writeback),
+    );
+    // In one step: the target moves, so the solve works out the elbow's new rotation, and then
+    // the elbow's rest turns before the write-back draws it.
+    app.world_mut()
+        .get_mut::<Transform>(goal)
+        .unwrap()
+        .translation = Vec3::new(0.7, 1.2, 0.8);
+    let rest = Quat::from_rotation_x(0.4);
+    app.world_mut().resource_mut::<TurnRestInStep>().0 = Some((arm.joints[2], rest));
+    let before = app.world().get::<Joint>(arm.joints[2]).unwrap().angle;
+    fixed_steps(&mut app, 1);
+    let joint = *app.world().get::<Joint>(arm.joints[2]).unwrap();
+    assert_eq!(joint.rest, rest, "the edit did not happen");
+    assert_ne!(
+        joint.angle, before,
+        "the solve did not turn the elbow in the edit's step"
+    );
+    let rotation = joint.rotation();
+    let drawn = app
+        .world()
+        .get::<Transform>(arm.joints[2])
+        .unwrap()
+        .rotation;
+    assert_eq!(
+        drawn,
+        rotation / rotation.length_squared().sqrt(),
+        "the elbow is drawn without its new rest"
+    );
+}

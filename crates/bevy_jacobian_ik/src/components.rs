@@ -122,6 +122,15 @@ impl Joint {
     }
 }
 
+/// A joint's rotation as the plugin draws it: [`jacobian_ik::Joint::local_rotation`] made unit,
+/// or `None` where it has none (a NaN angle, a zero axis set by hand).
+pub(crate) fn unit_rotation(joint: &jacobian_ik::Joint) -> Option<Quat> {
+    let rotation = joint.local_rotation();
+    let length_squared = rotation.length_squared();
+    (length_squared.is_finite() && length_squared >= 1e-12)
+        .then(|| rotation / length_squared.sqrt())
+}
+
 fn capture_rest_pose(mut world: DeferredWorld, context: HookContext) {
     let rotation = world
         .get::<Transform>(context.entity)

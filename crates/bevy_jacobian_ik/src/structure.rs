@@ -20,7 +20,7 @@
 //! (a cheap, conservative rule: such edits are rare next to the steps in between). The world
 //! transform above a chain is not part of its structure: it is composed fresh every step.
 
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 
 use bevy::ecs::change_detection::Tick;
 use bevy::ecs::system::SystemChangeTick;
@@ -113,6 +113,11 @@ fn on_joint_removed(
 /// stores, no entity lookups, from the parallel tasks that solve), read by the one pass over the
 /// joints that writes their [`Joint`]s, `Transform`s and [`JointPose`](crate::JointPose)s.
 ///
+/// With each angle goes the joint's rotation, worked out by the task that solved it from the
+/// solver's copy of the joint (the same rest, axis and turn as the [`Joint`], so the same bits
+/// [`Joint::rotation`] gives), while that copy is in cache: the write pass then reads nothing
+/// of the joint but its angle. (The layered pass draws its own blend, and stages no rotation.)
+///
 /// A slot belongs to one joint, and a joint to at most one chain solved on its own (chains that
 /// could share a joint are solved as one group), so no two tasks write a slot in one step; the
 /// slots are atomics so that the tasks can write them through a shared borrow, with relaxed
@@ -121,6 +126,9 @@ fn on_joint_removed(
 pub(crate) struct JointValues<P: Pass> {
     /// Per slot: the step it was last written in (high 32 bits), and the angle's bits.
     angles: Vec<AtomicU64>,
+    /// Per slot: the bits of the joint's unit rotation staged with the angle (NaN where the
+    /// joint has none: a zero axis, a NaN angle).
+    rotations: Vec<[AtomicU32; 4]>,
     /// Per slot: the step a ball's rotation was last written in, and the ball (hinges have
     /// nothing here: their kind never changes in a solve).
     kinds: Vec<(u32, JointKind)>,
@@ -129,10 +137,20 @@ pub(crate) struct JointValues<P: Pass> {
     pass: core::marker::PhantomData<P>,
 }
 
+/// What a solve staged for one joint this step (see [`JointValues`]).
+pub(crate) struct Staged<'a> {
+    pub(crate) angle: f32,
+    /// A ball's new turn.
+    pub(crate) kind: Option<&'a JointKind>,
+    /// The joint's unit rotation at that angle, if it has one (never for the layered pass).
+    pub(crate) rotation: Option<Quat>,
+}
+
 impl<P: Pass> Default for JointValues<P> {
     fn default() -> Self {
         Self {
             angles: Vec::new(),
+            rotations: Vec::new(),
             kinds: Vec::new(),
             step: 1,
             pass: core::marker::PhantomData,
@@ -147,24 +165,36 @@ impl<P: Pass> JointValues<P> {
         let len = slots.next as usize;
         if self.angles.len() < len {
             self.angles.resize_with(len, || AtomicU64::new(0));
+            if !P::LAYERED {
+                self.rotations.resize_with(len, Default::default);
+            }
         }
     }
 
-    /// Stages a solved hinge's angle for the joint in `slot`, through a shared borrow (see the
-    /// type's note); a slot past the ones [`begin_step`](Self::begin_step) made room for is
-    /// not one a joint holds.
-    pub(crate) fn stage_angle(&self, slot: u32, angle: f32) {
-        if let Some(cell) = self.angles.get(slot as usize) {
-            cell.store(
-                (u64::from(self.step) << 32) | u64::from(angle.to_bits()),
-                Ordering::Relaxed,
-            );
+    /// Stages a solved joint's angle (and, for the fixed pass, its rotation) for the joint in
+    /// `slot`, through a shared borrow (see the type's note); a slot past the ones
+    /// [`begin_step`](Self::begin_step) made room for is not one a joint holds. A ball's turn
+    /// goes through [`stage_ball`](Self::stage_ball) as well.
+    pub(crate) fn stage_angle(&self, slot: u32, joint: &jacobian_ik::Joint) {
+        let slot = slot as usize;
+        let Some(cell) = self.angles.get(slot) else {
+            return;
+        };
+        cell.store(
+            (u64::from(self.step) << 32) | u64::from(joint.angle.to_bits()),
+            Ordering::Relaxed,
+        );
+        if let Some(cells) = self.rotations.get(slot) {
+            let rotation = crate::components::unit_rotation(joint).unwrap_or(Quat::NAN);
+            for (cell, value) in cells.iter().zip(rotation.to_array()) {
+                cell.store(value.to_bits(), Ordering::Relaxed);
+            }
         }
     }
 
-    /// Stages a solved joint: its angle, and a ball's rotation.
+    /// Stages a solved joint: its angle and rotation, and a ball's turn.
     pub(crate) fn stage(&mut self, slot: u32, joint: &jacobian_ik::Joint) {
-        self.stage_angle(slot, joint.angle);
+        self.stage_angle(slot, joint);
         if joint.is_ball() {
             self.stage_ball(slot, joint.kind);
         }
@@ -182,9 +212,8 @@ impl<P: Pass> JointValues<P> {
         self.kinds[slot] = (self.step, kind);
     }
 
-    /// What was staged for the joint in `slot` this step: its angle, and its kind if it is a
-    /// ball.
-    pub(crate) fn staged(&self, slot: u32) -> Option<(f32, Option<&JointKind>)> {
+    /// What was staged for the joint in `slot` this step.
+    pub(crate) fn staged(&self, slot: u32) -> Option<Staged<'_>> {
         let slot = slot as usize;
         let packed = self.angles.get(slot)?.load(Ordering::Relaxed);
         if (packed >> 32) as u32 != self.step {
@@ -194,7 +223,22 @@ impl<P: Pass> JointValues<P> {
             Some((step, kind)) if *step == self.step => Some(kind),
             _ => None,
         };
-        Some((f32::from_bits(packed as u32), kind))
+        let rotation = self
+            .rotations
+            .get(slot)
+            .map(|cells| {
+                Quat::from_array(
+                    cells
+                        .each_ref()
+                        .map(|c| f32::from_bits(c.load(Ordering::Relaxed))),
+                )
+            })
+            .filter(|rotation| rotation.is_finite());
+        Some(Staged {
+            angle: f32::from_bits(packed as u32),
+            kind,
+            rotation,
+        })
     }
 }
 

@@ -11,7 +11,8 @@ use bevy::tasks::ComputeTaskPool;
 use jacobian_ik::{IkError, SolveReport, Solver, StopReason};
 
 use crate::chain::{ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world};
-use crate::structure::{IkStructure, JointSeen, JointSlots, JointValues};
+use crate::components::unit_rotation;
+use crate::structure::{IkStructure, JointSeen, JointSlots, JointValues, Staged};
 use crate::{
     IkChain, IkEffector, IkExecution, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint,
     JointLayer, JointPose,
@@ -800,11 +801,33 @@ pub(crate) fn world_error(chain: &IkChain, uniform_scale: Option<f32>, error: f3
     }
 }
 
+/// Writes a staged angle (and a ball's turn) into its joint; returns whether it changed it
+/// (unchanged values stay unchanged for change detection).
+fn stage_into(joint: &mut Mut<Joint>, staged: &Staged) -> bool {
+    let mut moved = false;
+    if joint.angle != staged.angle {
+        joint.angle = staged.angle;
+        moved = true;
+    }
+    if let Some(kind) = staged.kind
+        && joint.kind != *kind
+    {
+        joint.kind = *kind;
+        moved = true;
+    }
+    moved
+}
+
 /// The one pass over the joints that writes them: the angles this step's solves staged (see
-/// `JointValues`) into their [`Joint`]s, every changed joint's angle into its `Transform`
-/// rotation, and the interpolation pair shifted. The layered pass writes the rotation of every
-/// joint of a layered chain, every frame (the animation wrote the bone since); the fixed pass
-/// leaves those joints alone.
+/// `JointValues`) into their [`Joint`]s, every changed joint's rotation into its `Transform`
+/// (the one the solve staged with the angle; worked out here from the [`Joint`] when someone
+/// else changed it since), and the interpolation pair shifted. The layered pass writes the
+/// rotation of every joint of a layered chain, every frame (the animation wrote the bone since);
+/// the fixed pass leaves those joints alone.
+///
+/// Joints are written here, after every chain was solved, rather than by the tasks that solve
+/// them: a target or a chain's parent may hang below another chain's joint, and every solve
+/// reads the world as the step found it.
 pub(crate) fn write_joints<P: Pass>(
     mut joints: Query<(
         &mut Joint,
@@ -830,19 +853,11 @@ pub(crate) fn write_joints<P: Pass>(
         if layer.active != P::LAYERED {
             return;
         }
-        if let Some((angle, kind)) = values.staged(seen.slot) {
-            // Unchanged angles stay unchanged for change detection, so their rotations are
-            // not recomputed below.
-            if joint.angle != angle {
-                joint.angle = angle;
-            }
-            if let Some(kind) = kind
-                && joint.kind != *kind
-            {
-                joint.kind = *kind;
-            }
-        }
+        let staged = values.staged(seen.slot);
         if P::LAYERED {
+            if let Some(staged) = staged {
+                stage_into(&mut joint, &staged);
+            }
             let rotation = layer.rotation(&joint);
             let length_squared = rotation.length_squared();
             if !length_squared.is_finite() || length_squared < 1e-12 {
@@ -857,23 +872,27 @@ pub(crate) fn write_joints<P: Pass>(
             }
             return;
         }
+        // Changed since this pass last wrote it: by someone else.
+        let foreign = joint.is_changed();
+        let moved = staged
+            .as_ref()
+            .is_some_and(|staged| stage_into(&mut joint, staged));
         if pose.previous != pose.current {
             pose.previous = pose.current;
         }
-        if !joint.is_changed() {
+        let rotation = match staged {
             // Same angle as last step: the rotation is the one already there.
-            return;
-        }
-        let rotation = joint.rotation();
-        let length_squared = rotation.length_squared();
-        if !length_squared.is_finite() || length_squared < 1e-12 {
-            // A NaN angle or a zero axis set by hand: keep the last good rotation.
-            return;
-        }
-        let rotation = rotation / length_squared.sqrt();
-        pose.current = rotation;
-        if transform.rotation != rotation {
-            transform.rotation = rotation;
+            _ if !moved && !foreign => return,
+            // Worked out by the solve from its copy of this joint.
+            Some(staged) if !foreign => staged.rotation,
+            _ => unit_rotation(&joint),
+        };
+        // None: a NaN angle or a zero axis set by hand; the last good rotation stays.
+        if let Some(rotation) = rotation {
+            pose.current = rotation;
+            if transform.rotation != rotation {
+                transform.rotation = rotation;
+            }
         }
     };
     IkExecution::or_default(execution).for_each_joint(&mut joints, write);
