@@ -321,18 +321,35 @@ pub(crate) fn prepare_chains<P: Pass>(
     let shared = &*values;
     let parallel = total.div_ceil(chunk) > 1;
     deferred.0 = run_tasks(pieces, parallel, &mut solvers, |rows, task| {
-        let mut jobs: Vec<PrepareJob> = rows.into_jobs().collect();
-        jobs.iter_mut().for_each(&prepare);
         // The layered pass solves after the animated pose is taken (`layer`), so all later.
         let defer = if P::LAYERED {
             Defer::All
         } else {
             Defer::Groupable
         };
-        solve_chunk(&mut jobs, task, shared, batching, defer)
+        // A few chains at a time, each prepared and then solved while what preparing read is
+        // still in cache (a whole chunk's state would not stay there).
+        let mut rows = rows.into_jobs();
+        let mut jobs: Vec<PrepareJob> = Vec::with_capacity(SOLVED_TOGETHER);
+        let mut deferred = 0;
+        loop {
+            jobs.clear();
+            jobs.extend(rows.by_ref().take(SOLVED_TOGETHER));
+            if jobs.is_empty() {
+                return deferred;
+            }
+            jobs.iter_mut().for_each(&prepare);
+            deferred += solve_chunk(&mut jobs, task, shared, batching, defer);
+        }
     });
     solvers.stage_balls(&mut values);
 }
+
+/// How many chains a task of [`prepare_chains`] prepares before it solves them: enough to fill
+/// the lanes many times over, few enough that their state (about a kilobyte a chain) stays in
+/// a core's cache between the two. Measured on 10,000 arms: 128 was about 5 % faster a step than
+/// a whole chunk at once; 32 and 64 were slower than 128, 256 the same.
+const SOLVED_TOGETHER: usize = 128;
 
 /// Which chains [`solve_chunk`] leaves for later.
 #[derive(Clone, Copy, PartialEq, Eq)]
