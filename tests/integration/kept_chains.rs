@@ -104,6 +104,43 @@ fn a_moved_root_moves_the_goal_into_the_arm_frame() {
 }
 
 #[test]
+fn a_root_hung_under_a_moving_entity_and_taken_off_again_is_followed() {
+    let target = Vec3::new(0.9, 1.1, 0.6);
+    let (mut app, arm, _) = converged_arm(target);
+    // The root gets a parent, neither a joint nor an effector: the chain is placed through it.
+    let carrier = app
+        .world_mut()
+        .spawn(Transform::from_xyz(0.2, -0.1, 0.1))
+        .id();
+    app.world_mut()
+        .entity_mut(arm.root)
+        .insert(ChildOf(carrier));
+    fixed_steps(&mut app, 6);
+    assert_reached(
+        &app,
+        &arm,
+        target,
+        "after the root was hung under another entity",
+    );
+    // The parent moves; the root's own `Transform` does not.
+    app.world_mut()
+        .get_mut::<Transform>(carrier)
+        .unwrap()
+        .translation = Vec3::new(-0.2, 0.1, 0.2);
+    fixed_steps(&mut app, 6);
+    assert_reached(&app, &arm, target, "after the root's parent moved");
+    // Taken off again: the root alone places the chain.
+    app.world_mut().entity_mut(arm.root).remove::<ChildOf>();
+    fixed_steps(&mut app, 6);
+    assert_reached(
+        &app,
+        &arm,
+        target,
+        "after the root was taken off its parent",
+    );
+}
+
+#[test]
 fn a_reparented_effector_gets_a_shorter_chain() {
     let (mut app, arm, goal) = converged_arm(Vec3::new(0.9, 1.1, 0.6));
     assert_eq!(report(app.world(), arm.effector).joints, 4);

@@ -26,7 +26,8 @@ pub(crate) type Hierarchy<'w, 's> = Query<
 
 /// The narrower view for placing an entity in the world (a chain's parent, a target): cheaper
 /// to look an entity up in than the whole [`Hierarchy`].
-pub(crate) type Placement<'w, 's> = Query<'w, 's, (&'static Transform, Option<&'static ChildOf>)>;
+pub(crate) type Placement<'w, 's> =
+    Query<'w, 's, (Ref<'static, Transform>, Option<&'static ChildOf>)>;
 
 /// Whether an entity on a chain's path could be where another effector's path joins it: it
 /// branches (two or more children), or is another effector.
@@ -118,6 +119,9 @@ pub(crate) struct ChainState {
     pub(crate) direct: bool,
     /// The entity above the top joint, whose world transform places the chain.
     pub(crate) above: Option<Entity>,
+    /// `above` had no parent when the chain was last placed (then its `Transform` alone
+    /// places the chain, and while that is unchanged the chain stays where it was).
+    pub(crate) above_alone: bool,
     /// Where the last solve left the effector (chain parent space), while the chain is kept and
     /// its angles are the ones that solve wrote.
     pub(crate) effector_local: Option<Vec3>,
@@ -393,6 +397,7 @@ impl IkChain {
         state.lanes = self.chain.fits_lanes();
 
         state.above = above.map(|(entity, _)| entity);
+        state.above_alone = above.is_some_and(|(_, (_, next, ..))| next.is_none());
         let parent_to_world = match above {
             Some((_, (transform, next, ..))) => placed_in_world(placement, transform, next)?,
             None => Affine3A::IDENTITY,
@@ -409,7 +414,17 @@ impl IkChain {
         placement: &Placement,
     ) -> Result<(), ChainProblem> {
         let parent_to_world = match state.above.map(|above| placement.get(above)) {
-            Some(Ok((transform, next))) => placed_in_world(placement, transform, next)?,
+            // At the top of its hierarchy as it was, and not moved since the last step: the
+            // chain is where it was (most chains, most steps).
+            Some(Ok((transform, None)))
+                if state.above_alone && state.parent_cached && !transform.is_changed() =>
+            {
+                return Ok(());
+            }
+            Some(Ok((transform, next))) => {
+                state.above_alone = next.is_none();
+                placed_in_world(placement, &transform, next)?
+            }
             // Gone since (a despawn also removes the top joint's `ChildOf`, which rebuilds the
             // chain next step).
             Some(Err(_)) | None => Affine3A::IDENTITY,

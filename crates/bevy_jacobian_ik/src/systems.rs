@@ -227,7 +227,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 // translation is its world position (what the composed affine's would be).
                 transform.translation
             } else {
-                let world = placed_in_world(&placement, transform, parent)?;
+                let world = placed_in_world(&placement, &transform, parent)?;
                 if rotation_weight != 0.0 {
                     let (_, rotation, _) = world.to_scale_rotation_translation();
                     state.target_rotation = Some(rotation);
@@ -243,7 +243,9 @@ pub(crate) fn prepare_chains<P: Pass>(
             // A pole that is gone (or broken) is no pole this step.
             let pole = pole
                 .and_then(|pole| placement.get(pole).ok())
-                .and_then(|(transform, parent)| placed_in_world(&placement, transform, parent).ok())
+                .and_then(|(transform, parent)| {
+                    placed_in_world(&placement, &transform, parent).ok()
+                })
                 .map(|world| inverse.transform_point3(Vec3::from(world.translation)))
                 .filter(|p| p.is_finite());
             state.preference = jacobian_ik::Preference {
