@@ -105,6 +105,52 @@ fn rendered_rotations_are_interpolated_between_the_last_two_steps() {
 }
 
 #[test]
+fn the_interpolation_pair_holds_the_last_two_steps_rotations_also_once_the_arm_stops() {
+    let mut app = create_app(Duration::from_millis(16));
+    let arm = spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
+    let target = app
+        .world_mut()
+        .spawn((
+            Transform::from_xyz(1.2, 1.0, 0.3),
+            IkTarget::new(arm.effector),
+        ))
+        .id();
+    let drawn = |world: &World| {
+        arm.joints
+            .map(|j| world.get::<Transform>(j).unwrap().rotation)
+    };
+    let mut last = drawn(app.world());
+    let mut moved = 0;
+    for step in 0..40 {
+        // The target moves for a while, then stands still: the arm settles and stops.
+        if step < 15 {
+            let t = step as f32 * 0.1;
+            app.world_mut()
+                .get_mut::<Transform>(target)
+                .unwrap()
+                .translation = Vec3::new(1.2 * t.cos(), 1.0 + 0.3 * t.sin(), 1.2 * t.sin());
+        }
+        fixed_steps(&mut app, 1);
+        let world = app.world();
+        let now = drawn(world);
+        for (k, &joint) in arm.joints.iter().enumerate() {
+            let pose = world.get::<JointPose>(joint).unwrap();
+            assert_eq!(
+                pose.current, now[k],
+                "step {step}: joint {k}'s current rotation"
+            );
+            assert_eq!(
+                pose.previous, last[k],
+                "step {step}: joint {k}'s previous rotation"
+            );
+            moved += usize::from(now[k] != last[k]);
+        }
+        last = now;
+    }
+    assert!(moved > 20, "the arm hardly moved ({moved} joint turns)");
+}
+
+#[test]
 fn inside_the_fixed_schedule_transforms_hold_the_solved_rotation() {
     #[derive(Resource, Default)]
     struct Mismatches(u32);
