@@ -143,8 +143,11 @@ impl Solver {
         let mut lanes3 = Lanes::<'c, 3>::new(self);
         let mut lanes4 = Lanes::<'c, 4>::new(self);
         let mut lanes5 = Lanes::<'c, 5>::new(self);
+        // The settings are the same for every pair: checked once (and reported after each
+        // pair's own problems, in the order `check` reports them).
+        let settings = self.settings.validate();
         for (index, (chain, target)) in jobs.into_iter().enumerate() {
-            if let Err(error) = self.check(chain, target) {
+            if let Err(error) = self.check_chain(chain, target).and(settings) {
                 done(index, Err(error));
                 continue;
             }

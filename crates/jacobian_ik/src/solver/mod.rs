@@ -87,6 +87,8 @@ struct Shape {
     /// The fast path, if the shape has one (whether today's angles allow it is checked anew).
     yaw_pitch: Option<YawPitch>,
     free_chain: bool,
+    /// [`Chain::has_balls`].
+    balls: bool,
 }
 
 /// How many shapes a [`Solver`] keeps besides the last chain's.
@@ -133,6 +135,14 @@ impl Solver {
     /// it then keeps): the checks [`solve`](Self::solve) makes before it touches anything.
     #[inline]
     pub(crate) fn check(&mut self, chain: &Chain, target: Vec3) -> Result<(), IkError> {
+        self.check_chain(chain, target)?;
+        self.settings.validate()
+    }
+
+    /// [`check`](Self::check) but for the settings (which [`solve_many`](Self::solve_many)
+    /// checks once for all its pairs).
+    #[inline]
+    pub(crate) fn check_chain(&mut self, chain: &Chain, target: Vec3) -> Result<(), IkError> {
         if !target.is_finite() || target.abs().max_element() > MAX_COORDINATE {
             return Err(IkError::NonFiniteTarget);
         }
@@ -141,7 +151,7 @@ impl Solver {
             if let Some(index) = chain.joints.iter().position(|j| !j.angle.is_finite()) {
                 return Err(IkError::NonFiniteJoint { index });
             }
-            if chain.has_balls() {
+            if self.shape.balls {
                 // A ball's rotation is state, like an angle: checked every solve.
                 for (index, joint) in chain.joints.iter().enumerate() {
                     joint.validate(index)?;
@@ -151,7 +161,7 @@ impl Solver {
             chain.validate()?;
             self.remember_shape(chain);
         }
-        self.settings.validate()
+        Ok(())
     }
 
     /// Keeps `chain`'s shape (validated) as the current one: the last one joins the spares, the
@@ -191,6 +201,7 @@ impl Solver {
         self.shape.base = chain.base();
         self.shape.yaw_pitch = YawPitch::detect(chain);
         self.shape.free_chain = chain.is_free();
+        self.shape.balls = chain.has_balls();
     }
 
     /// Makes the spare shape `chain` has, if one has it, the current one. Returns whether one had.

@@ -211,17 +211,30 @@ fn budgets_other_methods_and_settings_agree_too() {
 #[test]
 fn bad_settings_are_an_error_for_every_pair() {
     let mut cases = mixed_cases(8, 3);
-    let mut solver = Solver::new(SolverSettings {
+    // A pair with a problem of its own too, which is reported before the settings' (as alone).
+    cases[2].1 = Vec3::NAN;
+    let bad = SolverSettings {
         damping: -1.0,
         ..SolverSettings::default()
-    });
+    };
+    let mut solver = Solver::new(bad);
     let before: Vec<Vec<u32>> = cases.iter().map(|(c, _)| angle_bits(c)).collect();
     let targets: Vec<Vec3> = cases.iter().map(|(_, t)| *t).collect();
+    let alone: Vec<IkError> = cases
+        .iter()
+        .map(|(c, t)| {
+            Solver::new(bad)
+                .solve(&mut c.clone(), *t)
+                .expect_err("bad settings")
+        })
+        .collect();
+    assert_eq!(alone[2], IkError::NonFiniteTarget);
+    assert_eq!(alone[0], IkError::InvalidSettings);
     let mut errors = 0;
     solver.solve_many(
         cases.iter_mut().map(|(c, _)| c).zip(targets),
-        |_, report| {
-            assert!(report.is_err());
+        |k, report| {
+            assert_eq!(report.expect_err("bad settings"), alone[k], "pair {k}");
             errors += 1;
         },
     );
