@@ -70,8 +70,11 @@ impl IkPlugin {
 /// ([`Solver::solve_many`](jacobian_ik::Solver::solve_many)). Neither changes a result:
 /// batched or not, in one chunk or many, every chain ends with the angles, report and
 /// `Transform`s its own solve gives, to the bit. The passes over the joints (the look for
-/// edits, the write-back, the interpolation) use the pool from four times `min_chunk` joints,
-/// and run on the calling thread below that: waking the pool costs more than a few joints do.
+/// edits, the write-back, the interpolation) use the pool from sixteen times `min_chunk` joints
+/// (4,096 by default), and run on the calling thread below that: a joint costs a few
+/// nanoseconds there, and waking the pool costs as much as a few thousand of them (measured on
+/// 1,000 arms, 4,000 joints, with two threads: the write-back took 26 µs on the calling thread
+/// and 38 µs on the pool).
 #[derive(Resource, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Resource, Default, Debug, PartialEq)]
 pub struct IkExecution {
@@ -84,16 +87,16 @@ pub struct IkExecution {
 }
 
 impl IkExecution {
-    /// Runs `work` on every item of a pass over the joints: on the compute pool from four times
-    /// `min_chunk` of them (counted as the query's archetypes hold them, an upper bound under a
-    /// change filter), else on the calling thread.
+    /// Runs `work` on every item of a pass over the joints: on the compute pool from sixteen
+    /// times `min_chunk` of them (counted as the query's archetypes hold them, an upper bound
+    /// under a change filter), else on the calling thread.
     pub(crate) fn for_each_joint<'s, D: IterQueryData, F: QueryFilter>(
         &self,
         joints: &mut Query<'_, 's, D, F>,
         work: impl for<'a> Fn(QueryItem<'a, 's, D>) + Send + Sync + Clone,
     ) {
         let count = joints.iter().size_hint().1.unwrap_or(usize::MAX);
-        if count >= self.min_chunk.saturating_mul(4) {
+        if count >= self.min_chunk.saturating_mul(16) {
             joints.par_iter_mut().for_each(work);
         } else {
             joints.iter_mut().for_each(work);
