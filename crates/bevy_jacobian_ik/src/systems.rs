@@ -292,6 +292,8 @@ pub(crate) fn prepare_chains<P: Pass>(
             state.target_local = None;
         } else if state.target_local.is_none() {
             report.status = IkStatus::NoTarget;
+        } else {
+            touch_joints(&chain.chain);
         }
     };
 
@@ -352,6 +354,18 @@ pub(crate) fn prepare_chains<P: Pass>(
 /// a core's cache between the two. Measured on 10,000 arms: 128 was about 5 % faster a step than
 /// a whole chunk at once; 32 and 64 were slower than 128, 256 the same.
 const SOLVED_TOGETHER: usize = 128;
+
+/// Reads a few fields of every joint of `chain`, for the solve that may follow. Chain after
+/// chain, these loads stream (the chains' joints lie on the heap in the order the chains were
+/// built); left to the solves, which need about half the chains in a step, they would come one
+/// chain at a time, far apart. Measured on 10,000 arms: about 7 % a step faster than without,
+/// and reading only the chains that then solve gained nothing.
+fn touch_joints(chain: &jacobian_ik::Chain) {
+    let sum = chain.joints.iter().fold(0.0, |sum, joint| {
+        sum + joint.angle + joint.offset.x + joint.weight
+    });
+    core::hint::black_box(sum);
+}
 
 /// Which chains [`solve_chunk`] leaves for later.
 #[derive(Clone, Copy, PartialEq, Eq)]
