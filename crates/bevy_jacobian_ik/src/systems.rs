@@ -292,7 +292,8 @@ pub(crate) fn prepare_chains<P: Pass>(
             state.target_local = None;
         } else if state.target_local.is_none() {
             report.status = IkStatus::NoTarget;
-        } else {
+        } else if !P::LAYERED {
+            // (The layered pass solves later, after the animated pose is taken.)
             touch_joints(&chain.chain);
         }
     };
