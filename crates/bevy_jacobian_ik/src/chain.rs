@@ -297,7 +297,7 @@ impl IkChain {
         balls: &mut Vec<(u32, jacobian_ik::JointKind)>,
     ) {
         for (&slot, joint) in state.slots.iter().zip(&self.chain.joints) {
-            values.stage_angle(slot, joint);
+            values.stage_shared(slot, joint);
             if joint.is_ball() {
                 balls.push((slot, joint.kind));
             }

@@ -126,9 +126,13 @@ impl Joint {
 /// or `None` where it has none (a NaN angle, a zero axis set by hand).
 pub(crate) fn unit_rotation(joint: &jacobian_ik::Joint) -> Option<Quat> {
     let rotation = joint.local_rotation();
+    drawable(rotation).map(|length_squared| rotation / length_squared.sqrt())
+}
+
+/// The squared length of a rotation the plugin may draw: finite and not (nearly) zero.
+pub(crate) fn drawable(rotation: Quat) -> Option<f32> {
     let length_squared = rotation.length_squared();
-    (length_squared.is_finite() && length_squared >= 1e-12)
-        .then(|| rotation / length_squared.sqrt())
+    (length_squared.is_finite() && length_squared >= 1e-12).then_some(length_squared)
 }
 
 fn capture_rest_pose(mut world: DeferredWorld, context: HookContext) {

@@ -175,7 +175,7 @@ impl<P: Pass> JointValues<P> {
     /// `slot`, through a shared borrow (see the type's note); a slot past the ones
     /// [`begin_step`](Self::begin_step) made room for is not one a joint holds. A ball's turn
     /// goes through [`stage_ball`](Self::stage_ball) as well.
-    pub(crate) fn stage_angle(&self, slot: u32, joint: &jacobian_ik::Joint) {
+    pub(crate) fn stage_shared(&self, slot: u32, joint: &jacobian_ik::Joint) {
         let slot = slot as usize;
         let Some(cell) = self.angles.get(slot) else {
             return;
@@ -194,7 +194,7 @@ impl<P: Pass> JointValues<P> {
 
     /// Stages a solved joint: its angle and rotation, and a ball's turn.
     pub(crate) fn stage(&mut self, slot: u32, joint: &jacobian_ik::Joint) {
-        self.stage_angle(slot, joint);
+        self.stage_shared(slot, joint);
         if joint.is_ball() {
             self.stage_ball(slot, joint.kind);
         }

@@ -11,7 +11,7 @@ use bevy::tasks::ComputeTaskPool;
 use jacobian_ik::{IkError, SolveReport, Solver, StopReason};
 
 use crate::chain::{ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world};
-use crate::components::unit_rotation;
+use crate::components::{drawable, unit_rotation};
 use crate::structure::{IkStructure, JointSeen, JointSlots, JointValues, Staged};
 use crate::{
     IkChain, IkEffector, IkExecution, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint,
@@ -893,8 +893,7 @@ pub(crate) fn write_joints<P: Pass>(
                 stage_into(&mut joint, &staged);
             }
             let rotation = layer.rotation(&joint);
-            let length_squared = rotation.length_squared();
-            if !length_squared.is_finite() || length_squared < 1e-12 {
+            if drawable(rotation).is_none() {
                 return;
             }
             // Unit already, to rounding (the base is a unit rotation, the turn too); the

@@ -324,8 +324,9 @@ fn list_arg(k: usize, default: &[usize]) -> Vec<usize> {
         )
 }
 
-/// One row, measured in this process: `row CONTENDER THREADS ARMS STEPS VARIANT` (VARIANT `batched`, `alone` or `three-sizes`); prints the
-/// median in nanoseconds and the share within tolerance.
+/// One row, measured in this process: `row CONTENDER THREADS ARMS STEPS VARIANT` (VARIANT
+/// `batched`, `alone` or `three-sizes`); prints the median in nanoseconds and the share within
+/// tolerance.
 fn child(args: &[String]) {
     let contender = if args[0] == "ours" {
         Contender::Ours
