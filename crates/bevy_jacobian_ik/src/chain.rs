@@ -283,9 +283,7 @@ impl IkChain {
         state: &ChainState,
         values: &mut crate::structure::JointValues<P>,
     ) {
-        for (&slot, joint) in state.slots.iter().zip(&self.chain.joints) {
-            values.stage(slot, joint);
-        }
+        values.stage(&state.slots, &self.chain);
     }
 
     /// Stages the chain's solved angles from a parallel task; its balls' rotations, which need
@@ -296,8 +294,8 @@ impl IkChain {
         values: &crate::structure::JointValues<P>,
         balls: &mut Vec<(u32, jacobian_ik::JointKind)>,
     ) {
+        values.stage_shared(&state.slots, &self.chain);
         for (&slot, joint) in state.slots.iter().zip(&self.chain.joints) {
-            values.stage_shared(slot, joint);
             if joint.is_ball() {
                 balls.push((slot, joint.kind));
             }

@@ -125,7 +125,11 @@ impl Joint {
 /// A joint's rotation as the plugin draws it: [`jacobian_ik::Joint::local_rotation`] made unit,
 /// or `None` where it has none (a NaN angle, a zero axis set by hand).
 pub(crate) fn unit_rotation(joint: &jacobian_ik::Joint) -> Option<Quat> {
-    let rotation = joint.local_rotation();
+    unit(joint.local_rotation())
+}
+
+/// `rotation` made unit, if the plugin may draw it (see [`drawable`]).
+pub(crate) fn unit(rotation: Quat) -> Option<Quat> {
     drawable(rotation).map(|length_squared| rotation / length_squared.sqrt())
 }
 

@@ -171,32 +171,42 @@ impl<P: Pass> JointValues<P> {
         }
     }
 
-    /// Stages a solved joint's angle (and, for the fixed pass, its rotation) for the joint in
-    /// `slot`, through a shared borrow (see the type's note); a slot past the ones
-    /// [`begin_step`](Self::begin_step) made room for is not one a joint holds. A ball's turn
-    /// goes through [`stage_ball`](Self::stage_ball) as well.
-    pub(crate) fn stage_shared(&self, slot: u32, joint: &jacobian_ik::Joint) {
-        let slot = slot as usize;
-        let Some(cell) = self.angles.get(slot) else {
+    /// Stages a solved chain's angles (and, for the fixed pass, its joints' rotations) for its
+    /// joints, in `slots` (the chain's joints' slots, in order), through a shared borrow (see the
+    /// type's note); a slot past the ones [`begin_step`](Self::begin_step) made room for is not
+    /// one a joint holds. Balls' turns go through [`stage_ball`](Self::stage_ball) as well.
+    pub(crate) fn stage_shared(&self, slots: &[u32], chain: &jacobian_ik::Chain) {
+        let step = u64::from(self.step) << 32;
+        for (&slot, joint) in slots.iter().zip(&chain.joints) {
+            if let Some(cell) = self.angles.get(slot as usize) {
+                cell.store(step | u64::from(joint.angle.to_bits()), Ordering::Relaxed);
+            }
+        }
+        if P::LAYERED {
             return;
-        };
-        cell.store(
-            (u64::from(self.step) << 32) | u64::from(joint.angle.to_bits()),
-            Ordering::Relaxed,
-        );
-        if let Some(cells) = self.rotations.get(slot) {
-            let rotation = crate::components::unit_rotation(joint).unwrap_or(Quat::NAN);
+        }
+        // Four joints' rotations at a time, each the one `unit_rotation` gives the joint.
+        chain.for_each_local_rotation(|index, rotation| {
+            let Some(cells) = slots
+                .get(index)
+                .and_then(|&slot| self.rotations.get(slot as usize))
+            else {
+                return;
+            };
+            let rotation = crate::components::unit(rotation).unwrap_or(Quat::NAN);
             for (cell, value) in cells.iter().zip(rotation.to_array()) {
                 cell.store(value.to_bits(), Ordering::Relaxed);
             }
-        }
+        });
     }
 
-    /// Stages a solved joint: its angle and rotation, and a ball's turn.
-    pub(crate) fn stage(&mut self, slot: u32, joint: &jacobian_ik::Joint) {
-        self.stage_shared(slot, joint);
-        if joint.is_ball() {
-            self.stage_ball(slot, joint.kind);
+    /// Stages a solved chain: its angles and rotations, and its balls' turns.
+    pub(crate) fn stage(&mut self, slots: &[u32], chain: &jacobian_ik::Chain) {
+        self.stage_shared(slots, chain);
+        for (&slot, joint) in slots.iter().zip(&chain.joints) {
+            if joint.is_ball() {
+                self.stage_ball(slot, joint.kind);
+            }
         }
     }
 

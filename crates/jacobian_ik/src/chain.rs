@@ -5,7 +5,7 @@ use core::ops::{Add, Div, Mul, Sub};
 
 #[cfg(feature = "bevy_reflect")]
 use bevy_reflect::std_traits::ReflectDefault;
-use glam::{Quat, Vec3};
+use glam::{Quat, Vec3, Vec4};
 
 use crate::{Frame, IkError};
 
@@ -667,6 +667,55 @@ impl Chain {
         parent.transform_point(self.effector)
     }
 
+    /// Hands `f` each joint's index and [`local_rotation`](Joint::local_rotation), to the bit,
+    /// from the top joint down: the hinges' half-angle sines and cosines are worked out four
+    /// joints at a time in SIMD lanes, by the same polynomials [`half_angle_sin_cos`] runs on
+    /// one (a group with a half angle beyond `±π/2`, or a NaN, takes the one-by-one path).
+    /// For a caller that needs every joint's rotation after a solve (to draw them): the same
+    /// results as `local_rotation` joint by joint, in fewer instructions.
+    ///
+    /// ```
+    /// use jacobian_ik::Chain;
+    ///
+    /// let mut arm = Chain::arm([1.0, 0.8, 0.6]);
+    /// arm.set_angles(&[0.3, -1.2, 2.5, 0.7]);
+    /// arm.for_each_local_rotation(|index, rotation| {
+    ///     assert_eq!(rotation, arm.joints[index].local_rotation());
+    /// });
+    /// ```
+    pub fn for_each_local_rotation(&self, mut f: impl FnMut(usize, Quat)) {
+        for (group, joints) in self.joints.chunks(4).enumerate() {
+            let mut angles = [0.0; 4];
+            for (angle, joint) in angles.iter_mut().zip(joints) {
+                *angle = joint.angle;
+            }
+            let x = 0.5 * Vec4::from_array(angles);
+            let (sin, cos) = if x
+                .abs()
+                .cmple(Vec4::splat(core::f32::consts::FRAC_PI_2))
+                .all()
+            {
+                half_angle_polynomials(x)
+            } else {
+                let pairs = angles.map(half_angle_sin_cos);
+                (
+                    Vec4::from_array(pairs.map(|(s, _)| s)),
+                    Vec4::from_array(pairs.map(|(_, c)| c)),
+                )
+            };
+            for (k, joint) in joints.iter().enumerate() {
+                let turn = match joint.kind {
+                    JointKind::Hinge => {
+                        let (s, c) = (sin[k], cos[k]);
+                        Quat::from_xyzw(joint.axis.x * s, joint.axis.y * s, joint.axis.z * s, c)
+                    }
+                    JointKind::Ball { rotation, .. } => rotation,
+                };
+                f(4 * group + k, joint.rest * turn);
+            }
+        }
+    }
+
     /// The effector's world position (forward kinematics without keeping the frames).
     #[must_use]
     pub fn effector_position(&self) -> Vec3 {
@@ -777,6 +826,62 @@ mod tests {
                 "wrap_angle({a}) = {w} is another turn"
             );
         }
+    }
+
+    /// `for_each_local_rotation` against `local_rotation`, bit for bit: chains of 1 to 9 joints
+    /// (a partial group of four at the end), hinges about arbitrary axes with angles within and
+    /// beyond `±π` (so a group takes either path), rests, balls, a NaN angle.
+    #[test]
+    fn local_rotations_four_at_a_time_are_the_joints_own() {
+        let mut seed = 7u32;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let mut seen = 0;
+        for round in 0..400 {
+            let len = 1 + round % 9;
+            let mut joints = Vec::new();
+            for k in 0..len {
+                let axis =
+                    Vec3::new(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5 + 1e-3).normalize();
+                let rest = Quat::from_axis_angle(
+                    Vec3::new(uniform(), uniform() - 0.5, 1.0).normalize(),
+                    uniform() * 6.0 - 3.0,
+                );
+                // Most rounds within ±π; every fifth may reach ±3π (the exact path).
+                let span = if round % 5 == 0 { 3.0 * PI } else { PI };
+                let mut joint = Joint::revolute(Vec3::X, axis);
+                joint.rest = rest;
+                joint.angle = (2.0 * uniform() - 1.0) * span;
+                if (round + k) % 7 == 3 {
+                    joint.kind = JointKind::Ball {
+                        rotation: Quat::from_axis_angle(axis, uniform() * 2.0),
+                        swing: None,
+                    };
+                }
+                if round % 37 == 5 && k == len / 2 {
+                    joint.angle = f32::NAN;
+                }
+                joints.push(joint);
+            }
+            let chain = Chain::new(joints, Vec3::X);
+            let mut next = 0;
+            chain.for_each_local_rotation(|index, rotation| {
+                assert_eq!(index, next, "in order");
+                next += 1;
+                let own = chain.joints[index].local_rotation();
+                let same =
+                    rotation.to_array().map(f32::to_bits) == own.to_array().map(f32::to_bits);
+                assert!(
+                    same,
+                    "round {round}, joint {index}: {rotation:?} against {own:?}"
+                );
+                seen += 1;
+            });
+            assert_eq!(next, len);
+        }
+        assert!(seen > 1_500);
     }
 
     #[test]
