@@ -269,13 +269,15 @@ pub(crate) fn watch_joints<P: Pass>(
         &Transform,
         Mut<JointSeen>,
     )| {
-        if layer.active != P::LAYERED {
-            return;
-        }
         let foreign = joint.is_changed() && !written.contains(&joint.last_changed());
         // (A NaN never equals itself: a broken translation counts as a change whenever it
         // is looked at; the solver then reports it.)
         let moved = seen.offset != transform.translation;
+        // The layer is read only for a joint with news (most were written by a pass and have
+        // none): whether it is this pass's to look at.
+        if !(foreign || moved) || layer.active != P::LAYERED {
+            return;
+        }
         if moved {
             seen.offset = transform.translation;
         }

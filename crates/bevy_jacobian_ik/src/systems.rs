@@ -65,7 +65,7 @@ struct Generations {
 type Effectors = (
     Entity,
     Ref<'static, IkEffector>,
-    &'static Transform,
+    Ref<'static, Transform>,
     &'static IkSettings,
     &'static mut IkChain,
     &'static mut ChainState,
@@ -156,6 +156,7 @@ pub(crate) fn prepare_chains<P: Pass>(
             settings,
             settings_changed,
             tip,
+            tip_changed,
             job:
                 SolveJob {
                     effector,
@@ -181,7 +182,8 @@ pub(crate) fn prepare_chains<P: Pass>(
         let kept = state.built == Some(generation)
             && state.direct
             && !*settings_changed
-            && state.tip_seen == *tip;
+            // (The effector's `Transform` is compared only when its tick says it may differ.)
+            && (!*tip_changed || state.tip_seen == *tip);
         let built = if kept {
             chain.refresh_parent(state, &placement)
         } else {
@@ -390,6 +392,8 @@ struct EffectorRows<'w> {
     last_run: Tick,
     this_run: Tick,
     tips: &'w [Transform],
+    /// The change ticks of `tips`.
+    tips_changed: &'w [Tick],
     configs: &'w [IkSettings],
     chains: &'w mut [IkChain],
     states: &'w mut [ChainState],
@@ -400,7 +404,7 @@ struct EffectorRows<'w> {
 type EffectorSlices<'w> = (
     &'w [Entity],
     ContiguousRef<'w, IkEffector>,
-    &'w [Transform],
+    ContiguousRef<'w, Transform>,
     &'w [IkSettings],
     ContiguousMut<'w, IkChain>,
     ContiguousMut<'w, ChainState>,
@@ -419,7 +423,8 @@ impl<'w> EffectorRows<'w> {
             last_run: settings.last_run_tick(),
             this_run: settings.this_run_tick(),
             settings: settings.into_inner(),
-            tips,
+            tips_changed: tips.changed_ticks_slice(),
+            tips: tips.into_inner(),
             configs,
             chains: ContiguousMut::split(chains).0,
             states: ContiguousMut::split(states).0,
@@ -442,6 +447,8 @@ impl<'w> EffectorRows<'w> {
         self.settings_changed = rest;
         let (tips, rest) = self.tips.split_at(n);
         self.tips = rest;
+        let (tips_changed, rest) = self.tips_changed.split_at(n);
+        self.tips_changed = rest;
         let (configs, rest) = self.configs.split_at(n);
         self.configs = rest;
         let (chains, rest) = core::mem::take(&mut self.chains).split_at_mut(n);
@@ -457,6 +464,7 @@ impl<'w> EffectorRows<'w> {
             last_run: self.last_run,
             this_run: self.this_run,
             tips,
+            tips_changed,
             configs,
             chains,
             states,
@@ -471,20 +479,24 @@ impl<'w> EffectorRows<'w> {
             .iter()
             .zip(self.settings)
             .zip(self.settings_changed)
-            .zip(self.tips)
+            .zip(self.tips.iter().zip(self.tips_changed))
             .zip(self.configs)
             .zip(self.chains)
             .zip(self.states)
             .zip(self.reports)
             .map(
                 move |(
-                    ((((((&effector, settings), changed), tip), config), chain), state),
+                    (
+                        (((((&effector, settings), changed), (tip, tip_changed)), config), chain),
+                        state,
+                    ),
                     report,
                 )| {
                     PrepareJob {
                         settings,
                         settings_changed: changed.is_newer_than(last_run, this_run),
                         tip,
+                        tip_changed: tip_changed.is_newer_than(last_run, this_run),
                         job: SolveJob::new(effector, config, chain, state, report),
                     }
                 },
@@ -498,6 +510,8 @@ struct PrepareJob<'a> {
     /// Whether `settings` changed since the last step.
     settings_changed: bool,
     tip: &'a Transform,
+    /// Whether `tip` may have changed since the last step.
+    tip_changed: bool,
     job: SolveJob<'a>,
 }
 
@@ -884,11 +898,11 @@ pub(crate) fn write_joints<P: Pass>(
         Mut<Transform>,
         Mut<JointPose>,
     )| {
-        if layer.active != P::LAYERED {
-            return;
-        }
         let staged = values.staged(seen.slot);
         if P::LAYERED {
+            if !layer.active {
+                return;
+            }
             if let Some(staged) = staged {
                 stage_into(&mut joint, &staged);
             }
@@ -907,6 +921,14 @@ pub(crate) fn write_joints<P: Pass>(
         }
         // Changed since this pass last wrote it: by someone else.
         let foreign = joint.is_changed();
+        // Nothing to do (neither solved this step nor moved the step before): whichever pass
+        // the joint belongs to, the layer need not be read.
+        if staged.is_none() && !foreign && pose.previous == pose.current {
+            return;
+        }
+        if layer.active {
+            return;
+        }
         let moved = staged
             .as_ref()
             .is_some_and(|staged| stage_into(&mut joint, staged));
