@@ -198,10 +198,7 @@ impl Joint {
     #[must_use]
     pub fn turn(&self) -> Quat {
         match self.kind {
-            JointKind::Hinge => {
-                let (s, c) = half_angle_sin_cos(self.angle);
-                Quat::from_xyzw(self.axis.x * s, self.axis.y * s, self.axis.z * s, c)
-            }
+            JointKind::Hinge => hinge_turn(self.axis, half_angle_sin_cos(self.angle)),
             JointKind::Ball { rotation, .. } => rotation,
         }
     }
@@ -386,6 +383,13 @@ impl Joint {
         }
         Ok(())
     }
+}
+
+/// A hinge's turn about `axis`, from the sine and cosine of its half angle: the one formula of
+/// [`Joint::turn`] and [`Chain::for_each_local_rotation`], which agree to the bit.
+#[inline]
+fn hinge_turn(axis: Vec3, (sin, cos): (f32, f32)) -> Quat {
+    Quat::from_xyzw(axis.x * sin, axis.y * sin, axis.z * sin, cos)
 }
 
 /// `sin(angle / 2)` and `cos(angle / 2)`: what a rotation quaternion needs. The solver keeps
@@ -705,10 +709,7 @@ impl Chain {
             };
             for (k, joint) in joints.iter().enumerate() {
                 let turn = match joint.kind {
-                    JointKind::Hinge => {
-                        let (s, c) = (sin[k], cos[k]);
-                        Quat::from_xyzw(joint.axis.x * s, joint.axis.y * s, joint.axis.z * s, c)
-                    }
+                    JointKind::Hinge => hinge_turn(joint.axis, (sin[k], cos[k])),
                     JointKind::Ball { rotation, .. } => rotation,
                 };
                 f(4 * group + k, joint.rest * turn);
