@@ -28,8 +28,9 @@ struct Orbit {
 
 /// Arms of every kind the solve pass meets: plain arms (the lanes' kind) with other bone
 /// lengths, tilted and scaled roots and random starts, arms with limits, with weights, with a
-/// pole, with a transpose or a one-iteration budget, a disabled one,
-/// targets out of reach, a NaN target, and a second effector on a shared joint (a group).
+/// pole, with a transpose or a one-iteration budget, a loose tolerance, a disabled one,
+/// still targets, targets out of reach, a NaN target, and a second effector on a shared joint
+/// (a group). (Still targets and loose tolerances are what ends kept chains' steps early.)
 fn scene(world: &mut World) -> Vec<Entity> {
     let mut seed = 17u64;
     let mut effectors = Vec::new();
@@ -38,6 +39,7 @@ fn scene(world: &mut World) -> Vec<Entity> {
         let settings = match i % 13 {
             5 => IkSettings::from(Method::JacobianTranspose),
             7 => IkSettings::default().with_max_iterations(1),
+            _ if i % 7 == 2 => IkSettings::default().with_tolerance(0.03),
             _ => IkSettings::default(),
         };
         let arm = spawn_arm(world, origin, settings);
@@ -93,6 +95,7 @@ fn scene(world: &mut World) -> Vec<Entity> {
         let radius = match i {
             101 => f32::NAN,
             _ if i % 17 == 4 => 1.4 * reach,
+            _ if i % 23 == 8 => 0.0,
             _ => 0.9,
         };
         let mut target = IkTarget::new(arm.effector);
@@ -139,12 +142,23 @@ fn snapshot(world: &mut World) -> Vec<(Entity, [u32; 10], Option<u32>)> {
     out
 }
 
-fn reports(world: &World, effectors: &[Entity]) -> Vec<(IkStatus, u32, u32)> {
+/// An effector's report (its status, then iterations, error and rotation error as bits, then
+/// its step count) and the target its chain was given, as bits.
+type ReportBits = (IkStatus, [u32; 3], u64, Option<[u32; 3]>);
+
+/// Every effector's [`ReportBits`].
+fn reports(world: &World, effectors: &[Entity]) -> Vec<ReportBits> {
     effectors
         .iter()
         .map(|&e| {
             let r = world.get::<IkReport>(e).unwrap();
-            (r.status, r.iterations, r.error.to_bits())
+            let target = world.get::<IkChain>(e).unwrap().target();
+            (
+                r.status,
+                [r.iterations, r.error.to_bits(), r.rotation_error.to_bits()],
+                r.steps,
+                target.map(|t| t.to_array().map(f32::to_bits)),
+            )
         })
         .collect()
 }
@@ -164,6 +178,7 @@ fn batched_parallel_solves_write_what_one_by_one_solves_write() {
     assert_eq!(effectors[0], effectors[1], "the same scene in both");
     let mut lane_solves = 0;
     let mut solved_in_lanes_kind = 0;
+    let mut ended_at_once = 0;
     for step in 0..40 {
         for app in &mut apps {
             move_targets(app.world_mut(), step);
@@ -195,6 +210,9 @@ fn batched_parallel_solves_write_what_one_by_one_solves_write() {
             let world = a.world();
             let chain = world.get::<IkChain>(effector).unwrap();
             let report = world.get::<IkReport>(effector).unwrap();
+            if report.status == IkStatus::Stopped(StopReason::Converged) && report.iterations == 0 {
+                ended_at_once += 1;
+            }
             if chain.chain().fits_lanes() && report.iterations > 0 {
                 lane_solves += 1;
                 if !chain.grouped() {
@@ -209,6 +227,8 @@ fn batched_parallel_solves_write_what_one_by_one_solves_write() {
         solved_in_lanes_kind > 5_000,
         "{solved_in_lanes_kind} solves of lane-shaped arms ({lane_solves} with grouped ones)"
     );
+    // And kept chains whose step ended at once, their target still within tolerance.
+    assert!(ended_at_once > 2_000, "{ended_at_once} steps ended at once");
     let world = apps[0].world();
     let kinds = |f: &dyn Fn(&IkReport, &IkChain) -> bool| {
         effectors[0]

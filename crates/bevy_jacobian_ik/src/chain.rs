@@ -76,25 +76,69 @@ pub struct IkChain {
     pub(crate) grouped: bool,
 }
 
-/// What the systems keep per chain from one step to the next and hand each other within a step:
-/// the solver's scratch space, cached inverses, and what decides whether the chain is rebuilt.
-/// Private; added with every [`IkChain`].
+/// What the systems keep per chain from one step to the next and hand each other within a step;
+/// private, added with every [`IkChain`].
+///
+/// This is the per-chain state a step streams through, so it holds only what a step reads or
+/// writes of a chain kept from the last step: the target in the chain's space, where the last
+/// solve left the effector, the cached inverse of the frame above the chain, what decides
+/// whether the chain is rebuilt, and a few flags (about 170 bytes; the component's table column
+/// is one contiguous array of these). What only a rebuild, a change of target or a chain with a
+/// rotation goal or a preference needs is in [`ChainCold`], behind a pointer.
 #[derive(Component, Default, Debug, Clone)]
 pub(crate) struct ChainState {
-    /// The chain's own solver, for the solves that do not go through a task's lanes (made at
-    /// the first such solve; boxed, so that the per-chain state the passes visit stays small).
-    pub(crate) solver: Option<Box<Solver>>,
     /// The inverse of [`IkChain::parent_to_world`] (not finite for a singular parent).
     pub(crate) world_to_parent: Affine3A,
-    /// Whether `world_to_parent` and `uniform_scale` are those of `parent_to_world`.
-    pub(crate) parent_cached: bool,
     /// The target in the chain parent's space, when there is one this step.
     pub(crate) target_local: Option<Vec3>,
+    /// Where the last solve left the effector (chain parent space), while the chain is kept and
+    /// its angles are the ones that solve wrote.
+    pub(crate) effector_local: Option<Vec3>,
+    /// The structure generation the chain was last built in, if that build succeeded (see
+    /// `structure`): while it is current, the chain is not rebuilt.
+    pub(crate) built: Option<u64>,
+    /// The entity above the top joint, whose world transform places the chain.
+    pub(crate) above: Option<Entity>,
+    /// The target entity, while the chain is [`plain`](Self::plain).
+    pub(crate) plain_target: Option<Entity>,
     /// The parent's scale when it is uniform (then world distances are that times the
     /// solver's); `None` for a non-uniform one.
     pub(crate) uniform_scale: Option<f32>,
+    /// Each joint's slot in the solved values (see `structure::JointValues`), as last built.
+    pub(crate) slots: Vec<u32>,
+    /// The rest.
+    pub(crate) cold: Box<ChainCold>,
+    /// Whether `world_to_parent` and `uniform_scale` are those of `parent_to_world`.
+    pub(crate) parent_cached: bool,
     /// Whether the last solve moved the angles (they must be written back).
     pub(crate) solved: bool,
+    /// Some entity on the path could be where another chain joins this one (see `rebuild`).
+    pub(crate) may_share: bool,
+    /// This step's target asks for a rotation ([`ChainCold::target_rotation`] is set).
+    pub(crate) rotation_goal: bool,
+    /// The effector hangs directly on the last joint (nothing in between whose `Transform`
+    /// could change unseen); only such chains are kept between steps.
+    pub(crate) direct: bool,
+    /// `above` had no parent when the chain was last placed (then its `Transform` alone
+    /// places the chain, and while that is unchanged the chain stays where it was).
+    pub(crate) above_alone: bool,
+    /// The chain fits the solver's SIMD lanes ([`Chain::fits_lanes`]), as last built.
+    pub(crate) lanes: bool,
+    /// Left by `prepare_chains` for the grouping this step (see `systems::Deferred`).
+    pub(crate) deferred: bool,
+    /// As last prepared, the chain was a plain one: enabled, in the fixed pass, sharing no
+    /// joint, with no problem, reaching for the position (no rotation, no pole, no rest pull)
+    /// of one target, `plain_target`. While it is also kept and the targets are as they were,
+    /// a step reads nothing else of it (see `systems::prepare_chains`).
+    pub(crate) plain: bool,
+}
+
+/// The part of [`ChainState`] a step of a kept, plain chain does not read.
+#[derive(Default, Debug, Clone)]
+pub(crate) struct ChainCold {
+    /// The chain's own solver, for the solves that do not go through a task's lanes (made at
+    /// the first such solve; boxed, as it is large).
+    pub(crate) solver: Option<Box<Solver>>,
     /// The target used when several name this effector, once warned about.
     pub(crate) warned_shared: Option<Entity>,
     /// The effector's rotation in the last joint's frame (its "hand frame").
@@ -107,32 +151,24 @@ pub(crate) struct ChainState {
     pub(crate) angle_tolerance: Option<f32>,
     /// The pole (in the chain parent's space) and rest pull of this step's target.
     pub(crate) preference: jacobian_ik::Preference,
-    /// Some entity on the path could be where another chain joins this one (see `rebuild`).
-    pub(crate) may_share: bool,
-    /// The structure generation the chain was last built in, if that build succeeded (see
-    /// `structure`): while it is current, the chain is not rebuilt.
-    pub(crate) built: Option<u64>,
-    /// The effector's `Transform` at that build.
+    /// The effector's `Transform` when the chain was last built.
     pub(crate) tip_seen: Transform,
-    /// The effector hangs directly on the last joint (nothing in between whose `Transform`
-    /// could change unseen); only such chains are kept between steps.
-    pub(crate) direct: bool,
-    /// The entity above the top joint, whose world transform places the chain.
-    pub(crate) above: Option<Entity>,
-    /// `above` had no parent when the chain was last placed (then its `Transform` alone
-    /// places the chain, and while that is unchanged the chain stays where it was).
-    pub(crate) above_alone: bool,
-    /// Where the last solve left the effector (chain parent space), while the chain is kept and
-    /// its angles are the ones that solve wrote.
-    pub(crate) effector_local: Option<Vec3>,
     /// The target this effector reaches for, as last worked out (see `TargetClaims`).
     pub(crate) claim: Option<Claim>,
-    /// The chain fits the solver's SIMD lanes ([`Chain::fits_lanes`]), as last built.
-    pub(crate) lanes: bool,
-    /// Each joint's slot in the solved values (see `structure::JointValues`), as last built.
-    pub(crate) slots: Vec<u32>,
-    /// Left by `prepare_chains` for the grouping this step (see `systems::Deferred`).
-    pub(crate) deferred: bool,
+}
+
+impl ChainState {
+    /// This step's target rotation (`None`: a position goal).
+    pub(crate) fn set_target_rotation(&mut self, rotation: Option<Quat>) {
+        self.cold.target_rotation = rotation;
+        self.rotation_goal = rotation.is_some();
+    }
+
+    /// Whether the chain may be solved together with others (see `groups`): it may share
+    /// joints, or it reaches for a rotation.
+    pub(crate) fn groupable(&self) -> bool {
+        self.may_share || self.rotation_goal
+    }
 }
 
 impl IkChain {
@@ -354,7 +390,7 @@ impl IkChain {
         };
         self.chain.effector = Vec3::from(tip.translation);
         let length = tip_rotation.length();
-        state.effector_rotation = if length.is_finite() && length > 0.0 {
+        state.cold.effector_rotation = if length.is_finite() && length > 0.0 {
             tip_rotation / length
         } else {
             Quat::IDENTITY

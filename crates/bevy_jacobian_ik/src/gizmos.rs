@@ -154,7 +154,7 @@ fn draw_chains(
                 gizmos.line(effector, target, target_color);
             }
             if config.orientation
-                && let Some(rotation) = state.target_rotation
+                && let Some(rotation) = state.cold.target_rotation
             {
                 let length = config.radius * 5.0;
                 gizmos.axes(

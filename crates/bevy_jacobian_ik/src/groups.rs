@@ -103,7 +103,7 @@ pub(crate) fn group_chains<P: Pass>(
     // Only chains that could share joints (or reach for a rotation) are looked at: a chain whose
     // path has no branching entity and no other effector on it shares no joint with any other.
     for (entity, _, _, state) in &chains {
-        if state.target_local.is_some() && (state.may_share || state.target_rotation.is_some()) {
+        if state.target_local.is_some() && state.groupable() {
             members.push(entity);
         }
     }
@@ -144,7 +144,7 @@ pub(crate) fn group_chains<P: Pass>(
         group.effectors.push(member);
         group.rotation |= chains
             .get(member)
-            .is_ok_and(|(.., state)| state.target_rotation.is_some());
+            .is_ok_and(|(.., state)| state.rotation_goal);
     }
     // A group is a set of chains that share joints, or a chain with a rotation goal; a lone
     // position-only chain goes back to the single-chain solver.
@@ -204,17 +204,18 @@ impl Group {
             skeleton.effectors.push(jacobian_ik::Effector {
                 joint: last,
                 position: chain.chain.effector,
-                rotation: state.effector_rotation,
+                rotation: state.cold.effector_rotation,
             });
             let target = chain.target.unwrap_or(Vec3::NAN);
             self.goals.push(Goal {
                 position: to_group.transform_point3(target),
                 rotation: state
+                    .cold
                     .target_rotation
                     .map(|q| (to_group_rotation * q).normalize()),
                 weight: config.weight,
-                rotation_weight: state.rotation_weight,
-                angle_tolerance: state.angle_tolerance,
+                rotation_weight: state.cold.rotation_weight,
+                angle_tolerance: state.cold.angle_tolerance,
             });
         }
     }
