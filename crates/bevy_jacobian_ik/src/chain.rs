@@ -60,7 +60,7 @@ pub(crate) struct Claim {
 /// target, and what keeps the chain from solving. The plugin writes it; edits are overwritten.
 #[derive(Component, Reflect, Default, Debug, Clone)]
 #[reflect(Component, Default, Debug)]
-#[require(ChainState)]
+#[require(ChainState, ChainCold)]
 pub struct IkChain {
     /// The joint entities, from the top of the chain to the effector.
     pub(crate) joints: Vec<Entity>,
@@ -82,9 +82,10 @@ pub struct IkChain {
 /// This is the per-chain state a step streams through, so it holds only what a step reads or
 /// writes of a chain kept from the last step: the target in the chain's space, where the last
 /// solve left the effector, the cached inverse of the frame above the chain, what decides
-/// whether the chain is rebuilt, and a few flags (about 170 bytes; the component's table column
-/// is one contiguous array of these). What only a rebuild, a change of target or a chain with a
-/// rotation goal or a preference needs is in [`ChainCold`], behind a pointer.
+/// whether the chain is rebuilt, and a few flags (192 bytes; the component's table column is one
+/// contiguous array of these). What only a rebuild, a change of target or a chain with a
+/// rotation goal or a preference needs is in [`ChainCold`], a component of its own, which a step
+/// of a plain chain does not read.
 #[derive(Component, Default, Debug, Clone)]
 pub(crate) struct ChainState {
     /// The inverse of [`IkChain::parent_to_world`] (not finite for a singular parent).
@@ -106,8 +107,6 @@ pub(crate) struct ChainState {
     pub(crate) uniform_scale: Option<f32>,
     /// Each joint's slot in the solved values (see `structure::JointValues`), as last built.
     pub(crate) slots: Vec<u32>,
-    /// The rest.
-    pub(crate) cold: Box<ChainCold>,
     /// Whether `world_to_parent` and `uniform_scale` are those of `parent_to_world`.
     pub(crate) parent_cached: bool,
     /// Whether the last solve moved the angles (they must be written back).
@@ -133,8 +132,9 @@ pub(crate) struct ChainState {
     pub(crate) plain: bool,
 }
 
-/// The part of [`ChainState`] a step of a kept, plain chain does not read.
-#[derive(Default, Debug, Clone)]
+/// The per-chain state a step of a kept, plain chain does not read (see [`ChainState`]); private,
+/// added with every [`IkChain`].
+#[derive(Component, Default, Debug, Clone)]
 pub(crate) struct ChainCold {
     /// The chain's own solver, for the solves that do not go through a task's lanes (made at
     /// the first such solve; boxed, as it is large).
@@ -159,8 +159,8 @@ pub(crate) struct ChainCold {
 
 impl ChainState {
     /// This step's target rotation (`None`: a position goal).
-    pub(crate) fn set_target_rotation(&mut self, rotation: Option<Quat>) {
-        self.cold.target_rotation = rotation;
+    pub(crate) fn set_target_rotation(&mut self, cold: &mut ChainCold, rotation: Option<Quat>) {
+        cold.target_rotation = rotation;
         self.rotation_goal = rotation.is_some();
     }
 
@@ -338,7 +338,8 @@ impl IkChain {
         }
     }
 
-    /// Rebuilds the chain ending at `effector` from the hierarchy, reusing this chain's buffers.
+    /// Rebuilds the chain ending at `effector` from the hierarchy, reusing this chain's buffers;
+    /// returns the effector's rotation in the last joint's frame (its "hand frame").
     pub(crate) fn rebuild(
         &mut self,
         state: &mut ChainState,
@@ -347,7 +348,7 @@ impl IkChain {
         seen: &Query<&JointSeen>,
         effector: Entity,
         max_joints: Option<u32>,
-    ) -> Result<(), ChainProblem> {
+    ) -> Result<Quat, ChainProblem> {
         self.joints.clear();
         state.slots.clear();
         self.chain.joints.clear();
@@ -390,7 +391,7 @@ impl IkChain {
         };
         self.chain.effector = Vec3::from(tip.translation);
         let length = tip_rotation.length();
-        state.cold.effector_rotation = if length.is_finite() && length > 0.0 {
+        let effector_rotation = if length.is_finite() && length > 0.0 {
             tip_rotation / length
         } else {
             Quat::IDENTITY
@@ -437,7 +438,7 @@ impl IkChain {
             None => Affine3A::IDENTITY,
         };
         self.set_parent_to_world(state, parent_to_world);
-        Ok(())
+        Ok(effector_rotation)
     }
 
     /// For a chain kept from an earlier step: only the world transform above it, composed fresh

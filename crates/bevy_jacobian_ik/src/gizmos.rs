@@ -4,7 +4,7 @@ use bevy::gizmos::AppGizmoBuilder;
 use bevy::gizmos::config::{GizmoConfig, GizmoConfigGroup};
 use bevy::prelude::*;
 
-use crate::chain::ChainState;
+use crate::chain::ChainCold;
 use crate::{IkChain, IkEffector, Joint};
 
 /// The gizmo group the IK drawing uses. By default it draws on top of meshes (the bones run
@@ -86,7 +86,7 @@ fn draw_chains(
     chains: Query<
         (
             &IkChain,
-            &ChainState,
+            &ChainCold,
             &GlobalTransform,
             Option<&InheritedVisibility>,
         ),
@@ -99,7 +99,7 @@ fn draw_chains(
     let bone_color = Color::srgb(0.3, 0.8, 1.0);
     let effector_color = Color::srgb(0.2, 1.0, 0.4);
     let target_color = Color::srgb(1.0, 0.3, 0.3);
-    for (chain, state, effector_global, visibility) in &chains {
+    for (chain, cold, effector_global, visibility) in &chains {
         // A hidden arm (its effector's visibility, inherited from the model) draws no gizmos.
         if visibility.is_some_and(|v| !v.get()) {
             continue;
@@ -154,7 +154,7 @@ fn draw_chains(
                 gizmos.line(effector, target, target_color);
             }
             if config.orientation
-                && let Some(rotation) = state.cold.target_rotation
+                && let Some(rotation) = cold.target_rotation
             {
                 let length = config.radius * 5.0;
                 gizmos.axes(

@@ -6,7 +6,7 @@ use bevy::prelude::*;
 use bevy::tasks::{ComputeTaskPool, ParallelSliceMut};
 use jacobian_ik::{Goal, Skeleton, SkeletonSolver, StopReason};
 
-use crate::chain::{ChainProblem, ChainState};
+use crate::chain::{ChainCold, ChainProblem, ChainState};
 use crate::structure::JointValues;
 use crate::systems::{Deferred, Pass, warn_once, world_error};
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus};
@@ -74,6 +74,7 @@ type Members<'w, 's, F> = Query<
         &'static IkEffector,
         &'static mut IkChain,
         &'static ChainState,
+        &'static ChainCold,
     ),
     F,
 >;
@@ -102,7 +103,7 @@ pub(crate) fn group_chains<P: Pass>(
     leaders.clear();
     // Only chains that could share joints (or reach for a rotation) are looked at: a chain whose
     // path has no branching entity and no other effector on it shares no joint with any other.
-    for (entity, _, _, state) in &chains {
+    for (entity, _, _, state, _) in &chains {
         if state.target_local.is_some() && state.groupable() {
             members.push(entity);
         }
@@ -110,7 +111,7 @@ pub(crate) fn group_chains<P: Pass>(
     members.sort_unstable();
     leaders.extend(0..members.len());
     for (i, &entity) in members.iter().enumerate() {
-        let Ok((_, _, chain, _)) = chains.get(entity) else {
+        let Ok((_, _, chain, ..)) = chains.get(entity) else {
             continue;
         };
         for joint in &chain.joints {
@@ -144,7 +145,7 @@ pub(crate) fn group_chains<P: Pass>(
         group.effectors.push(member);
         group.rotation |= chains
             .get(member)
-            .is_ok_and(|(.., state)| state.rotation_goal);
+            .is_ok_and(|(_, _, _, state, _)| state.rotation_goal);
     }
     // A group is a set of chains that share joints, or a chain with a rotation goal; a lone
     // position-only chain goes back to the single-chain solver.
@@ -174,16 +175,16 @@ impl Group {
         // joint already placed keeps its index.
         self.order.clone_from(&self.effectors);
         self.order.sort_by_key(|e| {
-            core::cmp::Reverse(chains.get(*e).map_or(0, |(_, _, c, _)| c.joints.len()))
+            core::cmp::Reverse(chains.get(*e).map_or(0, |(_, _, c, ..)| c.joints.len()))
         });
-        let Ok((.., top)) = chains.get(self.order[0]) else {
+        let Ok((_, _, _, top, _)) = chains.get(self.order[0]) else {
             return;
         };
         self.uniform_scale = top.uniform_scale;
         let to_group = top.world_to_parent;
         let (_, to_group_rotation, _) = to_group.to_scale_rotation_translation();
         for &effector in &self.order {
-            let Ok((_, _, chain, _)) = chains.get(effector) else {
+            let Ok((_, _, chain, ..)) = chains.get(effector) else {
                 continue;
             };
             let mut parent = None;
@@ -196,7 +197,7 @@ impl Group {
             }
         }
         for &effector in &self.effectors {
-            let Ok((_, config, mut chain, state)) = chains.get_mut(effector) else {
+            let Ok((_, config, mut chain, _, cold)) = chains.get_mut(effector) else {
                 continue;
             };
             chain.grouped = true;
@@ -204,18 +205,17 @@ impl Group {
             skeleton.effectors.push(jacobian_ik::Effector {
                 joint: last,
                 position: chain.chain.effector,
-                rotation: state.cold.effector_rotation,
+                rotation: cold.effector_rotation,
             });
             let target = chain.target.unwrap_or(Vec3::NAN);
             self.goals.push(Goal {
                 position: to_group.transform_point3(target),
-                rotation: state
-                    .cold
+                rotation: cold
                     .target_rotation
                     .map(|q| (to_group_rotation * q).normalize()),
                 weight: config.weight,
-                rotation_weight: state.cold.rotation_weight,
-                angle_tolerance: state.cold.angle_tolerance,
+                rotation_weight: cold.rotation_weight,
+                angle_tolerance: cold.angle_tolerance,
             });
         }
     }

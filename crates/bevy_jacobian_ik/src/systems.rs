@@ -10,7 +10,9 @@ use bevy::prelude::*;
 use bevy::tasks::ComputeTaskPool;
 use jacobian_ik::{IkError, SolveReport, Solver, StopReason};
 
-use crate::chain::{ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world};
+use crate::chain::{
+    ChainCold, ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world,
+};
 use crate::components::{drawable, unit_rotation};
 use crate::structure::{IkStructure, JointSeen, JointSlots, JointValues, Staged};
 use crate::{
@@ -69,6 +71,7 @@ type Effectors = (
     &'static IkSettings,
     &'static mut IkChain,
     &'static mut ChainState,
+    &'static mut ChainCold,
     &'static mut IkReport,
 );
 
@@ -165,20 +168,21 @@ pub(crate) fn prepare_chains<P: Pass>(
                     settings: config,
                     chain,
                     state,
+                    cold,
                     report,
                     settled,
                     ..
                 },
         } = job;
         let (effector, tip, config) = (*effector, *tip, *config);
-        let (chain, state, report) = (&mut **chain, &mut **state, &mut **report);
+        let (chain, state, cold, report) = (&mut **chain, &mut **state, &mut **cold, &mut **report);
         // Unchanged since the last build (see `structure`): the chain as it was, its angles
         // those last solved and written; only the world above it is read again.
         let kept = state.built == Some(generation)
             && state.direct
             && !*settings_changed
             // (The effector's `Transform` is compared only when its tick says it may differ.)
-            && (!*tip_changed || state.cold.tip_seen == *tip);
+            && (!*tip_changed || cold.tip_seen == *tip);
         if kept
             && batching
             && state.plain
@@ -192,7 +196,7 @@ pub(crate) fn prepare_chains<P: Pass>(
         state.deferred = false;
         state.target_local = None;
         chain.target = None;
-        state.set_target_rotation(None);
+        state.set_target_rotation(cold, None);
         chain.grouped = false;
         state.solved = false;
         state.plain = false;
@@ -210,15 +214,16 @@ pub(crate) fn prepare_chains<P: Pass>(
                     effector,
                     settings.max_joints,
                 )
-                .map(|()| {
+                .map(|effector_rotation| {
                     state.built = Some(generation);
-                    state.cold.tip_seen = *tip;
+                    cold.tip_seen = *tip;
+                    cold.effector_rotation = effector_rotation;
                 })
         };
         let result = built.and_then(|()| {
             report.joints = chain.joints.len() as u32;
             if stale {
-                state.cold.claim = claims.get(&effector).copied();
+                cold.claim = claims.get(&effector).copied();
             }
             let Some(Claim {
                 target,
@@ -227,7 +232,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 pole,
                 rest_pull,
                 count,
-            }) = state.cold.claim
+            }) = cold.claim
             else {
                 return Ok(None);
             };
@@ -235,8 +240,8 @@ pub(crate) fn prepare_chains<P: Pass>(
             let Ok((transform, parent)) = placement.get(target) else {
                 return Ok(None);
             };
-            state.cold.rotation_weight = rotation_weight;
-            state.cold.angle_tolerance = angle_tolerance;
+            cold.rotation_weight = rotation_weight;
+            cold.angle_tolerance = angle_tolerance;
             let target_world = if parent.is_none() && rotation_weight == 0.0 {
                 // A target at the top of its hierarchy reaching for a position only: its
                 // translation is its world position (what the composed affine's would be).
@@ -245,7 +250,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 let world = placed_in_world(&placement, &transform, parent)?;
                 if rotation_weight != 0.0 {
                     let (_, rotation, _) = world.to_scale_rotation_translation();
-                    state.set_target_rotation(Some(rotation));
+                    state.set_target_rotation(cold, Some(rotation));
                 }
                 Vec3::from(world.translation)
             };
@@ -263,7 +268,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 })
                 .map(|world| inverse.transform_point3(Vec3::from(world.translation)))
                 .filter(|p| p.is_finite());
-            state.cold.preference = jacobian_ik::Preference {
+            cold.preference = jacobian_ik::Preference {
                 pole,
                 pole_joint: None,
                 rest_pull: rest_pull.clamp(0.0, 1.0),
@@ -280,12 +285,12 @@ pub(crate) fn prepare_chains<P: Pass>(
             Ok(shared) => {
                 // Sharing a target is worth one warning but does not stop the solve.
                 match shared {
-                    Some(used) if state.cold.warned_shared != Some(used) => {
+                    Some(used) if cold.warned_shared != Some(used) => {
                         warn!("{}", ChainProblem::SharedTarget { effector, used });
-                        state.cold.warned_shared = Some(used);
+                        cold.warned_shared = Some(used);
                     }
                     Some(_) => {}
-                    None => state.cold.warned_shared = None,
+                    None => cold.warned_shared = None,
                 }
                 // The hierarchy is fine now. A solver problem stands until a solve
                 // succeeds (the solve below checks it again), or there is nothing to solve.
@@ -313,10 +318,10 @@ pub(crate) fn prepare_chains<P: Pass>(
             // What the next step needs to know to take the plain path (`prepare_plain`).
             state.plain = !state.groupable()
                 && chain.problem.is_none()
-                && state.cold.preference.is_empty()
-                && state.cold.warned_shared.is_none()
-                && state.cold.claim.is_some_and(|claim| claim.count == 1);
-            state.plain_target = state.cold.claim.map(|claim| claim.target);
+                && cold.preference.is_empty()
+                && cold.warned_shared.is_none()
+                && cold.claim.is_some_and(|claim| claim.count == 1);
+            state.plain_target = cold.claim.map(|claim| claim.target);
         }
     };
 
@@ -373,7 +378,7 @@ pub(crate) fn prepare_chains<P: Pass>(
 /// Prepares a plain chain kept from the last step (see [`ChainState::plain`]) and, when its
 /// target is still within tolerance of where the last solve left the effector, ends its step
 /// as that solve would (converged, at once, nothing changed), marking it `settled`. Reads only
-/// the chain's [`ChainState`] (not its cold part), the target's and the parent's `Transform`s;
+/// the chain's [`ChainState`] (not its [`ChainCold`]), the target's and the parent's `Transform`s;
 /// writes the report and [`IkChain::target`]. What it leaves is what the full preparation would
 /// leave, to the bit; it returns `false`, having changed nothing, when something is not as the
 /// plain path expects (the target gone or moved under a parent that cannot be placed, a singular
@@ -482,6 +487,7 @@ struct EffectorRows<'w> {
     configs: &'w [IkSettings],
     chains: &'w mut [IkChain],
     states: &'w mut [ChainState],
+    colds: &'w mut [ChainCold],
     reports: &'w mut [IkReport],
 }
 
@@ -493,14 +499,15 @@ type EffectorSlices<'w> = (
     &'w [IkSettings],
     ContiguousMut<'w, IkChain>,
     ContiguousMut<'w, ChainState>,
+    ContiguousMut<'w, ChainCold>,
     ContiguousMut<'w, IkReport>,
 );
 
 impl<'w> EffectorRows<'w> {
-    /// A table's rows; its chains, states and reports are marked changed (every prepared
-    /// chain writes them).
+    /// A table's rows; its chains and reports are marked changed (every prepared chain writes
+    /// them). (The private state is not: nothing watches it.)
     fn new(
-        (entities, settings, tips, configs, chains, states, reports): EffectorSlices<'w>,
+        (entities, settings, tips, configs, chains, states, colds, reports): EffectorSlices<'w>,
     ) -> Self {
         Self {
             entities,
@@ -512,7 +519,8 @@ impl<'w> EffectorRows<'w> {
             tips: tips.into_inner(),
             configs,
             chains: ContiguousMut::split(chains).0,
-            states: ContiguousMut::split(states).0,
+            states: ContiguousMut::bypass_change_detection_split(states).0,
+            colds: ContiguousMut::bypass_change_detection_split(colds).0,
             reports: ContiguousMut::split(reports).0,
         }
     }
@@ -540,6 +548,8 @@ impl<'w> EffectorRows<'w> {
         self.chains = rest;
         let (states, rest) = core::mem::take(&mut self.states).split_at_mut(n);
         self.states = rest;
+        let (colds, rest) = core::mem::take(&mut self.colds).split_at_mut(n);
+        self.colds = rest;
         let (reports, rest) = core::mem::take(&mut self.reports).split_at_mut(n);
         self.reports = rest;
         Self {
@@ -553,6 +563,7 @@ impl<'w> EffectorRows<'w> {
             configs,
             chains,
             states,
+            colds,
             reports,
         }
     }
@@ -567,13 +578,13 @@ impl<'w> EffectorRows<'w> {
             .zip(self.tips.iter().zip(self.tips_changed))
             .zip(self.configs)
             .zip(self.chains)
-            .zip(self.states)
+            .zip(self.states.iter_mut().zip(self.colds))
             .zip(self.reports)
             .map(
                 move |(
                     (
                         (((((&effector, settings), changed), (tip, tip_changed)), config), chain),
-                        state,
+                        (state, cold),
                     ),
                     report,
                 )| {
@@ -582,7 +593,7 @@ impl<'w> EffectorRows<'w> {
                         settings_changed: changed.is_newer_than(last_run, this_run),
                         tip,
                         tip_changed: tip_changed.is_newer_than(last_run, this_run),
-                        job: SolveJob::new(effector, config, chain, state, report),
+                        job: SolveJob::new(effector, config, chain, state, cold, report),
                     }
                 },
             )
@@ -670,6 +681,7 @@ struct SolveJob<'a> {
     settings: &'a IkSettings,
     chain: &'a mut IkChain,
     state: &'a mut ChainState,
+    cold: &'a mut ChainCold,
     report: &'a mut IkReport,
     /// Its step ended in preparation (see [`prepare_plain`]): nothing to solve.
     settled: bool,
@@ -683,6 +695,7 @@ impl<'a> SolveJob<'a> {
         settings: &'a IkSettings,
         chain: &'a mut IkChain,
         state: &'a mut ChainState,
+        cold: &'a mut ChainCold,
         report: &'a mut IkReport,
     ) -> Self {
         Self {
@@ -690,6 +703,7 @@ impl<'a> SolveJob<'a> {
             settings,
             chain,
             state,
+            cold,
             report,
             settled: false,
             lane: false,
@@ -725,19 +739,20 @@ pub(crate) struct TaskWork {
     balls: Vec<(u32, jacobian_ik::JointKind)>,
 }
 
+/// What [`solve_chains`] reads and writes on each effector.
+type Deferrals = (
+    Entity,
+    &'static IkSettings,
+    &'static mut IkChain,
+    &'static mut ChainState,
+    &'static mut ChainCold,
+    &'static mut IkReport,
+);
+
 /// Solves the chains [`prepare_chains`] left for after the grouping that were not grouped, in
 /// chunks like the rest (see [`prepare_chains`]).
 pub(crate) fn solve_chains<P: Pass>(
-    mut effectors: Query<
-        (
-            Entity,
-            &IkSettings,
-            &mut IkChain,
-            &mut ChainState,
-            &mut IkReport,
-        ),
-        P::Effectors,
-    >,
+    mut effectors: Query<Deferrals, P::Effectors>,
     execution: Option<Res<IkExecution>>,
     mut values: ResMut<JointValues<P>>,
     deferred: Res<Deferred<P>>,
@@ -749,15 +764,16 @@ pub(crate) fn solve_chains<P: Pass>(
     let execution = IkExecution::or_default(execution);
     let mut jobs: Vec<SolveJob> = effectors
         .iter_mut()
-        .filter(|(_, _, chain, state, _)| {
+        .filter(|(_, _, chain, state, ..)| {
             state.deferred && state.target_local.is_some() && !chain.grouped
         })
-        .map(|(effector, settings, chain, state, report)| {
+        .map(|(effector, settings, chain, state, cold, report)| {
             SolveJob::new(
                 effector,
                 settings,
                 chain.into_inner(),
                 state.into_inner(),
+                cold.into_inner(),
                 report.into_inner(),
             )
         })
@@ -806,6 +822,7 @@ fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>(
             settings,
             chain,
             state,
+            cold,
             report,
             settled,
             lane,
@@ -819,8 +836,8 @@ fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>(
             deferred += 1;
             continue;
         }
-        // (A plain chain has no preference: its cold part need not be read.)
-        let prefers = !state.plain && !state.cold.preference.is_empty();
+        // (A plain chain has no preference: its `ChainCold` need not be read.)
+        let prefers = !state.plain && !cold.preference.is_empty();
         if let Some(effector) = state.effector_local.filter(|_| !prefers) {
             // Kept since a solve that left the effector here: if the target is still within
             // tolerance of it, a solve would end at once, Converged, having changed nothing.
@@ -837,7 +854,6 @@ fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>(
             lanes += 1;
             continue;
         }
-        let cold = &mut *state.cold;
         let own = cold.solver.get_or_insert_with(Box::default);
         own.settings = settings.solver;
         let solved = if prefers {
