@@ -380,9 +380,10 @@ pub(crate) fn prepare_chains<P: Pass>(
 /// as that solve would (converged, at once, nothing changed), marking it `settled`. Reads only
 /// the chain's [`ChainState`] (not its [`ChainCold`]), the target's and the parent's `Transform`s;
 /// writes the report and [`IkChain::target`]. What it leaves is what the full preparation would
-/// leave, to the bit; it returns `false`, having changed nothing, when something is not as the
-/// plain path expects (the target gone or moved under a parent that cannot be placed, a singular
-/// parent), and the full preparation then handles it.
+/// leave, to the bit. It returns `false` when something is not as the plain path expects (the
+/// target gone, or under a parent that cannot be placed; a chain parent that cannot be placed or
+/// inverted), having written nothing but the chain parent's placement, which the full
+/// preparation that then handles the chain works out the same way.
 fn prepare_plain(
     chain: &mut IkChain,
     state: &mut ChainState,
@@ -405,7 +406,6 @@ fn prepare_plain(
             Err(_) => return false,
         },
     };
-    // (Only this and the full preparation place the chain; a failure leaves nothing behind.)
     if chain.refresh_parent(state, placement).is_err() || !state.world_to_parent.is_finite() {
         return false;
     }
