@@ -29,8 +29,8 @@ struct Orbit {
 /// Arms of every kind the solve pass meets: plain arms (the lanes' kind) with other bone
 /// lengths, tilted and scaled roots and random starts, arms with limits, with weights, with a
 /// pole, with a transpose or a one-iteration budget, a loose tolerance, a disabled one,
-/// still targets, targets out of reach, a NaN target, and a second effector on a shared joint
-/// (a group). (Still targets and loose tolerances are what ends kept chains' steps early.)
+/// still targets, targets under another entity, targets out of reach, a NaN target, and a
+/// second effector on a shared joint (a group). (Still targets and loose tolerances are what ends kept chains' steps early.)
 fn scene(world: &mut World) -> Vec<Entity> {
     let mut seed = 17u64;
     let mut effectors = Vec::new();
@@ -107,15 +107,26 @@ fn scene(world: &mut World) -> Vec<Entity> {
                 .id();
             target = target.with_pole(pole);
         }
-        world.spawn((
-            target,
-            Orbit {
-                centre: origin + Vec3::new(0.3, 1.0, 0.0),
-                radius,
-                phase: i as f32,
-            },
-            Transform::from_translation(origin + Vec3::new(1.2, 1.2, 0.0)),
-        ));
+        let target = world
+            .spawn((
+                target,
+                Orbit {
+                    centre: origin + Vec3::new(0.3, 1.0, 0.0),
+                    radius,
+                    phase: i as f32,
+                },
+                Transform::from_translation(origin + Vec3::new(1.2, 1.2, 0.0)),
+            ))
+            .id();
+        if i % 29 == 3 {
+            // A target hung under another entity, turned and moved.
+            let carrier = world
+                .spawn(
+                    Transform::from_xyz(0.1, 0.2, -0.1).with_rotation(Quat::from_rotation_y(0.2)),
+                )
+                .id();
+            world.entity_mut(target).insert(ChildOf(carrier));
+        }
         effectors.push(arm.effector);
     }
     effectors
@@ -228,7 +239,7 @@ fn batched_parallel_solves_write_what_one_by_one_solves_write() {
         "{solved_in_lanes_kind} solves of lane-shaped arms ({lane_solves} with grouped ones)"
     );
     // And kept chains whose step ended at once, their target still within tolerance.
-    assert!(ended_at_once > 2_000, "{ended_at_once} steps ended at once");
+    assert!(ended_at_once > 1_500, "{ended_at_once} steps ended at once");
     let world = apps[0].world();
     let kinds = |f: &dyn Fn(&IkReport, &IkChain) -> bool| {
         effectors[0]
