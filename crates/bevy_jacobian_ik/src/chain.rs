@@ -299,6 +299,19 @@ pub(crate) fn world_affine(
     Err(ChainProblem::Cycle(entity))
 }
 
+/// The world position of an entity (a target, a pole), from its `Transform` and parent: at the
+/// top of its hierarchy, its translation (what [`placed_in_world`]'s would be, to the bit).
+pub(crate) fn position_in_world(
+    hierarchy: &Placement,
+    transform: &Transform,
+    parent: Option<&ChildOf>,
+) -> Result<Vec3, ChainProblem> {
+    Ok(match parent {
+        None => transform.translation,
+        Some(_) => Vec3::from(placed_in_world(hierarchy, transform, parent)?.translation),
+    })
+}
+
 /// The world transform of an entity (the one above a chain's top joint, a target), from its
 /// `Transform` and parent.
 pub(crate) fn placed_in_world(

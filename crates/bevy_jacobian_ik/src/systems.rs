@@ -12,6 +12,7 @@ use jacobian_ik::{IkError, SolveReport, Solver, StopReason};
 
 use crate::chain::{
     ChainCold, ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world,
+    position_in_world,
 };
 use crate::components::{drawable, unit_rotation};
 use crate::structure::{IkStructure, JointSeen, JointSlots, JointValues, Staged};
@@ -242,16 +243,12 @@ pub(crate) fn prepare_chains<P: Pass>(
             };
             cold.rotation_weight = rotation_weight;
             cold.angle_tolerance = angle_tolerance;
-            let target_world = if parent.is_none() && rotation_weight == 0.0 {
-                // A target at the top of its hierarchy reaching for a position only: its
-                // translation is its world position (what the composed affine's would be).
-                transform.translation
+            let target_world = if rotation_weight == 0.0 {
+                position_in_world(&placement, &transform, parent)?
             } else {
                 let world = placed_in_world(&placement, &transform, parent)?;
-                if rotation_weight != 0.0 {
-                    let (_, rotation, _) = world.to_scale_rotation_translation();
-                    state.set_target_rotation(cold, Some(rotation));
-                }
+                let (_, rotation, _) = world.to_scale_rotation_translation();
+                state.set_target_rotation(cold, Some(rotation));
                 Vec3::from(world.translation)
             };
             let inverse = state.world_to_parent;
@@ -264,9 +261,9 @@ pub(crate) fn prepare_chains<P: Pass>(
             let pole = pole
                 .and_then(|pole| placement.get(pole).ok())
                 .and_then(|(transform, parent)| {
-                    placed_in_world(&placement, &transform, parent).ok()
+                    position_in_world(&placement, &transform, parent).ok()
                 })
-                .map(|world| inverse.transform_point3(Vec3::from(world.translation)))
+                .map(|world| inverse.transform_point3(world))
                 .filter(|p| p.is_finite());
             cold.preference = jacobian_ik::Preference {
                 pole,
@@ -398,13 +395,8 @@ fn prepare_plain(
     let Ok((transform, parent)) = placement.get(target) else {
         return false;
     };
-    let target_world = match parent {
-        // At the top of its hierarchy: its translation is its world position.
-        None => transform.translation,
-        Some(_) => match placed_in_world(placement, &transform, parent) {
-            Ok(world) => Vec3::from(world.translation),
-            Err(_) => return false,
-        },
+    let Ok(target_world) = position_in_world(placement, &transform, parent) else {
+        return false;
     };
     if chain.refresh_parent(state, placement).is_err() || !state.world_to_parent.is_finite() {
         return false;
