@@ -6,7 +6,10 @@
 //! list of compute-thread counts (by default `1,2`), ARMS one of arm counts (by default
 //! `1,10,1000,10000,100000`). With `IK_PHASES` set, each row also prints (on stderr) the median
 //! time of the plugin's `Prepare`, `Solve` and `Writeback` sets; `IK_MIN_CHUNK=N` sets
-//! `IkExecution::min_chunk`.
+//! `IkExecution::min_chunk`. The rows are measured in `IK_ROUNDS` rounds (3 by default), every
+//! row of every size once a round, each in a process of its own; the table gives each row's
+//! median over the rounds, and the goals' ratios with their spread over the rounds (each
+//! round's rows compared with each other).
 
 use std::time::{Duration, Instant};
 
@@ -379,6 +382,141 @@ fn row(
     }
 }
 
+/// How many rounds the table runs (`IK_ROUNDS`, 3 by default).
+fn rounds() -> usize {
+    std::env::var("IK_ROUNDS")
+        .ok()
+        .and_then(|n| n.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(3)
+}
+
+/// A row of the table: what it measures, and its measurement in each round.
+struct Row {
+    name: &'static str,
+    contender: Contender,
+    threads: usize,
+    variant: Variant,
+    rounds: Vec<Measurement>,
+}
+
+impl Row {
+    fn new(name: &'static str, contender: Contender, threads: usize, variant: Variant) -> Self {
+        Self {
+            name,
+            contender,
+            threads,
+            variant,
+            rounds: Vec::new(),
+        }
+    }
+
+    /// The median over the rounds of each round's median step.
+    fn median(&self) -> Duration {
+        median(&mut self.rounds.iter().map(|m| m.median).collect::<Vec<_>>())
+    }
+
+    /// The fastest and the slowest round.
+    fn spread(&self) -> (Duration, Duration) {
+        let steps = self.rounds.iter().map(|m| m.median);
+        (
+            steps.clone().min().unwrap_or_default(),
+            steps.max().unwrap_or_default(),
+        )
+    }
+}
+
+/// The rows of one size, not yet measured.
+fn rows_of_size(threads: &[usize]) -> Vec<Row> {
+    let mut rows: Vec<Row> = threads
+        .iter()
+        .map(|&t| {
+            Row::new(
+                "bevy_jacobian_ik (DLS, 10 it/step)",
+                Contender::Ours,
+                t,
+                Variant::Batched,
+            )
+        })
+        .collect();
+    rows.push(Row::new(
+        "bevy_jacobian_ik, lanes off",
+        Contender::Ours,
+        1,
+        Variant::Alone,
+    ));
+    rows.push(Row::new(
+        "bevy_jacobian_ik, arms of three sizes",
+        Contender::Ours,
+        1,
+        Variant::ThreeSizes,
+    ));
+    rows.push(Row::new(
+        "bevy_mod_inverse_kinematics 0.12 (20 it)",
+        Contender::Peer,
+        1,
+        Variant::Batched,
+    ));
+    rows
+}
+
+/// The ratio `a / b` in each round (`a` and `b` measured in the same round), as
+/// "median (lowest–highest)".
+fn paired_ratio(a: &Row, b: &Row) -> String {
+    let mut ratios: Vec<f64> = a
+        .rounds
+        .iter()
+        .zip(&b.rounds)
+        .map(|(a, b)| a.median.as_secs_f64() / b.median.as_secs_f64())
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    let ratio = a.median().as_secs_f64() / b.median().as_secs_f64();
+    format!(
+        "{ratio:.2}× (per round {:.2}–{:.2}×)",
+        ratios[0],
+        ratios[ratios.len() - 1]
+    )
+}
+
+/// The speed goals BENCHMARKS.md reports, from the table's medians, where the table has the
+/// rows they need.
+fn print_goals(sizes: &[(usize, Vec<Row>)]) {
+    let ours = |n: usize, threads: usize| {
+        sizes.iter().find(|(s, _)| *s == n).and_then(|(_, rows)| {
+            rows.iter().find(|r| {
+                r.contender == Contender::Ours
+                    && r.variant == Variant::Batched
+                    && r.threads == threads
+            })
+        })
+    };
+    let peer = |n: usize| {
+        sizes
+            .iter()
+            .find(|(s, _)| *s == n)
+            .and_then(|(_, rows)| rows.iter().find(|r| r.contender == Contender::Peer))
+    };
+    println!("\nFrom the medians above:");
+    if let (Some(small), Some(large)) = (ours(1_000, 1), ours(10_000, 1)) {
+        println!(
+            "- the 10,000-arm step is {} the 1,000-arm step on one thread (goal: at most 10.5×)",
+            paired_ratio(large, small)
+        );
+    }
+    if let (Some(ours), Some(peer)) = (ours(10_000, 1), peer(10_000)) {
+        println!(
+            "- at 10,000 arms on one thread the peer takes {} as long as ours (goal: at least 3×)",
+            paired_ratio(peer, ours)
+        );
+    }
+    if let (Some(one), Some(two)) = (ours(10_000, 1), ours(10_000, 2)) {
+        println!(
+            "- at 10,000 arms one thread takes {} as long as two (goal: at least 1.6×)",
+            paired_ratio(one, two)
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if let Some(at) = args.iter().position(|a| a == "row") {
@@ -387,45 +525,53 @@ fn main() {
     let steps = ik_bench::count_arg(200);
     let threads = list_arg(1, &[1, 2]);
     let sizes = list_arg(2, &[1, 10, 1_000, 10_000, 100_000]);
+    let rounds = rounds();
     println!(
         "\n{steps} fixed steps per row, arms tracking targets on 1.2 m loops at 0.8 rad/s; \
-         tolerance {PEER_TOLERANCE} m for both (the peer's fixed one); this machine has {} cores",
+         tolerance {PEER_TOLERANCE} m for both (the peer's fixed one); this machine has {} cores; \
+         {rounds} rounds, each row once a round",
         std::thread::available_parallelism().map_or(1, usize::from)
     );
     println!(
-        "\n| arms | solver | threads | median per fixed step | per arm | arms within tolerance | time vs the peer |\n|---|---|---|---|---|---|---|"
+        "\n| arms | solver | threads | median per fixed step | fastest–slowest round | per arm | arms within tolerance | time vs the peer |\n|---|---|---|---|---|---|---|---|"
     );
-    for n in sizes {
-        let peer = row(Contender::Peer, 1, n, steps, Variant::Batched);
-        let mut rows: Vec<(&str, usize, Measurement)> = threads
+    // Round after round, every row of every size once: each round's rows see the machine as
+    // the others did in the same minutes, and a slow minute costs one round, not one row.
+    let mut measured: Vec<(usize, Vec<Row>)> =
+        sizes.iter().map(|&n| (n, rows_of_size(&threads))).collect();
+    for _ in 0..rounds {
+        for (n, rows) in &mut measured {
+            for r in rows {
+                let m = row(r.contender, r.threads, *n, steps, r.variant);
+                r.rounds.push(m);
+            }
+        }
+    }
+    for (n, rows) in &measured {
+        let n = *n;
+        let peer = rows
             .iter()
-            .map(|&t| {
-                (
-                    "bevy_jacobian_ik (DLS, 10 it/step)",
-                    t,
-                    row(Contender::Ours, t, n, steps, Variant::Batched),
-                )
-            })
-            .collect();
-        rows.push((
-            "bevy_jacobian_ik, lanes off",
-            1,
-            row(Contender::Ours, 1, n, steps, Variant::Alone),
-        ));
-        rows.push((
-            "bevy_jacobian_ik, arms of three sizes",
-            1,
-            row(Contender::Ours, 1, n, steps, Variant::ThreeSizes),
-        ));
-        rows.push(("bevy_mod_inverse_kinematics 0.12 (20 it)", 1, peer));
-        for (name, threads, m) in rows {
+            .find(|r| r.contender == Contender::Peer)
+            .map_or(Duration::MAX, Row::median);
+        for r in rows {
+            let (fastest, slowest) = r.spread();
+            let within = r
+                .rounds
+                .iter()
+                .map(|m| m.within_tolerance)
+                .fold(f64::INFINITY, f64::min);
             println!(
-                "| {n} | {name} | {threads} | {} | {} | {:.1} % | {:.2}× |",
-                pretty(m.median),
-                pretty(m.median / n as u32),
-                100.0 * m.within_tolerance,
-                m.median.as_secs_f64() / peer.median.as_secs_f64()
+                "| {n} | {} | {} | {} | {}–{} | {} | {:.1} % | {:.2}× |",
+                r.name,
+                r.threads,
+                pretty(r.median()),
+                pretty(fastest),
+                pretty(slowest),
+                pretty(r.median() / n as u32),
+                100.0 * within,
+                r.median().as_secs_f64() / peer.as_secs_f64()
             );
         }
     }
+    print_goals(&measured);
 }
