@@ -30,7 +30,8 @@ struct Orbit {
 /// lengths, tilted and scaled roots and random starts, arms with limits, with weights, with a
 /// pole, with a transpose or a one-iteration budget, a loose tolerance, a disabled one,
 /// still targets, targets under another entity, targets out of reach, a NaN target, and a
-/// second effector on a shared joint (a group). (Still targets and loose tolerances are what ends kept chains' steps early.)
+/// second effector on a shared joint (a group). (Still targets and loose tolerances are what
+/// ends kept chains' steps early.)
 fn scene(world: &mut World) -> Vec<Entity> {
     let mut seed = 17u64;
     let mut effectors = Vec::new();
