@@ -967,7 +967,9 @@ fn stage_into(joint: &mut Mut<Joint>, staged: &Staged) -> bool {
 ///
 /// Joints are written here, after every chain was solved, rather than by the tasks that solve
 /// them: a target or a chain's parent may hang below another chain's joint, and every solve
-/// reads the world as the step found it.
+/// reads the world as the step found it. Streaming past every joint is also the cheaper way:
+/// finding only the moved chains' joints by entity took twice as long at 10,000 arms
+/// (BENCHMARKS.md).
 pub(crate) fn write_joints<P: Pass>(
     mut joints: Query<(
         &mut Joint,
