@@ -460,8 +460,13 @@ fn rows_of_size(threads: &[usize]) -> Vec<Row> {
     rows
 }
 
-/// The ratio `a / b` in each round (`a` and `b` measured in the same round), as
-/// "median (lowest–highest)".
+/// The peer's row among one size's rows.
+fn peer_row(rows: &[Row]) -> Option<&Row> {
+    rows.iter().find(|r| r.contender == Contender::Peer)
+}
+
+/// The ratio `a / b` of the two rows' medians, with its lowest and highest in a round (`a` and
+/// `b` measured in the same round), as "ratio (per round lowest–highest)".
 fn paired_ratio(a: &Row, b: &Row) -> String {
     let mut ratios: Vec<f64> = a
         .rounds
@@ -481,21 +486,18 @@ fn paired_ratio(a: &Row, b: &Row) -> String {
 /// The speed goals BENCHMARKS.md reports, from the table's medians, where the table has the
 /// rows they need.
 fn print_goals(sizes: &[(usize, Vec<Row>)]) {
-    let ours = |n: usize, threads: usize| {
-        sizes.iter().find(|(s, _)| *s == n).and_then(|(_, rows)| {
-            rows.iter().find(|r| {
-                r.contender == Contender::Ours
-                    && r.variant == Variant::Batched
-                    && r.threads == threads
-            })
-        })
-    };
-    let peer = |n: usize| {
+    let rows = |n: usize| {
         sizes
             .iter()
             .find(|(s, _)| *s == n)
-            .and_then(|(_, rows)| rows.iter().find(|r| r.contender == Contender::Peer))
+            .map(|(_, rows)| rows.as_slice())
     };
+    let ours = |n: usize, threads: usize| {
+        rows(n)?.iter().find(|r| {
+            r.contender == Contender::Ours && r.variant == Variant::Batched && r.threads == threads
+        })
+    };
+    let peer = |n: usize| peer_row(rows(n)?);
     println!("\nFrom the medians above:");
     if let (Some(small), Some(large)) = (ours(1_000, 1), ours(10_000, 1)) {
         println!(
@@ -549,10 +551,7 @@ fn main() {
     }
     for (n, rows) in &measured {
         let n = *n;
-        let peer = rows
-            .iter()
-            .find(|r| r.contender == Contender::Peer)
-            .map_or(Duration::MAX, Row::median);
+        let peer = peer_row(rows).map_or(Duration::MAX, Row::median);
         for r in rows {
             let (fastest, slowest) = r.spread();
             let within = r
