@@ -3,7 +3,7 @@
 
 use glam::{Quat, Vec3};
 
-use crate::{AngleLimits, Joint, JointKind};
+use crate::bounds::{AngleLimits, wrap_angle};
 
 /// A ball joint's rotation split about its twist axis `axis` (the bone): `rotation = swing ·
 /// twist`, where `twist` turns about `axis` and `swing` about an axis perpendicular to it.
@@ -30,7 +30,7 @@ pub fn swing_twist(rotation: Quat, axis: Vec3) -> (f32, f32) {
     // |swing.w| = √(w² + along²): the swing's half-angle cosine.
     let swing = 2.0 * (q.w * q.w + along * along).sqrt().min(1.0).acos();
     let twist = 2.0 * along.atan2(q.w);
-    (swing, crate::wrap_angle(twist))
+    (swing, wrap_angle(twist))
 }
 
 /// `rotation` brought inside a swing cone of half-angle `swing` about `axis` and a `twist`
@@ -49,7 +49,7 @@ pub fn project_into_limits(
         rotation
     };
     let along = Vec3::new(q.x, q.y, q.z).dot(axis);
-    let twist_angle = crate::wrap_angle(2.0 * along.atan2(q.w));
+    let twist_angle = wrap_angle(2.0 * along.atan2(q.w));
     let twist_q = Quat::from_axis_angle(axis, twist_angle);
     let swing_q = q * twist_q.conjugate();
     let swing_angle = 2.0 * swing_q.w.clamp(-1.0, 1.0).acos();
@@ -94,24 +94,6 @@ pub(crate) fn log(rotation: Quat) -> Vec3 {
         rotation
     };
     q.to_scaled_axis()
-}
-
-/// Copies the ball joints' rotations (identity for hinges) into `out`.
-pub(crate) fn turns_into(joints: &[Joint], out: &mut [Quat]) {
-    for (o, j) in out.iter_mut().zip(joints) {
-        if let JointKind::Ball { rotation, .. } = j.kind {
-            *o = rotation;
-        }
-    }
-}
-
-/// Sets the ball joints' rotations from `turns`.
-pub(crate) fn set_turns(joints: &mut [Joint], turns: &[Quat]) {
-    for (j, t) in joints.iter_mut().zip(turns) {
-        if let JointKind::Ball { rotation, .. } = &mut j.kind {
-            *rotation = *t;
-        }
-    }
 }
 
 #[cfg(test)]

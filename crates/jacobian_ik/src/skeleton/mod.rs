@@ -14,7 +14,7 @@ mod solver;
 
 use glam::{Quat, Vec3};
 
-use crate::chain::{in_range, unit};
+use crate::joint::{angles_into, in_range, set_angles, unit, validate_root};
 use crate::{Chain, Frame, IkError, Joint, MAX_COORDINATE};
 
 pub use solver::SkeletonSolver;
@@ -229,16 +229,12 @@ impl Skeleton {
 
     /// Copies the joint angles into `out` (as [`Chain::angles_into`]).
     pub fn angles_into(&self, out: &mut [f32]) {
-        for (o, j) in out.iter_mut().zip(&self.joints) {
-            *o = j.angle;
-        }
+        angles_into(&self.joints, out);
     }
 
     /// Sets the joint angles from `angles` (as [`Chain::set_angles`]).
     pub fn set_angles(&mut self, angles: &[f32]) {
-        for (j, &a) in self.joints.iter_mut().zip(angles) {
-            j.angle = a;
-        }
+        set_angles(&mut self.joints, angles);
     }
 
     /// Checks that the skeleton can be solved: what [`Chain::validate`] checks for every joint,
@@ -247,12 +243,7 @@ impl Skeleton {
     /// # Errors
     /// The first problem found, naming the joint or effector.
     pub fn validate(&self) -> Result<(), IkError> {
-        if self.joints.is_empty() {
-            return Err(IkError::EmptyChain);
-        }
-        if !self.root.is_finite() || !in_range(self.root.translation) || !unit(self.root.rotation) {
-            return Err(IkError::NonFiniteRoot);
-        }
+        validate_root(&self.root, &self.joints)?;
         if self.parents.len() != self.joints.len() {
             return Err(IkError::InvalidParent {
                 index: self.parents.len().min(self.joints.len()),

@@ -5,7 +5,8 @@ use nalgebra::{DMatrix, DVector};
 
 use super::dense::{dense_step, rotation_error, set_block, set_row_block};
 use super::{EffectorError, Goal, Skeleton};
-use crate::ball::{log, set_turns, turned, turns_into};
+use crate::ball::{log, turned};
+use crate::joint::{set_turns, turns_into};
 use crate::solver::{
     Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, has_limits,
     nudge, run, seed_pose,

@@ -22,7 +22,7 @@ use super::rules::Control;
 use super::settings::Method;
 use super::solve_loop::{ReachLimits, budget_stop, falling_window, still_falling};
 use super::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
-use crate::chain::half_angle_polynomials;
+use crate::joint::half_angle_polynomials;
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
 
 /// One arm's solve as a lane takes it: the goal and the bones in the arm's own frame, how to

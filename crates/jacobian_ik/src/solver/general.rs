@@ -3,20 +3,18 @@
 use glam::{Mat3, Quat, Vec3};
 
 use super::reach::Kernel;
+use super::rules::NEGLIGIBLE_COLUMN;
 use super::settings::{Method, SolverSettings};
 use super::solve_loop::{
     Poses, Progress, clamp_into_limits, has_limits, is_stuck, nudge, seed_pose, step_scale,
 };
 use super::yaw_pitch::YawPitch;
-use crate::ball::{log, set_turns, turned, turns_into};
+use crate::ball::{log, turned};
+use crate::joint::{set_turns, turns_into};
 use crate::{
     Chain, Frame, Joint, JointKind, adaptive_damped_step, damped_least_squares_step,
     jacobian_transpose_step, pseudo_inverse_step, selectively_damped_step,
 };
-
-/// A Jacobian column shorter than this share of the longest is treated as zero where the step
-/// normalizes columns.
-pub(crate) const NEGLIGIBLE_COLUMN: f32 = 1e-5;
 
 /// The general path's buffers, reused across solves.
 #[derive(Clone, Debug, Default)]

@@ -14,6 +14,7 @@ mod yaw_pitch;
 
 use glam::Vec3;
 
+use crate::bounds::MAX_COORDINATE;
 use crate::{Chain, Goal, IkError, Skeleton, SkeletonSolver};
 use general::{General, Workspace};
 use reach::{Reach, Task};
@@ -27,10 +28,6 @@ pub(crate) use solve_loop::{
     nudge, run, seed_pose,
 };
 use yaw_pitch::{Planar, YawPitch};
-
-/// Largest absolute coordinate accepted for targets, roots and offsets. Beyond it squared
-/// distances would overflow `f32`.
-pub const MAX_COORDINATE: f32 = 1e15;
 
 /// An IK solver: its settings plus a workspace reused across solves.
 ///
@@ -375,6 +372,50 @@ impl Solver {
 }
 
 impl Solver {
+    /// [`solve`](Self::solve), then, once the target is reached, the pose moved toward what
+    /// `preference` asks for without leaving the target: every iteration the step
+    /// `Δθ = J⁺e + (I − J⁺J) z`, where `z` moves the pole joint's pivot toward the pole and
+    /// the joints toward rest, and `I − J⁺J` (with the damped pseudo-inverse `J⁺`) keeps only
+    /// the part of it that does not move the effector to first order; `J⁺e` corrects what is
+    /// left of the reach error. It stops when the step is below `10⁻⁴` rad or after
+    /// `max_iterations`. Limits hold (a joint is clamped inside them). If the pose ended
+    /// outside the tolerance (a limit cut the null-space motion short), the reach is solved
+    /// again from there, so the report's error is never above the tolerance because of the
+    /// preference. A chain that does not reach its target is left as [`solve`](Self::solve)
+    /// left it: it has no motion to spare. The report's `iterations` count both passes.
+    ///
+    /// # Errors
+    /// As [`solve`](Self::solve), and [`IkError::InvalidPreference`] for a non-finite pole, a
+    /// pole joint past the chain's end or a rest pull outside `[0, 1]`.
+    pub fn solve_preferring(
+        &mut self,
+        chain: &mut Chain,
+        target: Vec3,
+        preference: &Preference,
+    ) -> Result<SolveReport, IkError> {
+        preference.validate(chain.len())?;
+        let mut report = self.solve(chain, target)?;
+        if preference.is_empty() || report.stop != StopReason::Converged {
+            return Ok(report);
+        }
+        let iterations = self
+            .secondary
+            .prefer(&self.settings, chain, target, preference);
+        let error = chain.effector_position().distance(target);
+        report.iterations += iterations;
+        report.error = error;
+        report.effector = chain.effector_position();
+        if error > self.settings.tolerance {
+            let again = self.solve(chain, target)?;
+            report = SolveReport {
+                iterations: report.iterations + again.iterations,
+                initial_error: report.initial_error,
+                ..again
+            };
+        }
+        Ok(report)
+    }
+
     /// Moves `chain`'s joint angles so that its effector frame (the tool frame: position
     /// [`Chain::effector`], rotation [`Chain::effector_rotation`]) reaches `goal`: a position
     /// and, if the goal has one, a rotation (a 6D goal), met within

@@ -11,10 +11,13 @@ pub enum StopReason {
     /// The effector is within the tolerance of the target (whether or not the target is within
     /// the reach sphere).
     Converged,
-    /// The iteration budget ran out while the error was still falling, fast enough that
-    /// another call of the same budget would remove at least a quarter of it. Calling again (next
-    /// frame, warm-started) continues. A solve that used its budget without improving on its
-    /// start is [`Stalled`](Self::Stalled) instead.
+    /// The iteration budget ran out while the error was still falling: the best error is below
+    /// the start's, and at the rate it fell over the last quarter of the budget (or more), it
+    /// would fall by at least a quarter in another call of the same budget. That rate is
+    /// extrapolated, not promised: calling again (next frame, warm-started) goes on from the
+    /// pose reached and never ends worse, but where the remaining error is harder to remove (a
+    /// rotation goal near a limit, say) it may remove less than a quarter. A solve that used its
+    /// budget without improving on its start is [`Stalled`](Self::Stalled) instead.
     IterationBudget,
     /// Neither within tolerance nor as close as the chain can get: the error stopped falling
     /// short of the target, and nudging the pose out of the stuck configuration did not help (a

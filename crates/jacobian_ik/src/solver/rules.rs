@@ -17,6 +17,10 @@ const BACKTRACK: f32 = 0.5;
 /// is neither an improvement nor a worse pose.
 const SIGNIFICANT: f32 = 1e-4;
 
+/// A Jacobian column shorter than this share of the longest is treated as zero where the step
+/// normalizes columns.
+pub(crate) const NEGLIGIBLE_COLUMN: f32 = 1e-5;
+
 /// The loop's arithmetic, for one solve (`f32`, with `bool` tests) or for four side by side
 /// (`Vec4` and its masks, the SIMD lanes): the rules below are written once for both, so a lane
 /// decides exactly as its single solve would.

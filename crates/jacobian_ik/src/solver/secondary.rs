@@ -6,9 +6,9 @@
 use bevy_reflect::std_traits::ReflectDefault;
 use glam::{Quat, Vec3};
 
-use super::Solver;
+use super::settings::SolverSettings;
 use crate::ball::{log, turned};
-use crate::{Chain, Frame, IkError, JointKind, SolveReport, StopReason, damped_least_squares_step};
+use crate::{Chain, Frame, IkError, JointKind, damped_least_squares_step};
 
 /// A joint step below this (radians, on every degree of freedom) ends the secondary pass.
 const SETTLED: f32 = 1e-4;
@@ -83,7 +83,7 @@ impl Preference {
         self.pole.is_none() && self.rest_pull == 0.0
     }
 
-    fn validate(&self, joints: usize) -> Result<(), IkError> {
+    pub(super) fn validate(&self, joints: usize) -> Result<(), IkError> {
         let pole_ok =
             self.pole.is_none_or(|p| p.is_finite()) && self.pole_joint.is_none_or(|j| j < joints);
         if pole_ok && (0.0..=1.0).contains(&self.rest_pull) {
@@ -109,37 +109,20 @@ pub(super) struct SecondaryWork {
     projected: Vec<Vec3>,
 }
 
-impl Solver {
-    /// [`solve`](Self::solve), then, once the target is reached, the pose moved toward what
-    /// `preference` asks for without leaving the target: every iteration the step
-    /// `Δθ = J⁺e + (I − J⁺J) z`, where `z` moves the pole joint's pivot toward the pole and
-    /// the joints toward rest, and `I − J⁺J` (with the damped pseudo-inverse `J⁺`) keeps only
-    /// the part of it that does not move the effector to first order; `J⁺e` corrects what is
-    /// left of the reach error. It stops when the step is below `10⁻⁴` rad or after
-    /// `max_iterations`. Limits hold (a joint is clamped inside them). If the pose ended
-    /// outside the tolerance (a limit cut the null-space motion short), the reach is solved
-    /// again from there, so the report's error is never above the tolerance because of the
-    /// preference. A chain that does not reach its target is left as [`solve`](Self::solve)
-    /// left it: it has no motion to spare. The report's `iterations` count both passes.
-    ///
-    /// # Errors
-    /// As [`solve`](Self::solve), and [`IkError::InvalidPreference`] for a non-finite pole, a
-    /// pole joint past the chain's end or a rest pull outside `[0, 1]`.
-    pub fn solve_preferring(
+impl SecondaryWork {
+    /// Moves `chain`, which reaches `target`, toward what `preference` asks for within the
+    /// reach task's null space (see [`Solver::solve_preferring`](super::Solver::solve_preferring));
+    /// returns the iterations taken.
+    pub(super) fn prefer(
         &mut self,
+        settings: &SolverSettings,
         chain: &mut Chain,
         target: Vec3,
         preference: &Preference,
-    ) -> Result<SolveReport, IkError> {
-        preference.validate(chain.len())?;
-        let mut report = self.solve(chain, target)?;
-        if preference.is_empty() || report.stop != StopReason::Converged {
-            return Ok(report);
-        }
-        let settings = self.settings;
+    ) -> u32 {
+        let work = self;
         let n = chain.len();
         let dofs = chain.dofs();
-        let work = &mut self.secondary;
         work.frames.resize(n, Frame::IDENTITY);
         work.columns.resize(dofs, Vec3::ZERO);
         work.wanted.resize(dofs, 0.0);
@@ -223,19 +206,7 @@ impl Solver {
                 break;
             }
         }
-        let error = chain.effector_position().distance(target);
-        report.iterations += iterations;
-        report.error = error;
-        report.effector = chain.effector_position();
-        if error > settings.tolerance {
-            let again = self.solve(chain, target)?;
-            report = SolveReport {
-                iterations: report.iterations + again.iterations,
-                initial_error: report.initial_error,
-                ..again
-            };
-        }
-        Ok(report)
+        iterations
     }
 }
 

@@ -548,11 +548,12 @@ pub(crate) fn is_stuck(columns: &[Vec3], e: Vec3, ratio: f32) -> bool {
 }
 
 /// Turns every joint by a deterministic pseudo-random angle in `[-NUDGE, NUDGE]` (scaled by its
-/// weight when that is below 1; frozen joints stay put).
+/// weight when that is below 1; frozen and fixed joints stay put and draw nothing, so they do
+/// not change the other joints' turns).
 pub(crate) fn nudge(joints: &mut [crate::Joint], seed: &mut u32) {
     for joint in joints {
-        let unit = nudge_unit(seed);
         if joint.weight > 0.0 {
+            let unit = nudge_unit(seed);
             let size = NUDGE * joint.weight.min(1.0);
             match joint.kind {
                 JointKind::Hinge => joint.angle = joint.admissible_angle(joint.angle + unit * size),
@@ -593,15 +594,14 @@ pub(crate) fn has_limits(joints: &[crate::Joint]) -> bool {
 }
 
 /// Restart seed `k` for the joints that may move: point `k` of a Halton sequence over their
-/// ranges (a prime base per joint, shifted so that seed 0 is the middle of every range), kept a
-/// tenth of the range away from the limits; a joint without limits ranges over `[-π, π]`.
-/// Frozen joints stay where they are.
+/// ranges (a prime base per moving joint, shifted so that seed 0 is the middle of every range),
+/// kept a tenth of the range away from the limits; a joint without limits ranges over `[-π, π]`.
+/// Frozen and fixed joints stay where they are and take no base, so a chain written with fixed
+/// joints between its moving ones gets the seeds it would get without them.
 pub(crate) fn seed_pose(joints: &mut [crate::Joint], k: u32) {
     const BASES: [u32; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
-    for (i, joint) in joints.iter_mut().enumerate() {
-        if joint.weight <= 0.0 {
-            continue;
-        }
+    let moving = joints.iter_mut().filter(|joint| joint.weight > 0.0);
+    for (i, joint) in moving.enumerate() {
         let u = (0.5 + radical_inverse(k, BASES[i % BASES.len()])).fract();
         let within = |range: Option<crate::AngleLimits>, u: f32| match range {
             Some(l) => l.min + (l.max - l.min) * (0.1 + 0.8 * u),

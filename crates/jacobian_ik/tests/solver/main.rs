@@ -8,6 +8,7 @@ mod ball_joints;
 mod batch;
 mod convergence;
 mod finite_differences;
+mod fixed_joints;
 mod limits_and_weights;
 mod no_allocation;
 mod poles;

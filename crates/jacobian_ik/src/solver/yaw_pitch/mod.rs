@@ -5,11 +5,11 @@
 
 use glam::{Mat3, Quat, Vec2, Vec3};
 
-use super::general::NEGLIGIBLE_COLUMN;
 use super::reach::Kernel;
+use super::rules::NEGLIGIBLE_COLUMN;
 use super::settings::{Method, SolverSettings};
 use super::solve_loop::{Poses, Progress, clamp_length, nudge_free, step_scale};
-use crate::chain::half_angle_sin_cos;
+use crate::joint::half_angle_sin_cos;
 use crate::{Chain, DAMPING_FLOOR, wrap_angle};
 
 /// How far (in units of the damping `λ`) the effector and the goal must be from the yaw axis for
