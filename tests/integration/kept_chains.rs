@@ -368,7 +368,7 @@ fn a_bone_lengthened_between_the_look_and_the_write_back_is_seen() {
     app.init_resource::<EditInStep>().add_systems(
         FixedUpdate,
         edit_in_step
-            .after(IkSystems::Prepare)
+            .after(IkSystems::Solve)
             .before(IkSystems::Writeback),
     );
     // In one step: the target moves, so the write-back turns the wrist and writes its
@@ -415,7 +415,7 @@ fn a_joint_turned_at_rest_between_the_solve_and_the_write_back_is_drawn_turned()
     app.init_resource::<TurnRestInStep>().add_systems(
         FixedUpdate,
         turn_rest_in_step
-            .after(IkSystems::Solve)
+            .after(IkSystems::SolveShared)
             .before(IkSystems::Writeback),
     );
     // In one step: the target moves, so the solve works out the elbow's new rotation, and then

@@ -123,12 +123,12 @@ pub(crate) struct ChainState {
     pub(crate) above_alone: bool,
     /// The chain fits the solver's SIMD lanes ([`Chain::fits_lanes`]), as last built.
     pub(crate) lanes: bool,
-    /// Left by `prepare_chains` for the grouping this step (see `systems::Deferred`).
+    /// Left by `prepare_chains` for the grouping this step (see `solving::Deferred`).
     pub(crate) deferred: bool,
     /// As last prepared, the chain was a plain one: enabled, in the fixed pass, sharing no
     /// joint, with no problem, reaching for the position (no rotation, no pole, no rest pull)
     /// of one target, `plain_target`. While it is also kept and the targets are as they were,
-    /// a step reads nothing else of it (see `systems::prepare_chains`).
+    /// a step reads nothing else of it (see `prepare::prepare_chains`).
     pub(crate) plain: bool,
 }
 
@@ -327,7 +327,7 @@ pub(crate) fn placed_in_world(
 
 impl IkChain {
     /// Stages the chain's solved angles for the joints' write pass.
-    pub(crate) fn stage<P: crate::systems::Pass>(
+    pub(crate) fn stage<P: crate::solve::pass::Pass>(
         &self,
         state: &ChainState,
         values: &mut crate::structure::JointValues<P>,
@@ -337,7 +337,7 @@ impl IkChain {
 
     /// Stages the chain's solved angles from a parallel task; its balls' rotations, which need
     /// the values to themselves, go to `balls`, for later.
-    pub(crate) fn stage_shared<P: crate::systems::Pass>(
+    pub(crate) fn stage_shared<P: crate::solve::pass::Pass>(
         &self,
         state: &ChainState,
         values: &crate::structure::JointValues<P>,

@@ -107,8 +107,15 @@ impl Joint {
         Self(self.0.with_weight(weight))
     }
 
-    /// The bone's rotation relative to its parent at the current angle: the rotation the solver
+    /// The joint's rest rotation times its turn at the current angle (`rest · turn`): the bone's
+    /// rotation relative to its parent as the fixed pass draws it, and the rotation the solver
     /// computes, so what is shown is what was solved.
+    ///
+    /// On a joint layered over an animation (its [`JointLayer`] active), the bone is drawn from
+    /// the animated pose instead: [`JointLayer::rotation`] gives that rotation (the animation's
+    /// rotation this frame times the turn, scaled by the blend weight), and the bone's
+    /// `Transform` holds it after the layered pass. This method still returns `rest · turn`
+    /// there, which is not the drawn rotation.
     #[inline]
     #[must_use]
     pub fn rotation(&self) -> Quat {

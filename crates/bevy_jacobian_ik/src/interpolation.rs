@@ -4,7 +4,8 @@
 use bevy::app::RunFixedMainLoopSystems;
 use bevy::prelude::*;
 
-use crate::{IkExecution, JointLayer, JointPose};
+use crate::execution::IkExecution;
+use crate::{JointLayer, JointPose};
 
 /// Interpolates rendered joint rotations between the last two solver steps (see
 /// [`IkInterpolation`]); [`IkPlugin`](crate::IkPlugin) adds it.

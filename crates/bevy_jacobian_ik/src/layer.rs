@@ -1,12 +1,58 @@
-//! IK layered over an animation: the systems of the [`Layered`](crate::systems::Layered) pass
+//! IK layered over an animation: the systems of the [`Layered`](crate::solve::pass::Layered) pass
 //! that the fixed pass does not have (the blend weight's fade, the animated pose under each
 //! joint, the blend drawn), and the hand-back when a chain stops being layered.
 
+use bevy::app::AnimationSystems;
 use bevy::prelude::*;
+use bevy::transform::TransformSystems;
 
+use crate::IkSystems;
 use crate::chain::ChainState;
-use crate::structure::IkStructure;
+use crate::registry::ensure_core;
+use crate::solve::pass::Layered;
+use crate::solve::{groups, prepare, solving, writeback};
+use crate::structure::{IkStructure, JointValues, watch_joints};
 use crate::{IkChain, IkLayer, IkReport, IkStatus, Joint, JointLayer, JointPose};
+
+/// The layered pass: each frame, the chains with an [`IkLayer`] are prepared, solved over the
+/// pose the animation just wrote and drawn at their blend weight, in [`IkSystems::Layered`]
+/// (`PostUpdate`, after [`AnimationSystems`], before [`TransformSystems::Propagate`]). Part of
+/// [`IkPlugins`](crate::IkPlugins).
+pub struct IkLayerPlugin;
+
+impl Plugin for IkLayerPlugin {
+    fn build(&self, app: &mut App) {
+        ensure_core(app);
+        app.init_resource::<solving::Deferred<Layered>>()
+            .init_resource::<JointValues<Layered>>()
+            .init_resource::<groups::IkGroups<Layered>>()
+            .add_observer(on_layer_added)
+            .add_observer(on_layer_removed)
+            .configure_sets(
+                PostUpdate,
+                IkSystems::Layered
+                    .after(AnimationSystems)
+                    .after(IkSystems::Last)
+                    .before(TransformSystems::Propagate),
+            )
+            .add_systems(
+                PostUpdate,
+                (
+                    fade_layers,
+                    watch_joints::<Layered>,
+                    prepare::prepare_chains::<Layered>,
+                    take_animated_pose,
+                    groups::group_chains::<Layered>,
+                    solving::solve_chains::<Layered>,
+                    groups::solve_groups::<Layered>,
+                    draw_layers,
+                    writeback::write_joints::<Layered>,
+                )
+                    .chain()
+                    .in_set(IkSystems::Layered),
+            );
+    }
+}
 
 /// Moves every fading [`IkLayer`]'s weight by this frame's time.
 pub(crate) fn fade_layers(time: Res<Time>, mut layers: Query<&mut IkLayer>) {

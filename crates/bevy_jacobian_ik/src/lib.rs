@@ -3,24 +3,27 @@
 
 mod chain;
 mod components;
+mod execution;
 #[cfg(feature = "gizmos")]
 mod gizmos;
-mod groups;
 mod interpolation;
 mod layer;
 mod plugin;
+mod registry;
 #[cfg(feature = "gltf")]
 mod rig;
+mod sets;
 #[cfg(feature = "gltf")]
 mod skinning;
+mod solve;
 mod structure;
-mod systems;
 
 pub use chain::{ChainProblem, IkChain};
 pub use components::{
     IkEffector, IkFade, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint, JointLayer,
     JointPose,
 };
+pub use execution::IkExecution;
 #[cfg(feature = "gizmos")]
 pub use gizmos::{IkGizmoGroup, IkGizmos, IkGizmosPlugin};
 pub use interpolation::{IkInterpolation, IkInterpolationPlugin};
@@ -28,18 +31,22 @@ pub use interpolation::{IkInterpolation, IkInterpolationPlugin};
 pub use jacobian_ik;
 /// The solver core's types that the components hold, under their one name.
 pub use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
-pub use plugin::{IkExecution, IkPlugin, IkSystems};
+pub use layer::IkLayerPlugin;
+pub use plugin::{IkPlugin, IkPlugins};
+pub use registry::IkCorePlugin;
 #[cfg(feature = "gltf")]
 pub use rig::{AxisSpace, IkRig, IkRigPlugin, IkRigStatus, RigError, RigJoint, RigJointKind};
+pub use sets::IkSystems;
 #[cfg(feature = "gltf")]
 pub use skinning::{SkinningSummary, skinned_mesh_from_weights};
+pub use solve::IkSolvePlugin;
 
 /// Everything a game needs: `use bevy_jacobian_ik::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        AngleLimits, IkChain, IkEffector, IkInterpolation, IkLayer, IkPlugin, IkReport, IkSettings,
-        IkStatus, IkSystems, IkTarget, Joint, JointLayer, JointPose, Method, SolverSettings,
-        StopReason,
+        AngleLimits, IkChain, IkEffector, IkInterpolation, IkInterpolationPlugin, IkLayer,
+        IkPlugin, IkPlugins, IkReport, IkSettings, IkStatus, IkSystems, IkTarget, Joint,
+        JointLayer, JointPose, Method, SolverSettings, StopReason,
     };
     #[cfg(feature = "gizmos")]
     pub use crate::{IkGizmos, IkGizmosPlugin};

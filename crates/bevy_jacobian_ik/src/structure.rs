@@ -28,8 +28,9 @@ use bevy::prelude::*;
 
 use jacobian_ik::JointKind;
 
-use crate::systems::Pass;
-use crate::{IkEffector, IkExecution, IkTarget, Joint, JointLayer};
+use crate::execution::IkExecution;
+use crate::solve::pass::Pass;
+use crate::{IkEffector, IkTarget, Joint, JointLayer};
 
 /// Counts the edits after which every chain is rebuilt (see the module docs).
 #[derive(Resource, Default, Debug)]

@@ -5,7 +5,7 @@
 //! `cargo bench -p ik_bench --bench ecs [-- STEPS [THREADS [ARMS]]]`: THREADS a comma-separated
 //! list of compute-thread counts (by default `1,2`), ARMS one of arm counts (by default
 //! `1,10,1000,10000,100000`). With `IK_PHASES` set, each row also prints (on stderr) the median
-//! time of the plugin's `Prepare`, `Solve` and `Writeback` sets; `IK_MIN_CHUNK=N` sets
+//! time of the plugin's `Solve`, `SolveShared` and `Writeback` sets; `IK_MIN_CHUNK=N` sets
 //! `IkExecution::min_chunk`. The rows are measured in `IK_ROUNDS` rounds (3 by default), every
 //! row of every size once a round, each in a process of its own; the table gives each row's
 //! median over the rounds, and the goals' ratios with their spread over the rounds (each
@@ -235,10 +235,10 @@ fn measure(
                     (
                         stamp::<0>.in_set(IkSystems::First),
                         stamp::<1>
-                            .after(IkSystems::Prepare)
-                            .before(IkSystems::Solve),
-                        stamp::<2>
                             .after(IkSystems::Solve)
+                            .before(IkSystems::SolveShared),
+                        stamp::<2>
+                            .after(IkSystems::SolveShared)
                             .before(IkSystems::Writeback),
                         stamp::<3>.in_set(IkSystems::Last),
                     ),

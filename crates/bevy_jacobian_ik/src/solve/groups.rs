@@ -6,9 +6,10 @@ use bevy::prelude::*;
 use bevy::tasks::{ComputeTaskPool, ParallelSliceMut};
 use jacobian_ik::{Goal, Skeleton, SkeletonSolver, StopReason};
 
+use super::pass::Pass;
+use super::solving::{Deferred, warn_once, world_error};
 use crate::chain::{ChainCold, ChainProblem, ChainState};
 use crate::structure::JointValues;
-use crate::systems::{Deferred, Pass, warn_once, world_error};
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus};
 
 /// The groups of this step and the scratch that finds them, kept to reuse their buffers; one

@@ -1,0 +1,264 @@
+//! Solving the prepared chains: one chunk at a time, the arms that fit the SIMD lanes four at
+//! a time, each result recorded in the chain's report.
+
+use bevy::prelude::*;
+use bevy::tasks::ComputeTaskPool;
+use jacobian_ik::{IkError, SolveReport, StopReason};
+
+use super::pass::Pass;
+use super::tasks::{SolveJob, TaskSolvers, TaskWork, chunk_size, run_tasks};
+use crate::chain::{ChainCold, ChainProblem, ChainState};
+use crate::execution::IkExecution;
+use crate::structure::JointValues;
+use crate::{IkChain, IkReport, IkSettings, IkStatus};
+
+/// Ends a kept chain's step whose target is within tolerance of where its last solve left the
+/// effector: a solve would stop at once, converged, having changed nothing.
+pub(crate) fn settle(
+    chain: &mut IkChain,
+    state: &mut ChainState,
+    report: &mut IkReport,
+    distance: f32,
+) {
+    state.solved = false;
+    report.status = StopReason::Converged.into();
+    report.iterations = 0;
+    report.rotation_error = f32::NAN;
+    report.error = world_error(chain, state.uniform_scale, distance);
+    chain.problem = None;
+}
+
+/// Which chains [`solve_chunk`] leaves for later.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Defer {
+    /// None: it solves every chain with a target.
+    None,
+    /// Those that may be solved together with others: they may share joints, or they reach for
+    /// a rotation.
+    Groupable,
+    /// All.
+    All,
+}
+
+/// How many chains of a pass [`prepare_chains`] left for after the grouping (they may share
+/// joints with others, or reach for a rotation): when none, the grouping and the second solve
+/// have nothing to look at.
+#[derive(Resource)]
+pub(crate) struct Deferred<P: Pass>(pub(crate) usize, core::marker::PhantomData<P>);
+
+impl<P: Pass> Default for Deferred<P> {
+    fn default() -> Self {
+        Self(0, core::marker::PhantomData)
+    }
+}
+
+pub(crate) fn warn_once(chain: &mut IkChain, problem: ChainProblem) {
+    if chain.problem != Some(problem) {
+        warn!("{problem}; the chain keeps its last good pose");
+        chain.problem = Some(problem);
+    }
+}
+
+/// What [`solve_chains`] reads and writes on each effector.
+pub(crate) type Deferrals = (
+    Entity,
+    &'static IkSettings,
+    &'static mut IkChain,
+    &'static mut ChainState,
+    &'static mut ChainCold,
+    &'static mut IkReport,
+);
+
+/// Solves the chains [`prepare_chains`] left for after the grouping that were not grouped, in
+/// chunks like the rest (see [`prepare_chains`]).
+pub(crate) fn solve_chains<P: Pass>(
+    mut effectors: Query<Deferrals, P::Effectors>,
+    execution: Option<Res<IkExecution>>,
+    mut values: ResMut<JointValues<P>>,
+    deferred: Res<Deferred<P>>,
+    mut solvers: Local<TaskSolvers>,
+) {
+    if deferred.0 == 0 {
+        return;
+    }
+    let execution = IkExecution::or_default(execution);
+    let mut jobs: Vec<SolveJob> = effectors
+        .iter_mut()
+        .filter(|(_, _, chain, state, ..)| {
+            state.deferred && state.target_local.is_some() && !chain.grouped
+        })
+        .map(|(effector, settings, chain, state, cold, report)| {
+            SolveJob::new(
+                effector,
+                settings,
+                chain.into_inner(),
+                state.into_inner(),
+                cold.into_inner(),
+                report.into_inner(),
+            )
+        })
+        .collect();
+    let batching = execution.batching;
+    let shared = &*values;
+    let threads = ComputeTaskPool::try_get().map_or(1, |pool| pool.thread_num().max(1));
+    let chunk = chunk_size(jobs.len(), threads, execution.min_chunk);
+    let parallel = jobs.len().div_ceil(chunk) > 1;
+    run_tasks(
+        jobs.chunks_mut(chunk).collect(),
+        parallel,
+        &mut solvers,
+        |jobs, task| solve_chunk(jobs, task, shared, batching, Defer::None),
+    );
+    solvers.stage_balls(&mut values);
+}
+
+/// Solves one chunk of chains: the free yaw-pitch arms with the same settings through
+/// `solver`'s lanes (`batching`), every other chain through its own solver; the chains `defer`
+/// names are only marked, for after the grouping. Returns how many were.
+pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>(
+    jobs: &mut [J],
+    work: &mut TaskWork,
+    values: &JointValues<P>,
+    batching: bool,
+    defer: Defer,
+) -> usize {
+    let TaskWork {
+        solver,
+        order,
+        solved,
+        balls,
+    } = work;
+    let mut lanes = 0;
+    let mut deferred = 0;
+    for job in jobs.iter_mut() {
+        let SolveJob {
+            effector,
+            settings,
+            chain,
+            state,
+            cold,
+            report,
+            settled,
+            lane,
+        } = job.borrow_mut();
+        let (chain, state) = (&mut **chain, &mut **state);
+        let Some(target) = state.target_local.filter(|_| !*settled) else {
+            continue;
+        };
+        if defer == Defer::All || (defer == Defer::Groupable && state.groupable()) {
+            state.deferred = true;
+            deferred += 1;
+            continue;
+        }
+        // (A plain chain has no preference: its `ChainCold` need not be read.)
+        let prefers = !state.plain && !cold.preference.is_empty();
+        if let Some(effector) = state.effector_local.filter(|_| !prefers) {
+            // Kept since a solve that left the effector here: if the target is still within
+            // tolerance of it, a solve would end at once, Converged, having changed nothing.
+            let distance = effector.distance(target);
+            if distance <= settings.tolerance {
+                settle(chain, state, report, distance);
+                continue;
+            }
+        }
+        state.effector_local = None;
+        if batching && !prefers && state.lanes {
+            // Solved in the lanes below.
+            *lane = true;
+            lanes += 1;
+            continue;
+        }
+        let own = cold.solver.get_or_insert_with(Box::default);
+        own.settings = settings.solver;
+        let solved = if prefers {
+            own.solve_preferring(&mut chain.chain, target, &cold.preference)
+        } else {
+            own.solve(&mut chain.chain, target)
+        };
+        finish_solve(*effector, chain, state, report, solved);
+        if state.solved {
+            chain.stage_shared(state, values, balls);
+        }
+    }
+    // The lanes take one settings at a time (nearly always there is just one).
+    while lanes > 0 {
+        let Some(settings) = jobs
+            .iter()
+            .map(J::borrow)
+            .find(|j| j.lane)
+            .map(|j| j.settings.solver)
+        else {
+            break;
+        };
+        solver.settings = settings;
+        order.clear();
+        solved.clear();
+        let pairs = jobs
+            .iter_mut()
+            .map(J::borrow_mut)
+            .enumerate()
+            .filter(|(_, job)| job.lane && job.settings.solver == settings)
+            .map(|(index, job)| {
+                order.push(index);
+                job.lane = false;
+                let target = job.state.target_local.unwrap_or(Vec3::NAN);
+                (&mut job.chain.chain, target)
+            });
+        solver.solve_many(pairs, |k, result| solved.push((k, result)));
+        lanes -= order.len();
+        for &(k, result) in &*solved {
+            let SolveJob {
+                effector,
+                chain,
+                state,
+                report,
+                ..
+            } = jobs[order[k]].borrow_mut();
+            finish_solve(*effector, chain, state, report, result);
+            if state.solved {
+                chain.stage_shared(state, values, balls);
+            }
+        }
+    }
+    deferred
+}
+
+/// Records a chain's solve: where it left the effector, the report, a problem.
+pub(crate) fn finish_solve(
+    effector: Entity,
+    chain: &mut IkChain,
+    state: &mut ChainState,
+    report: &mut IkReport,
+    solved: Result<SolveReport, IkError>,
+) {
+    match solved {
+        Ok(solve) => {
+            state.effector_local = Some(solve.effector);
+            // A solve that took no iteration left the angles as they were read: there is
+            // nothing to write back (most steps of a tracking arm at a loose tolerance).
+            state.solved = solve.iterations > 0;
+            report.status = solve.stop.into();
+            report.iterations = solve.iterations;
+            report.rotation_error = f32::NAN;
+            report.error = world_error(chain, state.uniform_scale, solve.error);
+            chain.problem = None;
+        }
+        Err(error) => {
+            report.status = IkStatus::Invalid;
+            report.iterations = 0;
+            warn_once(chain, ChainProblem::Solver { effector, error });
+        }
+    }
+}
+
+/// A solve's error (chain parent space) in world units: the chain's parent may be scaled
+/// (`uniform_scale` when it is uniformly). A uniform scale just scales the distance; anything
+/// else needs the effector in the world.
+pub(crate) fn world_error(chain: &IkChain, uniform_scale: Option<f32>, error: f32) -> f32 {
+    match uniform_scale {
+        Some(scale) => scale * error,
+        None => chain
+            .target
+            .map_or(f32::NAN, |t| chain.effector_world().distance(t)),
+    }
+}
