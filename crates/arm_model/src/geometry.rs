@@ -1,6 +1,7 @@
 //! The arm's shape in its rest pose, with the weight of every vertex on every bone.
 
 use core::f32::consts::TAU;
+use glb_writer::MeshBuffers;
 
 use jacobian_ik::glam::Vec3;
 use jacobian_ik::skinning::VertexInfluences;
@@ -25,19 +26,23 @@ const LINK: [f32; 4] = [0.95, 0.52, 0.12, 1.0];
 const KNUCKLE: [f32; 4] = [0.16, 0.16, 0.18, 1.0];
 const TIP_COLOR: [f32; 4] = [0.85, 0.86, 0.88, 1.0];
 
-/// Rest-pose vertices with normals, colours and bone influences, and triangle indices.
+/// Rest-pose vertices with normals, colours and bone influences, and triangle indices: the
+/// shared [`MeshBuffers`], built by [`ArmMesh::build`].
 #[derive(Default, Debug, Clone)]
-pub struct ArmMesh {
-    /// Rest positions (model space = world space at the bind pose).
-    pub positions: Vec<[f32; 3]>,
-    /// Unit normals.
-    pub normals: Vec<[f32; 3]>,
-    /// Linear RGBA vertex colours.
-    pub colors: Vec<[f32; 4]>,
-    /// Up to four bones per vertex (`JOINTS_0` / `WEIGHTS_0`).
-    pub influences: Vec<VertexInfluences>,
-    /// Counter-clockwise triangles.
-    pub indices: Vec<u32>,
+pub struct ArmMesh(pub MeshBuffers);
+
+impl core::ops::Deref for ArmMesh {
+    type Target = MeshBuffers;
+
+    fn deref(&self) -> &MeshBuffers {
+        &self.0
+    }
+}
+
+impl core::ops::DerefMut for ArmMesh {
+    fn deref_mut(&mut self) -> &mut MeshBuffers {
+        &mut self.0
+    }
 }
 
 /// Where a vertex's weights come from.

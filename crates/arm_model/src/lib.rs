@@ -12,7 +12,7 @@
 
 mod geometry;
 
-use glb_writer::{Data, SkinnedVertices, Writer};
+use glb_writer::Writer;
 /// The glTF JSON types the document is made of, and the GLB packing.
 pub use glb_writer::{json, to_glb};
 use jacobian_ik::glam::{Mat4, Vec3};
@@ -92,18 +92,8 @@ pub fn arm_glb() -> Vec<u8> {
 pub fn arm_document() -> (json::Root, Vec<u8>) {
     let mesh = ArmMesh::build();
     let mut writer = Writer::new("bevy_jacobian_ik arm_model");
-    let vertices = writer.skinned_vertices(SkinnedVertices {
-        positions: &mesh.positions,
-        normals: &mesh.normals,
-        colors: &mesh.colors,
-        influences: &mesh.influences,
-        indices: &mesh.indices,
-    });
-    let inverse_binds: Vec<[f32; 16]> = bind_matrices()
-        .iter()
-        .map(|m| m.inverse().to_cols_array())
-        .collect();
-    let inverse_bind_accessor = writer.accessor(Data::Mat4s(&inverse_binds));
+    let vertices = writer.skinned_vertices(mesh.vertices());
+    let inverse_bind_accessor = writer.inverse_binds(&bind_matrices());
     let (mut root, bin) = writer.finish();
 
     let gltf_mesh = vertices.push_mesh(&mut root, "arm", 0.2, 0.55);

@@ -1,6 +1,7 @@
 //! The humanoid's shape in its rest pose, with the weight of every vertex on every bone.
 
 use core::f32::consts::{PI, TAU};
+use glb_writer::MeshBuffers;
 
 use jacobian_ik::glam::Vec3;
 use jacobian_ik::skinning::VertexInfluences;
@@ -17,19 +18,23 @@ const SKIN: [f32; 4] = [0.86, 0.64, 0.5, 1.0];
 const TROUSERS: [f32; 4] = [0.2, 0.2, 0.24, 1.0];
 const SHOES: [f32; 4] = [0.45, 0.25, 0.12, 1.0];
 
-/// Rest-pose vertices with normals, colours and bone influences, and triangle indices.
+/// Rest-pose vertices with normals, colours and bone influences, and triangle indices: the
+/// shared [`MeshBuffers`], built by [`CharacterMesh::build`].
 #[derive(Default, Debug, Clone)]
-pub struct CharacterMesh {
-    /// Rest positions (model space).
-    pub positions: Vec<[f32; 3]>,
-    /// Unit normals.
-    pub normals: Vec<[f32; 3]>,
-    /// Linear RGBA vertex colours.
-    pub colors: Vec<[f32; 4]>,
-    /// Up to four bones per vertex (`JOINTS_0` / `WEIGHTS_0`).
-    pub influences: Vec<VertexInfluences>,
-    /// Counter-clockwise triangles.
-    pub indices: Vec<u32>,
+pub struct CharacterMesh(pub MeshBuffers);
+
+impl core::ops::Deref for CharacterMesh {
+    type Target = MeshBuffers;
+
+    fn deref(&self) -> &MeshBuffers {
+        &self.0
+    }
+}
+
+impl core::ops::DerefMut for CharacterMesh {
+    fn deref_mut(&mut self) -> &mut MeshBuffers {
+        &mut self.0
+    }
 }
 
 /// Where a vertex's weights come from.

@@ -15,7 +15,7 @@ mod geometry;
 
 use core::f32::consts::TAU;
 
-use glb_writer::{Data, SkinnedVertices, Writer};
+use glb_writer::{Data, Writer};
 /// The glTF JSON types the document is made of, and the GLB packing.
 pub use glb_writer::{json, to_glb};
 use jacobian_ik::glam::{Mat4, Quat, Vec3};
@@ -360,18 +360,8 @@ pub fn character_glb() -> Vec<u8> {
 pub fn character_document() -> (json::Root, Vec<u8>) {
     let mesh = CharacterMesh::build();
     let mut writer = Writer::new("bevy_jacobian_ik character_model");
-    let vertices = writer.skinned_vertices(SkinnedVertices {
-        positions: &mesh.positions,
-        normals: &mesh.normals,
-        colors: &mesh.colors,
-        influences: &mesh.influences,
-        indices: &mesh.indices,
-    });
-    let inverse_binds: Vec<[f32; 16]> = bind_matrices()
-        .iter()
-        .map(|m| m.inverse().to_cols_array())
-        .collect();
-    let inverse_binds = writer.accessor(Data::Mat4s(&inverse_binds));
+    let vertices = writer.skinned_vertices(mesh.vertices());
+    let inverse_binds = writer.inverse_binds(&bind_matrices());
 
     // The clips: one time accessor each, a rotation channel per bone and the hips' translation.
     let mut clips = Vec::new();

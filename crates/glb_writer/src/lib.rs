@@ -187,8 +187,38 @@ impl Writer {
     }
 }
 
-/// A skinned mesh's vertices as both generators build them: rest positions, unit normals,
-/// linear RGBA colours, up to four bone influences per vertex, and triangles.
+/// A skinned mesh as both generators build it: rest-pose vertices with normals, colours and
+/// bone influences, and triangle indices.
+#[derive(Default, Debug, Clone)]
+pub struct MeshBuffers {
+    /// Rest positions (model space = world space at the bind pose).
+    pub positions: Vec<[f32; 3]>,
+    /// Unit normals.
+    pub normals: Vec<[f32; 3]>,
+    /// Linear RGBA vertex colours.
+    pub colors: Vec<[f32; 4]>,
+    /// Up to four bones per vertex (`JOINTS_0` / `WEIGHTS_0`).
+    pub influences: Vec<VertexInfluences>,
+    /// Counter-clockwise triangles.
+    pub indices: Vec<u32>,
+}
+
+impl MeshBuffers {
+    /// The buffers as [`Writer::skinned_vertices`] takes them.
+    #[must_use]
+    pub fn vertices(&self) -> SkinnedVertices<'_> {
+        SkinnedVertices {
+            positions: &self.positions,
+            normals: &self.normals,
+            colors: &self.colors,
+            influences: &self.influences,
+            indices: &self.indices,
+        }
+    }
+}
+
+/// A skinned mesh's vertices as [`Writer::skinned_vertices`] writes them: rest positions, unit
+/// normals, linear RGBA colours, up to four bone influences per vertex, and triangles.
 #[derive(Clone, Copy, Debug)]
 pub struct SkinnedVertices<'a> {
     /// Rest positions (model space); written with their bounds.
@@ -215,6 +245,16 @@ pub struct SkinnedAccessors {
 }
 
 impl Writer {
+    /// Writes the inverse bind matrices of a skin's joints, `binds` being each joint's world
+    /// transform at the bind pose.
+    pub fn inverse_binds(
+        &mut self,
+        binds: &[jacobian_ik::glam::Mat4],
+    ) -> json::Index<json::Accessor> {
+        let inverse: Vec<[f32; 16]> = binds.iter().map(|m| m.inverse().to_cols_array()).collect();
+        self.accessor(Data::Mat4s(&inverse))
+    }
+
     /// Writes a skinned mesh's vertex data: positions, normals, colours, joints, weights and
     /// indices, in that order.
     pub fn skinned_vertices(&mut self, vertices: SkinnedVertices<'_>) -> SkinnedAccessors {
