@@ -18,9 +18,9 @@
 
 use glam::{BVec4A, Mat3, Vec3, Vec4};
 
-use super::rules::Control;
+use super::rules::{Checkpoints, Control};
 use super::settings::Method;
-use super::solve_loop::{ReachLimits, budget_stop, falling_window, still_falling};
+use super::solve_loop::ReachLimits;
 use super::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
 use crate::joint::half_angle_polynomials;
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
@@ -190,13 +190,9 @@ struct Lanes<'c, const N: usize> {
     control: Control<Vec4>,
     initial_error: Vec4,
     iterations: Vec4,
-    /// Each lane's checkpoints of its best error (iteration, error), as `Attempts` keeps them
-    /// for one solve: whether an arm out of budget was still falling.
-    mark_at: [Vec4; 2],
-    mark_best: [Vec4; 2],
-    /// When each lane's next checkpoint is due.
-    mark_next: Vec4,
-    window: f32,
+    /// Each lane's checkpoints of its best error, as one solve keeps them: whether an arm out
+    /// of budget was still falling.
+    checkpoints: Checkpoints<Vec4>,
     // Per arm: the limits its reach sets.
     max_error: Vec4,
     min_lambda: Vec4,
@@ -233,10 +229,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
             control: Control::new(Vec4::ZERO),
             initial_error: Vec4::ZERO,
             iterations: Vec4::ZERO,
-            mark_at: [Vec4::ZERO; 2],
-            mark_best: [Vec4::INFINITY; 2],
-            mark_next: Vec4::ZERO,
-            window: falling_window(settings.max_iterations) as f32,
+            checkpoints: Checkpoints::new(settings.max_iterations),
             max_error: Vec4::ZERO,
             min_lambda: Vec4::ZERO,
             noise: Vec4::ZERO,
@@ -275,11 +268,9 @@ impl<'c, const N: usize> Lanes<'c, N> {
         }
         self.control.start(lane, self.damping);
         self.iterations[lane] = 0.0;
-        for (at, best) in self.mark_at.iter_mut().zip(&mut self.mark_best) {
-            at[lane] = 0.0;
-            best[lane] = f32::INFINITY;
-        }
-        self.mark_next[lane] = 0.0;
+        let mut starting = BVec4A::FALSE;
+        starting.set(lane, true);
+        self.checkpoints.begin(starting, Vec4::ZERO);
         self.max_error[lane] = job.limits.max_error;
         self.min_lambda[lane] = job.limits.min_lambda;
         self.noise[lane] = job.limits.noise;
@@ -340,25 +331,15 @@ impl<'c, const N: usize> Lanes<'c, N> {
                 stop: if ended.converged.test(lane) {
                     StopReason::Converged
                 } else {
-                    let iterations = self.iterations[lane] as u32;
                     let best = self.control.best_error[lane];
-                    let stop =
-                        budget_stop(iterations, self.initial_error[lane], best, self.noise[lane]);
-                    let marks =
-                        [0, 1].map(|k| (self.mark_at[k][lane] as u32, self.mark_best[k][lane]));
-                    if stop == StopReason::IterationBudget
-                        && !still_falling(
-                            iterations,
-                            marks,
-                            self.window as u32,
-                            best,
-                            self.max_iterations as u32,
-                        )
-                    {
-                        StopReason::Stalled
-                    } else {
-                        stop
-                    }
+                    self.checkpoints.lane(lane).budget_stop(
+                        self.iterations[lane] as u32,
+                        self.initial_error[lane],
+                        best,
+                        best,
+                        self.noise[lane],
+                        self.max_iterations as u32,
+                    )
                 },
                 effector: job.world_point(effector),
                 rotation_error: 0.0,
@@ -391,16 +372,8 @@ impl<'c, const N: usize> Lanes<'c, N> {
         for (best, effector) in self.best_effector.iter_mut().zip(&plane.effector) {
             *best = Vec4::select(record.kept, *effector, *best);
         }
-        // The checkpoints of the best error, as `Attempts::mark` takes them.
-        let due = active & self.iterations.cmpge(self.mark_next);
-        if due.any() {
-            self.mark_at[0] = Vec4::select(due, self.mark_at[1], self.mark_at[0]);
-            self.mark_best[0] = Vec4::select(due, self.mark_best[1], self.mark_best[0]);
-            self.mark_at[1] = Vec4::select(due, self.iterations, self.mark_at[1]);
-            self.mark_best[1] = Vec4::select(due, self.control.best_error, self.mark_best[1]);
-            let next = self.iterations + Vec4::splat(self.window);
-            self.mark_next = Vec4::select(due, next, self.mark_next);
-        }
+        // The checkpoints of the best error, as one solve marks them.
+        (self.checkpoints).mark(active, self.iterations, self.control.best_error);
         let budget = active & !converged & self.iterations.cmpge(Vec4::splat(self.max_iterations));
         let mut going = active & !(converged | budget);
         self.iterations += Vec4::select(going, Vec4::ONE, Vec4::ZERO);

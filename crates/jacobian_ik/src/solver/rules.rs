@@ -4,6 +4,8 @@
 //! [`solve_loop`](super::solve_loop) and the lanes in [`batch`](super::batch) both run their
 //! iterations through [`Control`], so a lane decides exactly as its single solve would.
 
+use super::report::StopReason;
+
 /// An iteration "makes progress" when it removes at least this fraction of the error.
 const PROGRESS: f32 = 0.3;
 /// Iterations of too little progress before the solver reacts (lower `λ`, or another remedy).
@@ -285,4 +287,125 @@ impl Control<glam::Vec4> {
         self.slow[lane] = 0.0;
         self.retrying.set(lane, false);
     }
+}
+
+/// A limited chain whose error, falling at its recent rate for another `max_iterations`, would
+/// stay above this share of what it is now has stalled: another call would not be worth it.
+const FALLING: f32 = 0.75;
+
+/// Two recent checkpoints of a solve's best error, for one solve or one per lane, a quarter of
+/// the budget apart (see [`falling_window`]): whether the error is still falling when the budget
+/// runs out is read from them ([`Checkpoints::falling`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Checkpoints<L: LaneMath> {
+    /// Iterations between checkpoints.
+    window: L,
+    /// When the next checkpoint is due.
+    next: L,
+    /// The older and the newer checkpoint's iteration.
+    at: [L; 2],
+    /// The older and the newer checkpoint's best error.
+    best: [L; 2],
+}
+
+impl<L: LaneMath> Checkpoints<L> {
+    /// No checkpoint yet, for a budget of `max_iterations`.
+    #[inline(always)]
+    pub(crate) fn new(max_iterations: u32) -> Self {
+        Self {
+            window: L::splat(falling_window(max_iterations) as f32),
+            next: L::splat(0.0),
+            at: [L::splat(0.0); 2],
+            best: [L::splat(f32::INFINITY); 2],
+        }
+    }
+
+    /// Takes in the best error after `iterations`, for the solves in `active`: a checkpoint
+    /// where one is due (a single comparison otherwise, every iteration).
+    #[inline(always)]
+    pub(crate) fn mark(&mut self, active: L::Mask, iterations: L, best: L) {
+        let due = active & iterations.ge(self.next);
+        if L::any(due) {
+            self.at[0] = L::select(due, self.at[1], self.at[0]);
+            self.best[0] = L::select(due, self.best[1], self.best[0]);
+            self.at[1] = L::select(due, iterations, self.at[1]);
+            self.best[1] = L::select(due, best, self.best[1]);
+            self.next = L::select(due, iterations + self.window, self.next);
+        }
+    }
+
+    /// A fresh history from `iterations` on, for the solves in `starting` (a new solve, or a
+    /// restart with a budget of its own).
+    #[inline(always)]
+    pub(crate) fn begin(&mut self, starting: L::Mask, iterations: L) {
+        let none = L::splat(f32::INFINITY);
+        self.next = L::select(starting, iterations, self.next);
+        for (at, best) in self.at.iter_mut().zip(&mut self.best) {
+            *at = L::select(starting, iterations, *at);
+            *best = L::select(starting, none, *best);
+        }
+    }
+}
+
+impl Checkpoints<glam::Vec4> {
+    /// Lane `lane`'s checkpoints.
+    #[inline]
+    pub(crate) fn lane(&self, lane: usize) -> Checkpoints<f32> {
+        Checkpoints {
+            window: self.window[lane],
+            next: self.next[lane],
+            at: self.at.map(|at| at[lane]),
+            best: self.best.map(|best| best[lane]),
+        }
+    }
+}
+
+impl Checkpoints<f32> {
+    /// Whether `best`, falling for another `max_iterations` at its rate since the checkpoint at
+    /// least a window before `iterations` (the newer one if it is, else the older), would fall
+    /// below [`FALLING`] of what it is: another call would be worth it. Without a checkpoint to
+    /// compare with, it is.
+    #[inline]
+    pub(crate) fn falling(&self, iterations: u32, best: f32, max_iterations: u32) -> bool {
+        let mark = |k: usize| (self.at[k] as u32, self.best[k]);
+        let (at, reference) = if iterations >= mark(1).0 + self.window as u32 {
+            mark(1)
+        } else {
+            mark(0)
+        };
+        if iterations <= at || !reference.is_finite() {
+            return true;
+        }
+        let span = (iterations - at) as f32 / max_iterations.max(1) as f32;
+        best <= reference * FALLING.powf(span)
+    }
+
+    /// Why a solve that used its `iterations` budget stopped (`initial` its first error, `best`
+    /// its best since its last nudge, `attempt` its attempt's best over its nudges):
+    /// [`StopReason::IterationBudget`] while its best improved on its start and the attempt is
+    /// still [`falling`](Self::falling), else [`StopReason::Stalled`], however many iterations
+    /// it was given.
+    #[inline]
+    pub(crate) fn budget_stop(
+        &self,
+        iterations: u32,
+        initial: f32,
+        best: f32,
+        attempt: f32,
+        noise: f32,
+        max_iterations: u32,
+    ) -> StopReason {
+        let improved = iterations == 0 || improves(best, initial, noise);
+        if improved && self.falling(iterations, attempt, max_iterations) {
+            StopReason::IterationBudget
+        } else {
+            StopReason::Stalled
+        }
+    }
+}
+
+/// The window of [`Checkpoints`] for a budget of `max_iterations`: a quarter of it.
+#[inline]
+pub(crate) fn falling_window(max_iterations: u32) -> u32 {
+    (max_iterations / 4).max(1)
 }

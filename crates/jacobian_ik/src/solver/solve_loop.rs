@@ -5,7 +5,7 @@
 use glam::{Quat, Vec3};
 
 use super::report::StopReason;
-use super::rules::{Control, improves};
+use super::rules::{Checkpoints, Control, improves};
 use super::settings::SolverSettings;
 use crate::{JointKind, wrap_angle};
 
@@ -19,9 +19,6 @@ pub(crate) const MIN_DAMPING: f32 = 1e-4;
 pub(crate) const STUCK_RATIO: f32 = 1e-4;
 /// How often one solve may nudge a pose out of a stuck configuration.
 pub(crate) const MAX_NUDGES: u32 = 8;
-/// A limited chain whose error, falling at its recent rate for another `max_iterations`, would
-/// stay above this share of what it is now has stalled: another call would not be worth it.
-const FALLING: f32 = 0.75;
 /// Largest nudge per joint, radians.
 const NUDGE: f32 = 0.3;
 
@@ -50,18 +47,6 @@ impl Progress {
             seed: 0x9E37_79B9,
             free_chain,
         }
-    }
-}
-
-/// Why a solve that used its `iterations` budget stopped: [`StopReason::IterationBudget`] while
-/// its best error improved on its initial one, else [`StopReason::Stalled`], however many
-/// iterations it was given.
-#[inline]
-pub(crate) fn budget_stop(iterations: u32, initial: f32, best: f32, noise: f32) -> StopReason {
-    if iterations == 0 || improves(best, initial, noise) {
-        StopReason::IterationBudget
-    } else {
-        StopReason::Stalled
     }
 }
 
@@ -253,15 +238,11 @@ pub(crate) fn run<O: Objective>(
         }
         if iterations >= attempts.budget {
             let start = initial.map_or(f32::NAN, |s| s.error);
-            let mut stop = budget_stop(iterations, start, progress.control.best_error, noise);
-            // No longer falling at a rate that makes another call worth it: it would creep
-            // (along a limit, out of a narrow basin, toward a pose it cannot reach), not arrive.
-            if stop == StopReason::IterationBudget
-                && !attempts.falling(iterations, progress.control.best_error, settings)
-            {
-                stop = StopReason::Stalled;
-            }
-            stop_or_restart!(stop);
+            // Stalled where no longer falling at a rate that makes another call worth it: it
+            // would creep (along a limit, out of a narrow basin, toward a pose it cannot
+            // reach), not arrive.
+            let best = progress.control.best_error;
+            stop_or_restart!(attempts.budget_stop(iterations, start, best, noise, settings));
         }
         iterations += 1;
         if progress.control.search(error, &record, true, noise) {
@@ -380,13 +361,10 @@ fn nudge_out<O: Objective>(
 struct Attempts {
     budget: u32,
     restarts: u32,
-    window: u32,
     /// The best error of this attempt before its last nudge (a nudge starts the control's
     /// best afresh).
     before_nudge: f32,
-    /// When the next checkpoint is due.
-    next: u32,
-    marks: [(u32, f32); 2],
+    checkpoints: Checkpoints<f32>,
 }
 
 impl Attempts {
@@ -394,21 +372,15 @@ impl Attempts {
         Self {
             budget: settings.max_iterations,
             restarts: 0,
-            window: falling_window(settings.max_iterations),
             before_nudge: f32::INFINITY,
-            next: 0,
-            marks: [(0, f32::INFINITY); 2],
+            checkpoints: Checkpoints::new(settings.max_iterations),
         }
     }
 
-    /// Takes in the control's best error after `iterations`: a checkpoint when one is due (a
-    /// single comparison otherwise, every iteration).
+    /// Takes in the control's best error after `iterations`: a checkpoint when one is due.
     #[inline]
     fn mark(&mut self, iterations: u32, best: f32) {
-        if iterations >= self.next {
-            self.marks = [self.marks[1], (iterations, self.before_nudge.min(best))];
-            self.next = iterations + self.window;
-        }
+        (self.checkpoints).mark(true, iterations as f32, self.before_nudge.min(best));
     }
 
     /// Before a nudge starts the control's best afresh: keeps the attempt's best.
@@ -416,14 +388,23 @@ impl Attempts {
         self.before_nudge = self.before_nudge.min(best);
     }
 
-    /// Whether the attempt's best error (with the control's `best` now) is still falling at a
-    /// rate that makes another call worthwhile (see [`still_falling`]).
-    fn falling(&self, iterations: u32, best: f32, settings: &SolverSettings) -> bool {
-        still_falling(
+    /// Why the attempt stopped when its budget ran out after `iterations`, from its first
+    /// error `initial` and the control's `best` (see [`Checkpoints::budget_stop`]).
+    fn budget_stop(
+        &self,
+        iterations: u32,
+        initial: f32,
+        best: f32,
+        noise: f32,
+        settings: &SolverSettings,
+    ) -> StopReason {
+        let attempt = self.before_nudge.min(best);
+        (self.checkpoints).budget_stop(
             iterations,
-            self.marks,
-            self.window,
-            self.before_nudge.min(best),
+            initial,
+            best,
+            attempt,
+            noise,
             settings.max_iterations,
         )
     }
@@ -437,39 +418,8 @@ impl Attempts {
         self.restarts += 1;
         self.budget = iterations + settings.max_iterations;
         self.before_nudge = f32::INFINITY;
-        self.next = iterations;
-        self.marks = [(iterations, f32::INFINITY); 2];
+        self.checkpoints.begin(true, iterations as f32);
     }
-}
-
-/// The window of [`still_falling`]'s checkpoints for a budget of `max_iterations`.
-#[inline]
-pub(crate) fn falling_window(max_iterations: u32) -> u32 {
-    (max_iterations / 4).max(1)
-}
-
-/// Whether `best`, falling for another `max_iterations` at its rate since the checkpoint in
-/// `marks` at least a `window` before `iterations` (the later one if it is, else the earlier),
-/// would fall below [`FALLING`] of what it is: another call would be worth it. Without a
-/// checkpoint to compare with, it is.
-#[inline]
-pub(crate) fn still_falling(
-    iterations: u32,
-    marks: [(u32, f32); 2],
-    window: u32,
-    best: f32,
-    max_iterations: u32,
-) -> bool {
-    let (at, reference) = if iterations >= marks[1].0 + window {
-        marks[1]
-    } else {
-        marks[0]
-    };
-    if iterations <= at || !reference.is_finite() {
-        return true;
-    }
-    let span = (iterations - at) as f32 / max_iterations.max(1) as f32;
-    best <= reference * FALLING.powf(span)
 }
 
 /// A pose the loop may end in: the best one, or one stashed aside.
