@@ -395,6 +395,18 @@ where
     (sin, cos)
 }
 
+/// `sin(2x)` and `cos(2x)` from `sin(x)` and `cos(x)` (`2·s·c` and `(c − s)(c + s)`), on `f32` or
+/// on `Vec4` lanes, which agree to the bit because they are this one function: a whole angle's
+/// sine and cosine from [`half_angle_sin_cos`]'s.
+#[inline(always)]
+pub(crate) fn doubled<T>((s, c): (T, T)) -> (T, T)
+where
+    T: Copy + Mul<Output = T> + Add<Output = T> + Sub<Output = T>,
+    f32: Mul<T, Output = T>,
+{
+    (2.0 * s * c, (c - s) * (c + s))
+}
+
 /// Whether a finite quaternion is a rotation: unit length, to glam's own tolerance
 /// (`Quat::is_normalized`), loose enough for rotations read from files and composed in `f32`.
 #[inline]

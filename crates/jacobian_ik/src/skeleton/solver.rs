@@ -1,12 +1,12 @@
 //! [`SkeletonSolver`]: the stacked task of a skeleton's goals, solved by the one solve loop.
 
-use glam::{DVec3, Quat, Vec3};
+use glam::{DVec3, Vec3};
 use nalgebra::{DMatrix, DVector};
 
 use super::dense::{dense_step, rotation_error, set_block, set_row_block};
 use super::{EffectorError, Goal, Skeleton};
 use crate::ball::{log, turned};
-use crate::joint::{set_turns, turns_into};
+use crate::solver::PoseStore;
 use crate::solver::{
     Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, has_limits,
     nudge, run, seed_pose,
@@ -15,7 +15,7 @@ use crate::{Frame, IkError, JointKind, SolveReport, SolverSettings, StopReason};
 
 /// One goal as the solve loop uses it.
 #[derive(Clone, Copy, Debug)]
-struct Task {
+struct GoalRows {
     /// First task row of this goal.
     row: usize,
     /// The position aimed at: the goal, or the nearest point within reach of the effector's
@@ -41,14 +41,10 @@ pub struct SkeletonSolver {
     pub settings: SolverSettings,
     frames: Vec<Frame>,
     tips: Vec<Frame>,
-    tasks: Vec<Task>,
+    tasks: Vec<GoalRows>,
     errors: Vec<EffectorError>,
-    start: Vec<f32>,
-    best: Vec<f32>,
-    /// The best angles before a nudge left them.
-    stash: Vec<f32>,
-    /// The ball joints' rotations at the start, the best pose and the stash (one per joint).
-    turns: [Vec<Quat>; 3],
+    /// The start, the best pose and the best before a nudge.
+    poses: PoseStore,
     /// Each joint's first degree of freedom (a row of `jt`); a ball has three.
     dof_of: Vec<usize>,
     delta: DVector<f64>,
@@ -113,13 +109,7 @@ impl SkeletonSolver {
         let settings = self.settings;
         clamp_into_limits(&mut skeleton.joints);
         self.prepare(skeleton, goals);
-        angles_into(skeleton, &mut self.start);
-        self.best.clone_from(&self.start);
-        self.stash.clone_from(&self.start);
-        for turns in &mut self.turns {
-            turns.resize(skeleton.joints.len(), Quat::IDENTITY);
-            turns_into(&skeleton.joints, turns);
-        }
+        self.poses.begin(&skeleton.joints, true);
         let scale = self
             .tasks
             .iter()
@@ -198,7 +188,7 @@ impl SkeletonSolver {
             } else {
                 base + (goal.position - base) * (reach / distance)
             };
-            self.tasks.push(Task {
+            self.tasks.push(GoalRows {
                 row,
                 aim,
                 reachable,
@@ -462,30 +452,34 @@ impl Objective for Stacked<'_> {
 }
 
 impl Poses for Stacked<'_> {
+    // (A skeleton keeps its balls' turns whether it has balls or not: without, there are none
+    // to copy.)
     fn keep_best(&mut self) {
-        angles_into(self.skeleton, &mut self.solver.best);
-        turns_into(&self.skeleton.joints, &mut self.solver.turns[BEST]);
+        self.solver.poses.keep_best(&self.skeleton.joints, true);
     }
 
     fn restore_best(&mut self) {
-        self.skeleton.set_angles(&self.solver.best);
-        set_turns(&mut self.skeleton.joints, &self.solver.turns[BEST]);
+        self.solver
+            .poses
+            .restore_best(&mut self.skeleton.joints, true);
     }
 
     fn stash_best(&mut self) {
-        self.solver.stash.clone_from(&self.solver.best);
-        let [_, best, stash] = &mut self.solver.turns;
-        stash.clone_from(best);
+        self.solver
+            .poses
+            .stash_best(self.skeleton.joints.len(), true);
     }
 
     fn restore_stash(&mut self) {
-        self.skeleton.set_angles(&self.solver.stash);
-        set_turns(&mut self.skeleton.joints, &self.solver.turns[STASH]);
+        self.solver
+            .poses
+            .restore_stash(&mut self.skeleton.joints, true);
     }
 
     fn restore_start(&mut self) {
-        self.skeleton.set_angles(&self.solver.start);
-        set_turns(&mut self.skeleton.joints, &self.solver.turns[START]);
+        self.solver
+            .poses
+            .restore_start(&mut self.skeleton.joints, true);
     }
 
     fn nudge(&mut self, seed: &mut u32) {
@@ -500,14 +494,4 @@ impl Poses for Stacked<'_> {
         seed_pose(&mut self.skeleton.joints, k);
         true
     }
-}
-
-/// Which of [`SkeletonSolver::turns`] holds which pose.
-const START: usize = 0;
-const BEST: usize = 1;
-const STASH: usize = 2;
-
-fn angles_into(skeleton: &Skeleton, out: &mut Vec<f32>) {
-    out.clear();
-    out.extend(skeleton.joints.iter().map(|j| j.angle));
 }

@@ -22,7 +22,7 @@ use super::rules::{Checkpoints, Control};
 use super::settings::Method;
 use super::solve_loop::ReachLimits;
 use super::yaw_pitch::{AXIS_CLEARANCE, YawPitch};
-use crate::joint::half_angle_polynomials;
+use crate::joint::{doubled, half_angle_polynomials};
 use crate::{Chain, DAMPING_FLOOR, IkError, SolveReport, Solver, StopReason};
 
 /// One arm's solve as a lane takes it: the goal and the bones in the arm's own frame, how to
@@ -403,13 +403,13 @@ impl<'c, const N: usize> Lanes<'c, N> {
 
     /// Forward kinematics and the in-plane Jacobian of every lane (see `planar` in `yaw_pitch`).
     #[inline(always)]
-    fn evaluate(&self) -> Plane<N> {
-        let (sin, cos) = sin_cos(self.angles[0]);
+    fn evaluate(&self) -> LanePlanes<N> {
+        let (sin, cos) = lane_sin_cos(self.angles[0]);
         let (mut dr, mut ds) = ([Vec4::ZERO; N], [Vec4::ZERO; N]);
         let mut phi = Vec4::ZERO;
         for k in 0..N - 1 {
             phi = wrap(phi + self.angles[k + 1]);
-            let (s, c) = sin_cos(phi);
+            let (s, c) = lane_sin_cos(phi);
             dr[k] = self.lengths[k] * s;
             ds[k] = self.lengths[k] * c;
         }
@@ -420,7 +420,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
             dr[k] = -s;
             ds[k] = r;
         }
-        Plane {
+        LanePlanes {
             sin,
             cos,
             r,
@@ -433,7 +433,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
     /// The damped least-squares step of the lanes in `stepping`, or the yaw turn where the goal
     /// is far round the axis (see `Planar::turn_yaw`): `e` is the unclamped error.
     #[inline(always)]
-    fn step(&mut self, stepping: BVec4A, plane: &Plane<N>, e: [Vec4; 3], error: Vec4) {
+    fn step(&mut self, stepping: BVec4A, plane: &LanePlanes<N>, e: [Vec4; 3], error: Vec4) {
         let (sin, cos, r) = (plane.sin, plane.cos, plane.r);
         // The error clamped, both in the plane basis (radial, vertical, tangential).
         let split = |e: [Vec4; 3]| (cos * e[0] - sin * e[2], e[1], -sin * e[0] - cos * e[2]);
@@ -539,7 +539,7 @@ impl<'c, const N: usize> Lanes<'c, N> {
 
 /// The lanes' poses: the yaw's sine and cosine, the effectors' radial distance `R` from the yaw
 /// axis, the pitch joints' in-plane columns, the effectors in the arms' frames.
-struct Plane<const N: usize> {
+struct LanePlanes<const N: usize> {
     sin: Vec4,
     cos: Vec4,
     r: Vec4,
@@ -549,11 +549,10 @@ struct Plane<const N: usize> {
 }
 
 /// `sin` and `cos` of angles in `[-π, π]` from the half-angle polynomials of
-/// [`half_angle_sin_cos`](crate::half_angle_sin_cos), lane by lane (as `sin_cos` in `yaw_pitch`).
+/// [`half_angle_sin_cos`](crate::half_angle_sin_cos), lane by lane (as the yaw-pitch kernel's).
 #[inline(always)]
-fn sin_cos(angle: Vec4) -> (Vec4, Vec4) {
-    let (s, c) = half_angle_polynomials(0.5 * angle);
-    (2.0 * s * c, (c - s) * (c + s))
+fn lane_sin_cos(angle: Vec4) -> (Vec4, Vec4) {
+    doubled(half_angle_polynomials(0.5 * angle))
 }
 
 /// [`wrap_angle`](crate::wrap_angle) for angles within `[-3π, 3π]` (a sum of two wrapped angles), lane by lane.

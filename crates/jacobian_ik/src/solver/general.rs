@@ -2,6 +2,7 @@
 
 use glam::{Mat3, Quat, Vec3};
 
+use super::poses::PoseStore;
 use super::reach::Kernel;
 use super::rules::NEGLIGIBLE_COLUMN;
 use super::settings::{Method, SolverSettings};
@@ -10,7 +11,6 @@ use super::solve_loop::{
 };
 use super::yaw_pitch::YawPitch;
 use crate::ball::{log, turned};
-use crate::joint::{set_turns, turns_into};
 use crate::{
     Chain, Frame, Joint, JointKind, adaptive_damped_step, damped_least_squares_step,
     jacobian_transpose_step, pseudo_inverse_step, selectively_damped_step,
@@ -22,35 +22,22 @@ pub(super) struct Workspace {
     frames: Vec<Frame>,
     columns: Vec<Vec3>,
     delta: Vec<f32>,
-    start: Vec<f32>,
-    best: Vec<f32>,
-    /// The best angles before a nudge left them.
-    stash: Vec<f32>,
+    /// The start, the best pose and the best before a nudge.
+    poses: PoseStore,
     scales: Vec<f32>,
     /// The columns a step solves with: weighted, normalized, zero for joints held at a limit.
     effective: Vec<Vec3>,
     /// Degrees of freedom held at a limit for the rest of this step.
     held: Vec<bool>,
-    /// The ball joints' rotations at the start, the best pose and the stash (one per joint,
-    /// used only by chains with balls).
-    turns: [Vec<Quat>; 3],
     /// The ball joints' blocked directions during a step (one per joint).
     sliding: Vec<Sliding>,
 }
-
-/// Which of [`Workspace::turns`] holds which pose.
-const START: usize = 0;
-const BEST: usize = 1;
-const STASH: usize = 2;
 
 impl Workspace {
     /// Room for `n` joints with `dofs` degrees of freedom (`dofs == n` without balls).
     fn reserve(&mut self, n: usize, dofs: usize) {
         if self.frames.len() < n {
             self.frames.resize(n, Frame::IDENTITY);
-            self.start.resize(n, 0.0);
-            self.best.resize(n, 0.0);
-            self.stash.resize(n, 0.0);
         }
         if self.columns.len() < dofs {
             self.columns.resize(dofs, Vec3::ZERO);
@@ -59,13 +46,8 @@ impl Workspace {
             self.effective.resize(dofs, Vec3::ZERO);
             self.held.resize(dofs, false);
         }
-        if dofs > n {
-            for turns in &mut self.turns {
-                turns.resize(n, Quat::IDENTITY);
-            }
-            if self.sliding.len() < n {
-                self.sliding.resize(n, Sliding::default());
-            }
+        if dofs > n && self.sliding.len() < n {
+            self.sliding.resize(n, Sliding::default());
         }
     }
 }
@@ -97,13 +79,7 @@ impl<'a> General<'a> {
         let n = chain.len();
         let balls = chain.has_balls().then(|| chain.dofs());
         work.reserve(n, balls.unwrap_or(n));
-        chain.angles_into(&mut work.start[..n]);
-        work.best[..n].copy_from_slice(&work.start[..n]);
-        if balls.is_some() {
-            let [start, best, _] = &mut work.turns;
-            turns_into(&chain.joints, start);
-            best.copy_from_slice(start);
-        }
+        work.poses.begin(&chain.joints, balls.is_some());
         Self {
             chain,
             work,
@@ -154,40 +130,23 @@ impl Kernel for General<'_> {
 
 impl Poses for General<'_> {
     fn keep_best(&mut self) {
-        self.chain.angles_into(&mut self.work.best);
-        if self.balls.is_some() {
-            turns_into(&self.chain.joints, &mut self.work.turns[BEST]);
-        }
+        (self.work.poses).keep_best(&self.chain.joints, self.balls.is_some());
     }
 
     fn restore_best(&mut self) {
-        self.chain.set_angles(&self.work.best);
-        if self.balls.is_some() {
-            set_turns(&mut self.chain.joints, &self.work.turns[BEST]);
-        }
+        (self.work.poses).restore_best(&mut self.chain.joints, self.balls.is_some());
     }
 
     fn stash_best(&mut self) {
-        let n = self.chain.len();
-        self.work.stash[..n].copy_from_slice(&self.work.best[..n]);
-        if self.balls.is_some() {
-            let [_, best, stash] = &mut self.work.turns;
-            stash.copy_from_slice(best);
-        }
+        (self.work.poses).stash_best(self.chain.len(), self.balls.is_some());
     }
 
     fn restore_stash(&mut self) {
-        self.chain.set_angles(&self.work.stash);
-        if self.balls.is_some() {
-            set_turns(&mut self.chain.joints, &self.work.turns[STASH]);
-        }
+        (self.work.poses).restore_stash(&mut self.chain.joints, self.balls.is_some());
     }
 
     fn restore_start(&mut self) {
-        self.chain.set_angles(&self.work.start);
-        if self.balls.is_some() {
-            set_turns(&mut self.chain.joints, &self.work.turns[START]);
-        }
+        (self.work.poses).restore_start(&mut self.chain.joints, self.balls.is_some());
     }
 
     fn nudge(&mut self, seed: &mut u32) {

@@ -4,6 +4,7 @@
 
 mod batch;
 mod general;
+mod poses;
 mod reach;
 mod report;
 mod rules;
@@ -17,7 +18,8 @@ use glam::Vec3;
 use crate::bounds::MAX_COORDINATE;
 use crate::{Chain, Goal, IkError, Skeleton, SkeletonSolver};
 use general::{General, Workspace};
-use reach::{Reach, Task};
+pub(crate) use poses::PoseStore;
+use reach::{Reach, ReachTask};
 pub use report::{SolveReport, StopReason};
 pub use secondary::Preference;
 use secondary::SecondaryWork;
@@ -322,7 +324,7 @@ impl Solver {
             Some(f) => f.local_point(base),
             None => base,
         };
-        let task = Task {
+        let task = ReachTask {
             goal,
             target,
             base,
@@ -483,7 +485,7 @@ fn run_planar<const N: usize>(
     shape: &YawPitch,
     chain: &mut Chain,
     settings: &SolverSettings,
-    task: &Task,
+    task: &ReachTask,
     progress: &mut Progress,
 ) -> Outcome<Vec3> {
     let mut kernel = Planar::<N>::new(shape, chain);

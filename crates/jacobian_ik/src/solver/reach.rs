@@ -10,7 +10,7 @@ use super::solve_loop::{
 };
 
 /// What one solve aims at, in the frame its kernel evaluates in.
-pub(crate) struct Task {
+pub(crate) struct ReachTask {
     /// The target, or for one out of reach the nearest point at full reach.
     pub(crate) goal: Vec3,
     pub(crate) target: Vec3,
@@ -25,7 +25,7 @@ pub(crate) struct Task {
     pub(crate) limits: ReachLimits,
 }
 
-impl Task {
+impl ReachTask {
     /// How much farther from the target than the closest point of the reach sphere the
     /// effector is (`|t − p| − (|t − b| − reach)`), worked out without cancelling the two long
     /// distances: with `u = t − b` and `w = p − b`, `|u − w| − |u| = (|w|² − 2u·w) / (|u − w| +
@@ -104,15 +104,15 @@ pub(crate) trait Kernel: Poses {
     }
 }
 
-/// One target for a [`Kernel`]: the effector reaches for [`Task::goal`], and out of reach stops
+/// One target for a [`Kernel`]: the effector reaches for [`ReachTask::goal`], and out of reach stops
 /// at the closest point of the reach sphere.
 pub(crate) struct Reach<'k, 't, K> {
     pub(crate) kernel: &'k mut K,
-    pub(crate) task: &'t Task,
+    pub(crate) task: &'t ReachTask,
 }
 
 impl<'k, 't, K: Kernel> Reach<'k, 't, K> {
-    pub(crate) fn new(kernel: &'k mut K, task: &'t Task) -> Self {
+    pub(crate) fn new(kernel: &'k mut K, task: &'t ReachTask) -> Self {
         Self { kernel, task }
     }
 

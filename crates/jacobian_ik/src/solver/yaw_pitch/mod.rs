@@ -9,7 +9,7 @@ use super::reach::Kernel;
 use super::rules::NEGLIGIBLE_COLUMN;
 use super::settings::{Method, SolverSettings};
 use super::solve_loop::{Poses, Progress, clamp_length, nudge_free, step_scale};
-use crate::joint::half_angle_sin_cos;
+use crate::joint::{doubled, half_angle_sin_cos};
 use crate::{Chain, DAMPING_FLOOR, wrap_angle};
 
 /// How far (in units of the damping `λ`) the effector and the goal must be from the yaw axis for
@@ -163,11 +163,11 @@ impl Plane {
 #[inline(always)]
 fn planar(lengths: &[f32], angles: &[f32], dr: &mut [f32], ds: &mut [f32]) -> Plane {
     let n = lengths.len();
-    let (sin, cos) = sin_cos(angles[0]);
+    let (sin, cos) = doubled(half_angle_sin_cos(angles[0]));
     let mut phi = 0.0;
     for k in 0..n {
         phi = wrap_angle(phi + angles[k + 1]);
-        let (s, c) = sin_cos(phi);
+        let (s, c) = doubled(half_angle_sin_cos(phi));
         dr[k] = lengths[k] * s;
         ds[k] = lengths[k] * c;
     }
@@ -258,7 +258,7 @@ impl<const N: usize> Planar<N> {
                 ds[k] = self.ds[k] * scales[k + 1];
             }
             let t = self.plane.r * scales[0];
-            method_step(
+            planar_step(
                 settings,
                 t,
                 &dr[..N - 1],
@@ -272,7 +272,7 @@ impl<const N: usize> Planar<N> {
             }
         } else {
             let (dr, ds) = (&self.dr[..N - 1], &self.ds[..N - 1]);
-            method_step(
+            planar_step(
                 settings,
                 self.plane.r,
                 dr,
@@ -292,7 +292,7 @@ impl<const N: usize> Planar<N> {
 /// The settings' method (damped least squares, else the Jacobian transpose: the kernel takes
 /// only those) on the columns `t` (the yaw's), `dr`, `ds` (the pitches').
 #[inline(always)]
-fn method_step(
+fn planar_step(
     settings: &SolverSettings,
     t: f32,
     dr: &[f32],
@@ -497,13 +497,6 @@ fn jt_step(t: f32, dr: &[f32], ds: &[f32], e: (f32, f32, f32), delta: &mut [f32]
 #[inline]
 fn big(angle: f32) -> bool {
     angle.abs() > 4.0 * core::f32::consts::TAU
-}
-
-/// `sin` and `cos` of an angle in `[-π, π]`, from the half-angle polynomials.
-#[inline]
-fn sin_cos(angle: f32) -> (f32, f32) {
-    let (s, c) = half_angle_sin_cos(angle);
-    (2.0 * s * c, (c - s) * (c + s))
 }
 
 #[cfg(test)]
