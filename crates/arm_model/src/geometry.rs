@@ -26,24 +26,10 @@ const LINK: [f32; 4] = [0.95, 0.52, 0.12, 1.0];
 const KNUCKLE: [f32; 4] = [0.16, 0.16, 0.18, 1.0];
 const TIP_COLOR: [f32; 4] = [0.85, 0.86, 0.88, 1.0];
 
-/// Rest-pose vertices with normals, colours and bone influences, and triangle indices: the
-/// shared [`MeshBuffers`], built by [`ArmMesh::build`].
+/// The model's mesh: the shared [`MeshBuffers`] (rest-pose vertices with normals, colours and
+/// bone influences, and triangle indices), built by [`ArmMesh::build`].
 #[derive(Default, Debug, Clone)]
 pub struct ArmMesh(pub MeshBuffers);
-
-impl core::ops::Deref for ArmMesh {
-    type Target = MeshBuffers;
-
-    fn deref(&self) -> &MeshBuffers {
-        &self.0
-    }
-}
-
-impl core::ops::DerefMut for ArmMesh {
-    fn deref_mut(&mut self) -> &mut MeshBuffers {
-        &mut self.0
-    }
-}
 
 /// Where a vertex's weights come from.
 #[derive(Clone, Copy)]
@@ -103,13 +89,13 @@ impl ArmMesh {
             Binding::AlongArm => along_arm(p.x),
         };
         let joints = crate::SKIN_JOINT_NAMES.len();
-        let influences = VertexInfluences::from_weights(self.positions.len(), weights, joints)
+        let influences = VertexInfluences::from_weights(self.0.positions.len(), weights, joints)
             .expect("the generator's weights are valid")
             .influences;
-        self.positions.push(p.to_array());
-        self.normals.push(n.normalize().to_array());
-        self.colors.push(color);
-        self.influences.push(influences);
+        self.0.positions.push(p.to_array());
+        self.0.normals.push(n.normalize().to_array());
+        self.0.colors.push(color);
+        self.0.influences.push(influences);
     }
 
     /// Quads between consecutive rings of `segments + 1` vertices starting at `first`, facing
@@ -120,7 +106,7 @@ impl ArmMesh {
             for s in 0..segments {
                 let a = first + r * stride + s;
                 let b = a + stride;
-                self.indices
+                self.0.indices
                     .extend_from_slice(&[a, a + 1, b, a + 1, b + 1, b]);
             }
         }
@@ -130,7 +116,7 @@ impl ArmMesh {
     fn tube_x(&mut self, x0: f32, x1: f32, y: f32, r0: f32, r1: f32, color: [f32; 4]) {
         let segments = 24;
         let rings = (((x1 - x0) / 0.04).ceil() as u32).max(2) + 1;
-        let first = self.positions.len() as u32;
+        let first = self.0.positions.len() as u32;
         for r in 0..rings {
             let t = r as f32 / (rings - 1) as f32;
             let x = x0 + (x1 - x0) * t;
@@ -161,7 +147,7 @@ impl ArmMesh {
         binding: Binding,
     ) {
         let segments = 32;
-        let first = self.positions.len() as u32;
+        let first = self.0.positions.len() as u32;
         for (y, r) in [(y0, r0), (y1, r1)] {
             for s in 0..=segments {
                 let a = s as f32 / segments as f32 * TAU;
@@ -172,7 +158,7 @@ impl ArmMesh {
         self.stitch(first, 2, segments);
         // Caps: a fan around a centre vertex, with flat normals.
         for (y, r, up) in [(y0, r0, -1.0f32), (y1, r1, 1.0)] {
-            let centre = self.positions.len() as u32;
+            let centre = self.0.positions.len() as u32;
             self.vertex(Vec3::new(0.0, y, 0.0), Vec3::Y * up, color, binding);
             for s in 0..=segments {
                 let a = s as f32 / segments as f32 * TAU;
@@ -186,9 +172,9 @@ impl ArmMesh {
             for s in 0..segments {
                 let (a, b) = (centre + 1 + s, centre + 2 + s);
                 if up > 0.0 {
-                    self.indices.extend_from_slice(&[centre, a, b]);
+                    self.0.indices.extend_from_slice(&[centre, a, b]);
                 } else {
-                    self.indices.extend_from_slice(&[centre, b, a]);
+                    self.0.indices.extend_from_slice(&[centre, b, a]);
                 }
             }
         }
@@ -197,7 +183,7 @@ impl ArmMesh {
     /// A UV sphere.
     fn sphere(&mut self, centre: Vec3, radius: f32, color: [f32; 4], binding: Binding) {
         let (rings, segments) = (12u32, 24u32);
-        let first = self.positions.len() as u32;
+        let first = self.0.positions.len() as u32;
         for r in 0..=rings {
             let polar = r as f32 / rings as f32 * core::f32::consts::PI;
             for s in 0..=segments {

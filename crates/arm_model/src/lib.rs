@@ -92,7 +92,7 @@ pub fn arm_glb() -> Vec<u8> {
 pub fn arm_document() -> (json::Root, Vec<u8>) {
     let mesh = ArmMesh::build();
     let mut writer = Writer::new("bevy_jacobian_ik arm_model");
-    let vertices = writer.skinned_vertices(mesh.vertices());
+    let vertices = writer.skinned_vertices(mesh.0.vertices());
     let inverse_bind_accessor = writer.inverse_binds(&bind_matrices());
     let (mut root, bin) = writer.finish();
 

@@ -18,24 +18,10 @@ const SKIN: [f32; 4] = [0.86, 0.64, 0.5, 1.0];
 const TROUSERS: [f32; 4] = [0.2, 0.2, 0.24, 1.0];
 const SHOES: [f32; 4] = [0.45, 0.25, 0.12, 1.0];
 
-/// Rest-pose vertices with normals, colours and bone influences, and triangle indices: the
-/// shared [`MeshBuffers`], built by [`CharacterMesh::build`].
+/// The model's mesh: the shared [`MeshBuffers`] (rest-pose vertices with normals, colours and
+/// bone influences, and triangle indices), built by [`CharacterMesh::build`].
 #[derive(Default, Debug, Clone)]
 pub struct CharacterMesh(pub MeshBuffers);
-
-impl core::ops::Deref for CharacterMesh {
-    type Target = MeshBuffers;
-
-    fn deref(&self) -> &MeshBuffers {
-        &self.0
-    }
-}
-
-impl core::ops::DerefMut for CharacterMesh {
-    fn deref_mut(&mut self) -> &mut MeshBuffers {
-        &mut self.0
-    }
-}
 
 /// Where a vertex's weights come from.
 #[derive(Clone, Copy)]
@@ -196,13 +182,13 @@ impl CharacterMesh {
             Binding::Along { bone, from, to } => along(p, bone, from, to),
         };
         let influences =
-            VertexInfluences::from_weights(self.positions.len(), &weights, BONES.len())
+            VertexInfluences::from_weights(self.0.positions.len(), &weights, BONES.len())
                 .expect("the generator's weights are valid")
                 .influences;
-        self.positions.push(p.to_array());
-        self.normals.push(n.normalize().to_array());
-        self.colors.push(color);
-        self.influences.push(influences);
+        self.0.positions.push(p.to_array());
+        self.0.normals.push(n.normalize().to_array());
+        self.0.colors.push(color);
+        self.0.influences.push(influences);
     }
 
     /// Quads between consecutive rings of `segments + 1` vertices starting at `first`; with
@@ -215,10 +201,10 @@ impl CharacterMesh {
                 let a = first + r * stride + s;
                 let b = a + stride;
                 if !(poles && r == 0) {
-                    self.indices.extend_from_slice(&[a, b, a + 1]);
+                    self.0.indices.extend_from_slice(&[a, b, a + 1]);
                 }
                 if !(poles && r == rings - 2) {
-                    self.indices.extend_from_slice(&[a + 1, b, b + 1]);
+                    self.0.indices.extend_from_slice(&[a + 1, b, b + 1]);
                 }
             }
         }
@@ -246,7 +232,7 @@ impl CharacterMesh {
         let v = axis.cross(u);
         let segments = 16;
         let rings = (((end - start).length() / 0.02).ceil() as u32).max(2) + 1;
-        let first = self.positions.len() as u32;
+        let first = self.0.positions.len() as u32;
         for r in 0..rings {
             let t = r as f32 / (rings - 1) as f32;
             let centre = start.lerp(end, t);
@@ -263,7 +249,7 @@ impl CharacterMesh {
     /// A UV sphere.
     fn sphere(&mut self, centre: Vec3, radius: f32, color: [f32; 4], binding: Binding) {
         let (rings, segments) = (12u32, 20u32);
-        let first = self.positions.len() as u32;
+        let first = self.0.positions.len() as u32;
         for r in 0..=rings {
             let polar = r as f32 / rings as f32 * PI;
             for s in 0..=segments {

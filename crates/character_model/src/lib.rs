@@ -360,7 +360,7 @@ pub fn character_glb() -> Vec<u8> {
 pub fn character_document() -> (json::Root, Vec<u8>) {
     let mesh = CharacterMesh::build();
     let mut writer = Writer::new("bevy_jacobian_ik character_model");
-    let vertices = writer.skinned_vertices(mesh.vertices());
+    let vertices = writer.skinned_vertices(mesh.0.vertices());
     let inverse_binds = writer.inverse_binds(&bind_matrices());
 
     // The clips: one time accessor each, a rotation channel per bone and the hips' translation.
