@@ -233,3 +233,318 @@ fn the_debug_field_reader_reads_what_derive_writes() {
         ]
     );
 }
+
+/// The plugin's own bookkeeping, by the name reflection gives it.
+const BOOKKEEPING: [&str; 5] = [
+    "bevy_jacobian_ik::ChainState",
+    "bevy_jacobian_ik::ChainCold",
+    "bevy_jacobian_ik::JointSeen",
+    "bevy_jacobian_ik::IkStructure",
+    "bevy_jacobian_ik::JointSlots",
+];
+
+/// An app with one arm reaching for a target that moves with every step.
+fn tracking_arm() -> (App, crate::common::Arm, Entity) {
+    let mut app = crate::common::create_app(std::time::Duration::from_millis(16));
+    let arm = crate::common::spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
+    let target = app
+        .world_mut()
+        .spawn((
+            Transform::from_xyz(1.2, 1.0, 0.4),
+            IkTarget::new(arm.effector),
+        ))
+        .id();
+    app.update();
+    (app, arm, target)
+}
+
+/// Moves the target a little along a loop (step `k`).
+fn move_target(app: &mut App, target: Entity, k: usize) {
+    let t = k as f32 * 0.05;
+    let position = Vec3::new(1.2 + 0.3 * t.cos(), 1.0 + 0.3 * t.sin(), 0.4);
+    app.world_mut()
+        .get_mut::<Transform>(target)
+        .unwrap()
+        .translation = position;
+}
+
+#[test]
+fn every_component_the_plugin_keeps_on_a_chain_or_joint_is_reflected() {
+    let (mut app, arm, _) = tracking_arm();
+    crate::common::fixed_steps(&mut app, 3);
+    let world = app.world();
+    let registry = world.resource::<AppTypeRegistry>().read();
+    let mut seen = Vec::new();
+    for entity in arm.joints.into_iter().chain([arm.effector]) {
+        for info in world.inspect_entity(entity).unwrap() {
+            let Some(id) = info.type_id() else { continue };
+            let name = info.name().to_string();
+            if !name.starts_with("bevy_jacobian_ik::") {
+                continue;
+            }
+            let registration = registry
+                .get(id)
+                .unwrap_or_else(|| panic!("{name} on {entity} is not registered"));
+            let reflect = registration
+                .data::<ReflectComponent>()
+                .unwrap_or_else(|| panic!("{name} is not reflected as a component"));
+            let value = reflect
+                .reflect(world.entity(entity))
+                .unwrap_or_else(|| panic!("{name} cannot be read on {entity}"));
+            assert!(!format!("{value:?}").is_empty(), "{name} shows nothing");
+            seen.extend(short_name(registration));
+        }
+    }
+    for resource in [
+        "bevy_jacobian_ik::IkStructure",
+        "bevy_jacobian_ik::JointSlots",
+    ] {
+        let registration = registry
+            .iter()
+            .find(|r| short_name(r).as_deref() == Some(resource))
+            .unwrap_or_else(|| panic!("{resource} is not registered"));
+        let reflect = registration.data::<ReflectComponent>().expect("reflected");
+        let entity = resource_entity(world, registration.type_id());
+        assert!(
+            reflect.reflect(world.entity(entity)).is_some(),
+            "{resource} cannot be read"
+        );
+        seen.extend(short_name(registration));
+    }
+    for expected in BOOKKEEPING {
+        assert!(
+            seen.iter().any(|s| s == expected),
+            "{expected} was not found on the arm; found {seen:?}"
+        );
+    }
+}
+
+/// The field `field` of component (on `entity`) or resource `name`, through reflection as an
+/// inspector takes it (which marks it changed), handed to `change`.
+fn edit(
+    app: &mut App,
+    name: &str,
+    entity: Entity,
+    field: &str,
+    change: impl FnOnce(&mut dyn PartialReflect),
+) {
+    let registry = app.world().resource::<AppTypeRegistry>().clone();
+    let registry = registry.read();
+    let registration = registry
+        .iter()
+        .find(|r| short_name(r).as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("{name} is not registered"));
+    let world = app.world_mut();
+    // (A resource is a component on an entity of its own.)
+    let entity = if registration.data::<ReflectResource>().is_some() {
+        resource_entity(world, registration.type_id())
+    } else {
+        entity
+    };
+    let component = registration.data::<ReflectComponent>().expect("reflected");
+    let mut reflected = component
+        .reflect_mut(world.entity_mut(entity))
+        .unwrap_or_else(|| panic!("{name} is not on {entity}"));
+    let bevy::reflect::ReflectMut::Struct(fields) = reflected.reflect_mut() else {
+        panic!("{name} is a struct");
+    };
+    change(
+        fields
+            .field_mut(field)
+            .unwrap_or_else(|| panic!("{name} has no field {field}")),
+    );
+}
+
+/// The entity that holds the resource of type `id`.
+fn resource_entity(world: &World, id: core::any::TypeId) -> Entity {
+    let component = world
+        .components()
+        .get_id(id)
+        .expect("the resource is registered");
+    world
+        .resource_entities()
+        .get(component)
+        .expect("the resource is there")
+}
+
+/// Sets the field to `value`.
+fn set(value: impl PartialReflect) -> impl FnOnce(&mut dyn PartialReflect) {
+    move |field| field.apply(&value)
+}
+
+/// Sets an `Option` field to `None`, whatever it holds.
+fn set_none(field: &mut dyn PartialReflect) {
+    let bevy::reflect::ReflectMut::Enum(option) = field.reflect_mut() else {
+        panic!("not an Option");
+    };
+    option.apply(&bevy::reflect::enums::DynamicEnum::new("None", ()));
+}
+
+/// One edit of the plugin's bookkeeping, through reflection, on an arm.
+type Edit = fn(&mut App, crate::common::Arm);
+
+/// What both runs do right after the edit, where an edit that stood would show.
+type Then = fn(&mut App, crate::common::Arm);
+
+/// The generation of the plugin's structure, read through reflection.
+fn generation(app: &App) -> u64 {
+    let world = app.world();
+    let registry = world.resource::<AppTypeRegistry>().read();
+    let registration = (registry.iter())
+        .find(|r| short_name(r).as_deref() == Some("bevy_jacobian_ik::IkStructure"))
+        .expect("registered");
+    let entity = resource_entity(world, registration.type_id());
+    let reflect = registration.data::<ReflectComponent>().expect("reflected");
+    let value = reflect.reflect(world.entity(entity)).expect("there");
+    let bevy::reflect::ReflectRef::Struct(fields) = value.reflect_ref() else {
+        panic!("a struct");
+    };
+    *fields
+        .field("generation")
+        .and_then(|f| f.try_downcast_ref::<u64>())
+        .expect("a u64 generation")
+}
+
+#[test]
+fn edits_to_the_plugins_bookkeeping_are_undone_before_they_break_a_step() {
+    // For each piece of the plugin's bookkeeping, two runs of the same tracking arm, one edited
+    // through reflection at step 5, then both doing what would show the edit if it stood. The
+    // edited run must draw what the other draws, step for step.
+    let nothing: Then = |_, _| {};
+    let edits: [(&str, Edit, Then); 6] = [
+        (
+            "a chain's joint slots (angles sent to other joints)",
+            |app, arm| {
+                let slots = set(vec![3u32, 2, 1, 0]);
+                edit(
+                    app,
+                    "bevy_jacobian_ik::ChainState",
+                    arm.effector,
+                    "slots",
+                    slots,
+                );
+            },
+            nothing,
+        ),
+        (
+            "where the last solve left the effector (a stale settle)",
+            |app, arm| {
+                let stale = set(Some(Vec3::new(1.2, 1.0, 0.4)));
+                edit(
+                    app,
+                    "bevy_jacobian_ik::ChainState",
+                    arm.effector,
+                    "effector_local",
+                    stale,
+                );
+            },
+            nothing,
+        ),
+        (
+            "the chain's target claim (the target dropped)",
+            |app, arm| {
+                edit(
+                    app,
+                    "bevy_jacobian_ik::ChainCold",
+                    arm.effector,
+                    "claim",
+                    set_none,
+                )
+            },
+            nothing,
+        ),
+        (
+            "a joint's slot (two joints in one slot)",
+            |app, arm| {
+                edit(
+                    app,
+                    "bevy_jacobian_ik::JointSeen",
+                    arm.joints[1],
+                    "slot",
+                    set(3u32),
+                )
+            },
+            nothing,
+        ),
+        (
+            "the slots handed out (a new arm's joints in the first arm's slots)",
+            |app, _| {
+                let next = set(1u32);
+                edit(
+                    app,
+                    "bevy_jacobian_ik::JointSlots",
+                    Entity::PLACEHOLDER,
+                    "next",
+                    next,
+                );
+            },
+            |app, _| {
+                let second = crate::common::spawn_arm(
+                    app.world_mut(),
+                    Vec3::new(3.0, 0.0, 0.0),
+                    IkSettings::default(),
+                );
+                let target = Transform::from_xyz(3.5, 1.5, -0.5);
+                app.world_mut()
+                    .spawn((target, IkTarget::new(second.effector)));
+            },
+        ),
+        (
+            "the structure's generation (a bone's change not rebuilt)",
+            |app, _| {
+                let back = set(generation(app) - 1);
+                edit(
+                    app,
+                    "bevy_jacobian_ik::IkStructure",
+                    Entity::PLACEHOLDER,
+                    "generation",
+                    back,
+                );
+            },
+            |app, arm| {
+                let elbow = arm.joints[2];
+                app.world_mut()
+                    .get_mut::<Transform>(elbow)
+                    .unwrap()
+                    .translation
+                    .x = 1.3;
+            },
+        ),
+    ];
+    for (what, change, then) in edits {
+        let (mut control, arm, control_target) = tracking_arm();
+        let (mut edited, edited_arm, edited_target) = tracking_arm();
+        for k in 0..30 {
+            move_target(&mut control, control_target, k);
+            move_target(&mut edited, edited_target, k);
+            if k == 5 {
+                change(&mut edited, edited_arm);
+                then(&mut control, arm);
+                then(&mut edited, edited_arm);
+            }
+            crate::common::fixed_steps(&mut control, 1);
+            crate::common::fixed_steps(&mut edited, 1);
+            for (a, b) in arm.joints.iter().zip(&edited_arm.joints) {
+                let (a, b) = (
+                    control.world().get::<Transform>(*a).unwrap(),
+                    edited.world().get::<Transform>(*b).unwrap(),
+                );
+                assert!(
+                    a.rotation.abs_diff_eq(b.rotation, 1e-5),
+                    "{what}, step {k}: a joint is drawn otherwise: {} against {}",
+                    b.rotation,
+                    a.rotation
+                );
+            }
+            let (a, b) = (
+                crate::common::report(control.world(), arm.effector),
+                crate::common::report(edited.world(), edited_arm.effector),
+            );
+            assert_eq!(a.status, b.status, "{what}, step {k}: {a:?} against {b:?}");
+            assert!(
+                (a.error - b.error).abs() < 1e-5,
+                "{what}, step {k}: {a:?} against {b:?}"
+            );
+        }
+    }
+}

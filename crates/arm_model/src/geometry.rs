@@ -106,7 +106,8 @@ impl ArmMesh {
             for s in 0..segments {
                 let a = first + r * stride + s;
                 let b = a + stride;
-                self.0.indices
+                self.0
+                    .indices
                     .extend_from_slice(&[a, a + 1, b, a + 1, b + 1, b]);
             }
         }

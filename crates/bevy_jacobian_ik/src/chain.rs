@@ -36,7 +36,8 @@ fn may_join(children: Option<&Children>, effector: bool) -> bool {
 }
 
 /// The target an effector reaches for: of the targets naming it, the lowest entity.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Debug, PartialEq)]
 pub(crate) struct Claim {
     /// The target used.
     pub(crate) target: Entity,
@@ -86,7 +87,13 @@ pub struct IkChain {
 /// contiguous array of these). What only a rebuild, a change of target or a chain with a
 /// rotation goal or a preference needs is in [`ChainCold`], a component of its own, which a step
 /// of a plain chain does not read.
-#[derive(Component, Default, Debug, Clone)]
+///
+/// Reflected for inspectors to read. The plugin writes it without marking it changed, so a
+/// change tick on it is an edit from outside: the chain's next preparation forgets this state
+/// and its [`ChainCold`] and rebuilds the chain from the hierarchy, so an edit cannot break a
+/// step.
+#[derive(Component, Reflect, Default, Debug, Clone)]
+#[reflect(Component, Default, Debug)]
 pub(crate) struct ChainState {
     /// The inverse of [`IkChain::parent_to_world`] (not finite for a singular parent).
     pub(crate) world_to_parent: Affine3A,
@@ -133,11 +140,15 @@ pub(crate) struct ChainState {
 }
 
 /// The per-chain state a step of a kept, plain chain does not read (see [`ChainState`]); private,
-/// added with every [`IkChain`].
-#[derive(Component, Default, Debug, Clone)]
+/// added with every [`IkChain`]. Reflected for inspectors to read, and an edit from outside is
+/// undone as [`ChainState`]'s is.
+#[derive(Component, Reflect, Default, Clone)]
+#[reflect(Component, Default, Debug)]
 pub(crate) struct ChainCold {
     /// The chain's own solver, for the solves that do not go through a task's lanes (made at
-    /// the first such solve; boxed, as it is large).
+    /// the first such solve; boxed, as it is large). Scratch buffers and settings copied in
+    /// before each solve: not reflected.
+    #[reflect(ignore)]
     pub(crate) solver: Option<Box<Solver>>,
     /// The target used when several name this effector, once warned about.
     pub(crate) warned_shared: Option<Entity>,
@@ -157,7 +168,34 @@ pub(crate) struct ChainCold {
     pub(crate) claim: Option<Claim>,
 }
 
+impl core::fmt::Debug for ChainCold {
+    /// Every field but the solver's scratch buffers (as reflection shows it).
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("ChainCold")
+            .field("warned_shared", &self.warned_shared)
+            .field("effector_rotation", &self.effector_rotation)
+            .field("target_rotation", &self.target_rotation)
+            .field("rotation_weight", &self.rotation_weight)
+            .field("angle_tolerance", &self.angle_tolerance)
+            .field("preference", &self.preference)
+            .field("tip_seen", &self.tip_seen)
+            .field("claim", &self.claim)
+            .finish()
+    }
+}
+
 impl ChainState {
+    /// Forgets this state and `cold` (after an edit from outside the plugin): the chain is
+    /// rebuilt from the hierarchy and takes its target's claim again at its next preparation.
+    /// The chain's own solver is kept (its buffers).
+    pub(crate) fn forget(&mut self, cold: &mut ChainCold) {
+        *self = Self::default();
+        *cold = ChainCold {
+            solver: cold.solver.take(),
+            ..ChainCold::default()
+        };
+    }
+
     /// This step's target rotation (`None`: a position goal).
     pub(crate) fn set_target_rotation(&mut self, cold: &mut ChainCold, rotation: Option<Quat>) {
         cold.target_rotation = rotation;

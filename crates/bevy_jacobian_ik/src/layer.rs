@@ -90,7 +90,7 @@ pub(crate) fn take_animated_pose(
             solver_joint.rest = layer.base;
         }
         // The effector moved with the animation: the solve starts from this frame's pose.
-        state.effector_local = None;
+        state.bypass_change_detection().effector_local = None;
     }
 }
 
@@ -132,7 +132,7 @@ pub(crate) fn on_layer_removed(
     mut joints: Query<(&mut Joint, &mut JointLayer)>,
     mut structure: ResMut<IkStructure>,
 ) {
-    structure.generation += 1;
+    structure.bump();
     let Ok(chain) = chains.get(event.entity) else {
         return;
     };
@@ -147,5 +147,5 @@ pub(crate) fn on_layer_removed(
 
 /// A chain becomes layered: rebuilt, so that nothing of the fixed pass's is kept.
 pub(crate) fn on_layer_added(_event: On<Insert, IkLayer>, mut structure: ResMut<IkStructure>) {
-    structure.generation += 1;
+    structure.bump();
 }

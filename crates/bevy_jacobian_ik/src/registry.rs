@@ -3,8 +3,9 @@
 use bevy::prelude::*;
 use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
 
+use crate::chain::{ChainCold, ChainState};
 use crate::execution::IkExecution;
-use crate::structure::{self, JointSeen};
+use crate::structure::{self, IkStructure, JointSeen, JointSlots};
 use crate::{
     IkChain, IkEffector, IkFade, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint,
     JointLayer, JointPose,
@@ -36,6 +37,13 @@ impl Plugin for IkCorePlugin {
             .register_type::<IkFade>()
             .register_type::<JointLayer>()
             .register_type::<IkExecution>()
+            // The plugin's own bookkeeping, reflected for inspectors to read (an edit from
+            // outside is undone; see each type).
+            .register_type::<ChainState>()
+            .register_type::<ChainCold>()
+            .register_type::<JointSeen>()
+            .register_type::<IkStructure>()
+            .register_type::<JointSlots>()
             .init_resource::<IkExecution>()
             // What the systems keep on joints and effectors. Registered here rather than in the
             // components' `require` so that the components do not depend on the systems' files.

@@ -32,14 +32,32 @@ use crate::execution::IkExecution;
 use crate::solve::pass::Pass;
 use crate::{IkEffector, IkTarget, Joint, JointLayer};
 
-/// Counts the edits after which every chain is rebuilt (see the module docs).
-#[derive(Resource, Default, Debug)]
+/// Counts the edits after which every chain is rebuilt (see the module docs). Reflected for
+/// inspectors to read; an edit from outside the plugin is undone at the next look at the joints
+/// (what the plugin last wrote is restored, and every chain rebuilt), so it cannot break a step.
+#[derive(Resource, Reflect, Default, Clone, Copy, PartialEq)]
+#[reflect(Resource, Default, Debug)]
 pub(crate) struct IkStructure {
+    /// Bumped by every edit after which every chain is rebuilt.
     pub(crate) generation: u64,
     /// Bumped when an [`IkTarget`] is removed (a new or changed one is seen by its tick).
     pub(crate) targets: u64,
     /// The tick of the plugin's last write of joint angles, in each pass (fixed, layered).
     angles_written: [Tick; 2],
+    /// The three above as the plugin last wrote them.
+    #[reflect(ignore)]
+    kept: (u64, u64, [Tick; 2]),
+}
+
+impl core::fmt::Debug for IkStructure {
+    /// What reflection shows (not the copy kept to undo edits).
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("IkStructure")
+            .field("generation", &self.generation)
+            .field("targets", &self.targets)
+            .field("angles_written", &self.angles_written)
+            .finish()
+    }
 }
 
 impl IkStructure {
@@ -47,13 +65,46 @@ impl IkStructure {
     /// tick, which is what the joints it changed carry; see [`watch_joints`]).
     pub(crate) fn note_angles_written(&mut self, layered: bool, ticks: &SystemChangeTick) {
         self.angles_written[usize::from(layered)] = ticks.this_run();
+        self.keep();
+    }
+
+    /// An edit after which every chain is rebuilt.
+    pub(crate) fn bump(&mut self) {
+        self.generation += 1;
+        self.keep();
+    }
+
+    /// A target went.
+    pub(crate) fn bump_targets(&mut self) {
+        self.targets += 1;
+        self.keep();
+    }
+
+    fn keep(&mut self) {
+        self.kept = (self.generation, self.targets, self.angles_written);
+    }
+
+    /// Undoes an edit from outside the plugin (see the type's docs).
+    fn repair(&mut self) {
+        if (self.generation, self.targets, self.angles_written) != self.kept {
+            warn!(
+                "the plugin's IkStructure was edited from outside; it is restored and every chain \
+                 rebuilt (it is the plugin's bookkeeping, shown for reading)"
+            );
+            (self.generation, self.targets, self.angles_written) = self.kept;
+            self.bump();
+        }
     }
 }
 
 /// A joint's translation as the plugin last saw it, and its slot in [`JointValues`] (on every
-/// [`Joint`]).
-#[derive(Component, Debug, Clone, Copy)]
+/// [`Joint`]). Reflected for inspectors to read; the plugin writes it without marking it
+/// changed, so an edit from outside is seen by its tick and undone at the next look at the
+/// joints (the slot restored from [`JointSlots`], the chains rebuilt).
+#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+#[reflect(Component, Default, Debug)]
 pub(crate) struct JointSeen {
+    /// The joint's translation (its bone) when the plugin last looked.
     offset: Vec3,
     /// Its index in each pass's [`JointValues`], while it is a [`Joint`] ([`NO_SLOT`] before).
     pub(crate) slot: u32,
@@ -73,11 +124,120 @@ impl Default for JointSeen {
 }
 
 /// Hands out the joints' slots: dense indices, reused after a joint goes, so that the values
-/// below stay as long as the most joints there have been at once.
-#[derive(Resource, Default, Debug)]
+/// below stay as long as the most joints there have been at once. Reflected for inspectors to
+/// read; an edit from outside the plugin is undone at the next look at the joints (the slots
+/// handed out again from the joints' own).
+#[derive(Resource, Reflect, Default, Clone)]
+#[reflect(Resource, Default, Debug)]
 pub(crate) struct JointSlots {
+    /// The next slot never handed out.
     next: u32,
+    /// Slots handed back, to hand out first.
     free: Vec<u32>,
+    /// Each slot's joint (`Entity::PLACEHOLDER` while free).
+    owners: Vec<Entity>,
+    /// The three above as the plugin last wrote them.
+    #[reflect(ignore)]
+    kept: (u32, usize, usize),
+}
+
+impl core::fmt::Debug for JointSlots {
+    /// What reflection shows (not the lengths kept to notice edits).
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("JointSlots")
+            .field("next", &self.next)
+            .field("free", &self.free)
+            .field("owners", &self.owners)
+            .finish()
+    }
+}
+
+impl JointSlots {
+    /// A slot for `joint`.
+    fn take(&mut self, joint: Entity) -> u32 {
+        let slot = self.free.pop().unwrap_or_else(|| {
+            self.next += 1;
+            self.next - 1
+        });
+        let index = slot as usize;
+        if self.owners.len() <= index {
+            self.owners.resize(index + 1, Entity::PLACEHOLDER);
+        }
+        self.owners[index] = joint;
+        self.keep();
+        slot
+    }
+
+    /// `slot` is free again.
+    fn give_back(&mut self, slot: u32) {
+        if let Some(owner) = self.owners.get_mut(slot as usize) {
+            *owner = Entity::PLACEHOLDER;
+        }
+        self.free.push(slot);
+        self.keep();
+    }
+
+    /// The slot `joint` holds.
+    fn slot_of(&self, joint: Entity) -> u32 {
+        (self.owners.iter().position(|&owner| owner == joint)).map_or(NO_SLOT, |slot| slot as u32)
+    }
+
+    /// What it has handed out: the next new slot, the free ones, each one's joint.
+    fn handed_out(&self) -> (u32, &[u32], &[Entity]) {
+        (self.next, &self.free, &self.owners)
+    }
+
+    /// How many slots there are: no joint's slot is this or more.
+    pub(crate) fn len(&self) -> u32 {
+        self.next
+    }
+
+    fn keep(&mut self) {
+        self.kept = (self.next, self.free.len(), self.owners.len());
+    }
+
+    /// Whether what it holds is not what the plugin last wrote (a cheap look: the lengths).
+    fn edited(&self) -> bool {
+        (self.next, self.free.len(), self.owners.len()) != self.kept
+            || self.owners.len() > self.next as usize
+    }
+
+    /// Hands the slots out again from the joints' own, after an edit from outside: each joint
+    /// keeps its slot where that is a valid one no other joint holds, and takes a new one
+    /// otherwise.
+    fn rebuild<'a>(&mut self, joints: impl Iterator<Item = (Entity, Mut<'a, JointSeen>)>) {
+        let mut joints: Vec<_> = joints.collect();
+        let held = joints
+            .iter()
+            .map(|(_, seen)| seen.slot)
+            .filter(|&s| s != NO_SLOT);
+        let next = held.clone().map(|s| s + 1).max().unwrap_or(0);
+        *self = Self {
+            next,
+            free: Vec::new(),
+            owners: vec![Entity::PLACEHOLDER; next as usize],
+            kept: (0, 0, 0),
+        };
+        let mut homeless = Vec::new();
+        for (joint, seen) in &mut joints {
+            let slot = seen.slot as usize;
+            if seen.slot != NO_SLOT && self.owners[slot] == Entity::PLACEHOLDER {
+                self.owners[slot] = *joint;
+            } else {
+                homeless.push(*joint);
+            }
+        }
+        self.free = (0..next)
+            .filter(|&s| self.owners[s as usize] == Entity::PLACEHOLDER)
+            .rev()
+            .collect();
+        self.keep();
+        for (joint, seen) in &mut joints {
+            if homeless.contains(joint) {
+                seen.bypass_change_detection().slot = self.take(*joint);
+            }
+        }
+    }
 }
 
 /// A joint was added: it gets a slot.
@@ -89,10 +249,8 @@ fn on_joint_added(
     if let Ok(mut seen) = seen.get_mut(event.entity)
         && seen.slot == NO_SLOT
     {
-        seen.slot = slots.free.pop().unwrap_or_else(|| {
-            slots.next += 1;
-            slots.next - 1
-        });
+        // (Neither marked changed: a change tick on them is an edit from outside.)
+        seen.bypass_change_detection().slot = slots.bypass_change_detection().take(event.entity);
     }
 }
 
@@ -105,8 +263,8 @@ fn on_joint_removed(
     if let Ok(mut seen) = seen.get_mut(event.entity)
         && seen.slot != NO_SLOT
     {
-        slots.free.push(seen.slot);
-        seen.slot = NO_SLOT;
+        slots.bypass_change_detection().give_back(seen.slot);
+        seen.bypass_change_detection().slot = NO_SLOT;
     }
 }
 
@@ -163,7 +321,7 @@ impl<P: Pass> JointValues<P> {
     /// A new step, with room for the slots handed out so far: nothing is staged.
     pub(crate) fn begin_step(&mut self, slots: &JointSlots) {
         self.step = self.step.wrapping_add(1).max(1);
-        let len = slots.next as usize;
+        let len = slots.len() as usize;
         if self.angles.len() < len {
             self.angles.resize_with(len, || AtomicU64::new(0));
             if !P::LAYERED {
@@ -255,21 +413,45 @@ impl<P: Pass> JointValues<P> {
 
 /// Bumps the generation when a joint of this pass was changed by someone else or its bone
 /// changed length. (Each pass looks at its own joints, which only its own write-back changes.)
+/// Undoes edits from outside the plugin to its own bookkeeping first: [`IkStructure`],
+/// [`JointSlots`] and the joints' [`JointSeen`].
 pub(crate) fn watch_joints<P: Pass>(
-    // A translation can only change with the `Transform`'s tick: joints whose `Joint` and
-    // `Transform` are both untouched are skipped on their ticks alone.
-    mut joints: Query<(Ref<Joint>, &JointLayer, &Transform, &mut JointSeen), Touched>,
+    // A translation can only change with the `Transform`'s tick: joints whose `Joint`,
+    // `Transform` and `JointSeen` are all untouched are skipped on their ticks alone.
+    mut joints: ParamSet<(TouchedJoints, Query<(Entity, &mut JointSeen)>)>,
     execution: Option<Res<IkExecution>>,
     mut structure: ResMut<IkStructure>,
+    mut slots: ResMut<JointSlots>,
 ) {
+    structure.repair();
+    if slots.edited() || (slots.is_changed() && !slots.is_added()) {
+        let before = slots.clone();
+        slots
+            .bypass_change_detection()
+            .rebuild(joints.p1().iter_mut());
+        if slots.handed_out() != before.handed_out() {
+            warn!(
+                "the plugin's JointSlots was edited from outside; the slots are handed out again \
+                 and every chain rebuilt (it is the plugin's bookkeeping, shown for reading)"
+            );
+            structure.bump();
+        }
+    }
     let written = structure.angles_written;
     let changed = AtomicBool::new(false);
-    let look = |(joint, layer, transform, mut seen): (
+    let slots = &*slots;
+    let look = |(entity, joint, layer, transform, mut seen): (
+        Entity,
         Ref<Joint>,
         &JointLayer,
         &Transform,
         Mut<JointSeen>,
     )| {
+        if seen.is_changed() && !seen.is_added() {
+            // Edited from outside: the slot back, and the bone looked at again.
+            let seen = seen.bypass_change_detection();
+            (seen.slot, seen.offset) = (slots.slot_of(entity), Vec3::NAN);
+        }
         let foreign = joint.is_changed() && !written.contains(&joint.last_changed());
         // (A NaN never equals itself: a broken translation counts as a change whenever it
         // is looked at; the solver then reports it.)
@@ -280,20 +462,29 @@ pub(crate) fn watch_joints<P: Pass>(
             return;
         }
         if moved {
-            seen.offset = transform.translation;
+            seen.bypass_change_detection().offset = transform.translation;
         }
-        if foreign || moved {
-            changed.store(true, Ordering::Relaxed);
-        }
+        changed.store(true, Ordering::Relaxed);
     };
-    IkExecution::or_default(execution).for_each_joint(&mut joints, look);
+    IkExecution::or_default(execution).for_each_joint(&mut joints.p0(), look);
     if changed.into_inner() {
-        structure.generation += 1;
+        structure.bump();
     }
 }
 
-/// Joints whose `Joint` or `Transform` changed since the last look.
-type Touched = Or<(Changed<Joint>, Changed<Transform>)>;
+/// Joints whose `Joint`, `Transform` or `JointSeen` changed since the last look.
+type TouchedJoints<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        Ref<'static, Joint>,
+        &'static JointLayer,
+        &'static Transform,
+        &'static mut JointSeen,
+    ),
+    Or<(Changed<Joint>, Changed<Transform>, Changed<JointSeen>)>,
+>;
 
 /// Whether `entity` is a joint or an effector.
 type Marked<'w, 's> = Query<'w, 's, (), Or<(With<Joint>, With<IkEffector>)>>;
@@ -309,7 +500,7 @@ pub(crate) fn on_link<E: EntityEvent>(
     let entity = event.event_target();
     let parent = links.get(entity).ok().map(ChildOf::parent);
     if marked.contains(entity) || parent.is_some_and(|p| marked.contains(p)) {
-        structure.generation += 1;
+        structure.bump();
     }
 }
 
@@ -319,14 +510,14 @@ pub(crate) fn on_marker<E: EntityEvent, C: Component>(
     _event: On<E, C>,
     mut structure: ResMut<IkStructure>,
 ) {
-    structure.generation += 1;
+    structure.bump();
 }
 
 /// A target is about to go. (A new or changed one is seen by its tick; a despawned one would
 /// also be seen by its entity being gone, but an `IkTarget` removed from a live entity only
 /// here.)
 pub(crate) fn on_target_removed(_event: On<Remove, IkTarget>, mut structure: ResMut<IkStructure>) {
-    structure.targets += 1;
+    structure.bump_targets();
 }
 
 /// Registers the resource and the observers (the layer's are in `layer`).

@@ -258,7 +258,8 @@ pub(crate) fn solve_groups<P: Pass>(
             let Ok((_, mut chain, mut state, mut report)) = chains.get_mut(effector) else {
                 continue;
             };
-            let (chain, state) = (&mut *chain, &mut *state);
+            let state = state.bypass_change_detection();
+            let chain = &mut *chain;
             match &result {
                 Ok(solve) => {
                     for (entity, joint) in chain.joints.iter().zip(&mut chain.chain.joints) {

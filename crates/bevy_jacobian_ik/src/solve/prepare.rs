@@ -12,18 +12,33 @@ use super::tasks::{
     EffectorRows, Effectors, PrepareJob, SolveJob, TaskSolvers, chunk_size, run_tasks,
 };
 use crate::chain::{
-    ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world, position_in_world,
+    ChainCold, ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world,
+    position_in_world,
 };
 use crate::execution::IkExecution;
 use crate::structure::{IkStructure, JointSeen, JointSlots, JointValues};
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget};
+
+/// The effectors of a pass, as `prepare_chains` reads and writes them.
+type PassEffectors<'w, 's, P> = Query<'w, 's, Effectors, <P as Pass>::Effectors>;
+
+/// The effectors of a pass whose private per-chain state changed since the last step.
+type EditedChains<'w, 's, P> = Query<
+    'w,
+    's,
+    Entity,
+    (
+        <P as Pass>::Effectors,
+        Or<(Changed<ChainState>, Changed<ChainCold>)>,
+    ),
+>;
 
 /// Gathers each chain (rebuilt from the hierarchy's `Transform`s when something it is built from
 /// changed, else kept from the last step; see `structure`) and its target's position, the world
 /// above the chain and the target composed fresh from `Transform`s.
 #[expect(clippy::too_many_arguments, reason = "a system's parameters")]
 pub(crate) fn prepare_chains<P: Pass>(
-    mut effectors: Query<Effectors, P::Effectors>,
+    mut chains: ParamSet<(PassEffectors<P>, EditedChains<P>)>,
     all_effectors: Query<(), With<IkEffector>>,
     targets: Query<(Entity, &IkTarget)>,
     changed_targets: Query<(), Changed<IkTarget>>,
@@ -38,16 +53,40 @@ pub(crate) fn prepare_chains<P: Pass>(
     mut claims: Local<TargetClaims>,
     mut solvers: Local<TaskSolvers>,
     mut not_dense: Local<bool>,
+    mut edited: Local<Vec<Entity>>,
 ) {
+    // The private state edited from outside since the last step (the plugin writes it without
+    // marking it changed): forgotten, the chain rebuilt (see `ChainState`).
+    edited.clear();
+    edited.extend(chains.p1().iter());
+    let mut effectors = chains.p0();
+    let mut forgot = false;
+    for &entity in edited.iter() {
+        if let Ok((.., mut state, mut cold, _)) = effectors.get_mut(entity)
+            && !state.is_added()
+            && !cold.is_added()
+        {
+            if !forgot {
+                warn!(
+                    "the plugin's per-chain state on {entity} was edited from outside; the chain \
+                     is rebuilt (it is the plugin's bookkeeping, shown for reading)"
+                );
+            }
+            let cold = cold.bypass_change_detection();
+            state.bypass_change_detection().forget(cold);
+            forgot = true;
+        }
+    }
     let generation = structure.generation;
-    let stale = claims.refresh(
-        &structure,
-        !changed_targets.is_empty(),
-        &targets,
-        |effector| effectors.contains(effector),
-        |effector| all_effectors.contains(effector),
-        !P::LAYERED,
-    );
+    let stale = forgot
+        | claims.refresh(
+            &structure,
+            !changed_targets.is_empty(),
+            &targets,
+            |effector| effectors.contains(effector),
+            |effector| all_effectors.contains(effector),
+            !P::LAYERED,
+        );
     let claims = &claims.claims;
     let execution = IkExecution::or_default(execution);
     let batching = execution.batching;

@@ -82,19 +82,24 @@ pub(crate) fn solve_chains<P: Pass>(
         return;
     }
     let execution = IkExecution::or_default(execution);
-    let mut jobs: Vec<SolveJob> = effectors
+    let mut rows: Vec<_> = effectors
         .iter_mut()
         .filter(|(_, _, chain, state, ..)| {
             state.deferred && state.target_local.is_some() && !chain.grouped
         })
+        .collect();
+    let mut jobs: Vec<SolveJob> = rows
+        .iter_mut()
         .map(|(effector, settings, chain, state, cold, report)| {
             SolveJob::new(
-                effector,
+                *effector,
                 settings,
-                chain.into_inner(),
-                state.into_inner(),
-                cold.into_inner(),
-                report.into_inner(),
+                chain,
+                // (The private state is taken without marking it changed: a change tick on it
+                // is an edit from outside, which the next preparation undoes.)
+                state.bypass_change_detection(),
+                cold.bypass_change_detection(),
+                report,
             )
         })
         .collect();
