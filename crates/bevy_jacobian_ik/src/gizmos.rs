@@ -4,7 +4,7 @@ use bevy::gizmos::AppGizmoBuilder;
 use bevy::gizmos::config::{GizmoConfig, GizmoConfigGroup};
 use bevy::prelude::*;
 
-use crate::chain::ChainCold;
+use crate::chain_state::ChainCold;
 use crate::{IkChain, IkEffector, Joint};
 
 /// The gizmo group the IK drawing uses. By default it draws on top of meshes (the bones run

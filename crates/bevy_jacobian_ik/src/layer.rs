@@ -7,11 +7,12 @@ use bevy::prelude::*;
 use bevy::transform::TransformSystems;
 
 use crate::IkSystems;
-use crate::chain::ChainState;
+use crate::chain_state::ChainState;
 use crate::registry::ensure_core;
+use crate::slots::JointValues;
 use crate::solve::pass::Layered;
 use crate::solve::{groups, prepare, solving, writeback};
-use crate::structure::{IkStructure, JointValues, watch_joints};
+use crate::structure::{IkStructure, watch_joints};
 use crate::{IkChain, IkLayer, IkReport, IkStatus, Joint, JointLayer, JointPose};
 
 /// The layered pass: each frame, the chains with an [`IkLayer`] are prepared, solved over the

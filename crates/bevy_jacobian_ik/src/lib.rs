@@ -2,6 +2,7 @@
 #![forbid(unsafe_code)]
 
 mod chain;
+mod chain_state;
 mod components;
 mod execution;
 #[cfg(feature = "gizmos")]
@@ -15,6 +16,7 @@ mod rig;
 mod sets;
 #[cfg(feature = "gltf")]
 mod skinning;
+mod slots;
 mod solve;
 mod structure;
 

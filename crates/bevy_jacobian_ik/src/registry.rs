@@ -3,9 +3,10 @@
 use bevy::prelude::*;
 use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
 
-use crate::chain::{ChainCold, ChainState};
+use crate::chain_state::{ChainCold, ChainState};
 use crate::execution::IkExecution;
-use crate::structure::{self, IkStructure, JointSeen, JointSlots};
+use crate::slots::{JointSeen, JointSlots};
+use crate::structure::{self, IkStructure};
 use crate::{
     IkChain, IkEffector, IkFade, IkLayer, IkReport, IkSettings, IkStatus, IkTarget, Joint,
     JointLayer, JointPose,

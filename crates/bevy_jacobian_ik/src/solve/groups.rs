@@ -8,8 +8,9 @@ use jacobian_ik::{Goal, Skeleton, SkeletonSolver, StopReason};
 
 use super::pass::Pass;
 use super::solving::{Deferred, warn_once, world_error};
-use crate::chain::{ChainCold, ChainProblem, ChainState};
-use crate::structure::JointValues;
+use crate::chain::ChainProblem;
+use crate::chain_state::{ChainCold, ChainState};
+use crate::slots::JointValues;
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus};
 
 /// The groups of this step and the scratch that finds them, kept to reuse their buffers; one

@@ -18,7 +18,8 @@ use bevy::transform::TransformSystems;
 
 use crate::IkSystems;
 use crate::registry::ensure_core;
-use crate::structure::{JointValues, watch_joints};
+use crate::slots::JointValues;
+use crate::structure::watch_joints;
 use pass::Fixed;
 
 /// The fixed pass: every step of its schedule (each [`FixedUpdate`] by default), each chain not

@@ -11,12 +11,11 @@ use super::targets::TargetClaims;
 use super::tasks::{
     EffectorRows, Effectors, PrepareJob, SolveJob, TaskSolvers, chunk_size, run_tasks,
 };
-use crate::chain::{
-    ChainCold, ChainProblem, ChainState, Claim, Hierarchy, Placement, placed_in_world,
-    position_in_world,
-};
+use crate::chain::{ChainProblem, Hierarchy, Placement, placed_in_world, position_in_world};
+use crate::chain_state::{ChainCold, ChainState, Claim};
 use crate::execution::IkExecution;
-use crate::structure::{IkStructure, JointSeen, JointSlots, JointValues};
+use crate::slots::{JointSeen, JointSlots, JointValues};
+use crate::structure::IkStructure;
 use crate::{IkChain, IkEffector, IkReport, IkSettings, IkStatus, IkTarget};
 
 /// The effectors of a pass, as `prepare_chains` reads and writes them.

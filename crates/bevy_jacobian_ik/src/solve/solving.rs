@@ -7,9 +7,10 @@ use jacobian_ik::{IkError, SolveReport, StopReason};
 
 use super::pass::Pass;
 use super::tasks::{SolveJob, TaskSolvers, TaskWork, chunk_size, run_tasks};
-use crate::chain::{ChainCold, ChainProblem, ChainState};
+use crate::chain::ChainProblem;
+use crate::chain_state::{ChainCold, ChainState};
 use crate::execution::IkExecution;
-use crate::structure::JointValues;
+use crate::slots::JointValues;
 use crate::{IkChain, IkReport, IkSettings, IkStatus};
 
 /// Ends a kept chain's step whose target is within tolerance of where its last solve left the

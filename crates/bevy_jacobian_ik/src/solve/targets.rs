@@ -5,7 +5,7 @@ use bevy::ecs::entity::EntityHashMap;
 use bevy::prelude::*;
 
 use crate::IkTarget;
-use crate::chain::Claim;
+use crate::chain_state::Claim;
 use crate::structure::IkStructure;
 
 /// Which target each effector reaches, and how many name it: worked out again only when a target

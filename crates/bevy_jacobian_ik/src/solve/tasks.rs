@@ -8,8 +8,8 @@ use bevy::tasks::ComputeTaskPool;
 use jacobian_ik::{IkError, SolveReport, Solver};
 
 use super::pass::Pass;
-use crate::chain::{ChainCold, ChainState};
-use crate::structure::JointValues;
+use crate::chain_state::{ChainCold, ChainState};
+use crate::slots::JointValues;
 use crate::{IkChain, IkEffector, IkReport, IkSettings};
 
 /// What `prepare_chains` reads and writes on each effector.

@@ -7,7 +7,8 @@ use bevy::prelude::*;
 use super::pass::Pass;
 use crate::components::{drawable, unit_rotation};
 use crate::execution::IkExecution;
-use crate::structure::{IkStructure, JointSeen, JointValues, Staged};
+use crate::slots::{JointSeen, JointValues, Staged};
+use crate::structure::IkStructure;
 use crate::{Joint, JointLayer, JointPose};
 
 /// Writes a staged angle (and a ball's turn) into its joint; returns whether it changed it

@@ -5,10 +5,9 @@ use glam::{Mat3, Quat, Vec3};
 use super::poses::PoseStore;
 use super::reach::Kernel;
 use super::rules::NEGLIGIBLE_COLUMN;
+use super::seeds::{clamp_into_limits, has_limits, nudge, seed_pose};
 use super::settings::{Method, SolverSettings};
-use super::solve_loop::{
-    Poses, Progress, clamp_into_limits, has_limits, is_stuck, nudge, seed_pose, step_scale,
-};
+use super::solve_loop::{Poses, Progress, is_stuck, step_scale};
 use super::yaw_pitch::YawPitch;
 use crate::ball::{log, turned};
 use crate::{

@@ -9,6 +9,7 @@ mod reach;
 mod report;
 mod rules;
 mod secondary;
+mod seeds;
 mod settings;
 mod solve_loop;
 mod yaw_pitch;
@@ -23,12 +24,10 @@ use reach::{Reach, ReachTask};
 pub use report::{SolveReport, StopReason};
 pub use secondary::Preference;
 use secondary::SecondaryWork;
+pub(crate) use seeds::{clamp_into_limits, has_limits, nudge, seed_pose};
 pub use settings::{Method, SolverSettings};
 use solve_loop::Outcome;
-pub(crate) use solve_loop::{
-    Objective, Poses, Progress, ReachLimits, Sample, clamp_into_limits, clamp_length, has_limits,
-    nudge, run, seed_pose,
-};
+pub(crate) use solve_loop::{Objective, Poses, Progress, ReachLimits, Sample, clamp_length, run};
 use yaw_pitch::{Planar, YawPitch};
 
 /// An IK solver: its settings plus a workspace reused across solves.

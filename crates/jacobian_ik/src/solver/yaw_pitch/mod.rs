@@ -7,8 +7,9 @@ use glam::{Mat3, Quat, Vec2, Vec3};
 
 use super::reach::Kernel;
 use super::rules::NEGLIGIBLE_COLUMN;
+use super::seeds::nudge_free;
 use super::settings::{Method, SolverSettings};
-use super::solve_loop::{Poses, Progress, clamp_length, nudge_free, step_scale};
+use super::solve_loop::{Poses, Progress, clamp_length, step_scale};
 use crate::joint::{doubled, half_angle_sin_cos};
 use crate::{Chain, DAMPING_FLOOR, wrap_angle};
 
