@@ -1,6 +1,7 @@
 //! Solving the prepared chains: one chunk at a time, the arms that fit the SIMD lanes four at
 //! a time, each result recorded in the chain's report.
 
+use bevy::ecs::change_detection::ContiguousMut;
 use bevy::prelude::*;
 use bevy::tasks::ComputeTaskPool;
 use jacobian_ik::{IkError, SolveReport, StopReason};
@@ -83,27 +84,32 @@ pub(crate) fn solve_chains<P: Pass>(
         return;
     }
     let execution = IkExecution::or_default(execution);
-    let mut rows: Vec<_> = effectors
-        .iter_mut()
-        .filter(|(_, _, chain, state, ..)| {
-            state.deferred && state.target_local.is_some() && !chain.grouped
-        })
-        .collect();
-    let mut jobs: Vec<SolveJob> = rows
-        .iter_mut()
-        .map(|(effector, settings, chain, state, cold, report)| {
-            SolveJob::new(
-                *effector,
-                settings,
-                chain,
-                // (The private state is taken without marking it changed: a change tick on it
-                // is an edit from outside, which the next preparation undoes.)
-                state.bypass_change_detection(),
-                cold.bypass_change_detection(),
-                report,
-            )
-        })
-        .collect();
+    // The effectors' components as slices, table by table (as `prepare_chains` takes them); the
+    // private state without marking it changed (a change tick on it is an edit from outside,
+    // which the next preparation undoes), the chains and reports marked (as preparing marked
+    // them already this step).
+    let Ok(tables) = effectors.contiguous_iter_mut() else {
+        return;
+    };
+    let mut jobs: Vec<SolveJob> = Vec::new();
+    for (entities, settings, chains, states, colds, reports) in tables {
+        let rows = entities
+            .iter()
+            .zip(settings)
+            .zip(ContiguousMut::split(chains).0)
+            .zip(ContiguousMut::bypass_change_detection_split(states).0)
+            .zip(ContiguousMut::bypass_change_detection_split(colds).0)
+            .zip(ContiguousMut::split(reports).0);
+        jobs.extend(
+            rows.filter(|(((_, state), _), _)| state.deferred && state.target_local.is_some())
+                .filter(|((((_, chain), _), _), _)| !chain.grouped)
+                .map(
+                    |(((((&effector, settings), chain), state), cold), report)| {
+                        SolveJob::new(effector, settings, chain, state, cold, report)
+                    },
+                ),
+        );
+    }
     let batching = execution.batching;
     let shared = &*values;
     let threads = ComputeTaskPool::try_get().map_or(1, |pool| pool.thread_num().max(1));
