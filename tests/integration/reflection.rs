@@ -311,6 +311,19 @@ fn every_component_the_plugin_keeps_on_a_chain_or_joint_is_reflected() {
         );
         seen.extend(short_name(registration));
     }
+    // A joint's slot is not reflected on the joint (written there it would send angles to
+    // another joint); it shows in `JointSlots`' owners.
+    let joint_seen = registry
+        .iter()
+        .find(|r| short_name(r).as_deref() == Some("bevy_jacobian_ik::JointSeen"))
+        .expect("registered");
+    let TypeInfo::Struct(fields) = joint_seen.type_info() else {
+        panic!("JointSeen is a struct");
+    };
+    assert!(
+        fields.field("slot").is_none(),
+        "JointSeen's slot is reflected"
+    );
     for expected in BOOKKEEPING {
         assert!(
             seen.iter().any(|s| s == expected),
@@ -454,15 +467,16 @@ fn edits_to_the_plugins_bookkeeping_are_undone_before_they_break_a_step() {
             nothing,
         ),
         (
-            "a joint's slot (two joints in one slot)",
+            "a joint's translation as last seen (the chain rebuilt, nothing else)",
             |app, arm| {
+                let wrong = set(Vec3::new(0.0, 5.0, 0.0));
                 edit(
                     app,
                     "bevy_jacobian_ik::JointSeen",
-                    arm.joints[1],
-                    "slot",
-                    set(3u32),
-                )
+                    arm.joints[2],
+                    "offset",
+                    wrong,
+                );
             },
             nothing,
         ),

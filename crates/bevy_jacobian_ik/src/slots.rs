@@ -10,16 +10,28 @@ use crate::Joint;
 use crate::solve::pass::Pass;
 
 /// A joint's translation as the plugin last saw it, and its slot in [`JointValues`] (on every
-/// [`Joint`]). Reflected for inspectors to read; the plugin writes it without marking it
-/// changed, so an edit from outside is seen by its tick and undone at the next look at the
-/// joints (the slot restored from [`JointSlots`], the chains rebuilt).
-#[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
+/// [`Joint`]). Reflected for inspectors to read: the translation (an edit only makes the chain
+/// rebuilt); the slot is not reflected (written from outside it would send angles to another
+/// joint) and shows in [`JointSlots::owners`] instead.
+#[derive(Component, Reflect, Clone, Copy, PartialEq)]
 #[reflect(Component, Default, Debug)]
 pub(crate) struct JointSeen {
     /// The joint's translation (its bone) when the plugin last looked.
     pub(crate) offset: Vec3,
     /// Its index in each pass's [`JointValues`], while it is a [`Joint`] ([`NO_SLOT`] before).
+    // (Taken in through reflection, from a scene say, a joint has none yet: the type's
+    // reflected `Default` gives `NO_SLOT`.)
+    #[reflect(ignore)]
     pub(crate) slot: u32,
+}
+
+impl core::fmt::Debug for JointSeen {
+    /// What reflection shows (the slot shows in [`JointSlots`]).
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("JointSeen")
+            .field("offset", &self.offset)
+            .finish()
+    }
 }
 
 /// A joint's slot before it has one.
@@ -47,7 +59,7 @@ pub(crate) struct JointSlots {
     /// Slots handed back, to hand out first.
     free: Vec<u32>,
     /// Each slot's joint (`Entity::PLACEHOLDER` while free).
-    owners: Vec<Entity>,
+    pub(crate) owners: Vec<Entity>,
     /// The three above as the plugin last wrote them.
     #[reflect(ignore)]
     kept: (u32, usize, usize),
@@ -87,11 +99,6 @@ impl JointSlots {
         }
         self.free.push(slot);
         self.keep();
-    }
-
-    /// The slot `joint` holds.
-    pub(crate) fn slot_of(&self, joint: Entity) -> u32 {
-        (self.owners.iter().position(|&owner| owner == joint)).map_or(NO_SLOT, |slot| slot as u32)
     }
 
     /// What it has handed out: the next new slot, the free ones, each one's joint.

@@ -98,11 +98,12 @@ impl IkStructure {
 
 /// Bumps the generation when a joint of this pass was changed by someone else or its bone
 /// changed length. (Each pass looks at its own joints, which only its own write-back changes.)
-/// Undoes edits from outside the plugin to its own bookkeeping first: [`IkStructure`],
-/// [`JointSlots`] and the joints' [`JointSeen`].
+/// Undoes edits from outside the plugin to its own bookkeeping first: [`IkStructure`] and
+/// [`JointSlots`]. (An edit of a joint's [`JointSeen`] can only change the translation seen,
+/// which makes the chain rebuilt.)
 pub(crate) fn watch_joints<P: Pass>(
-    // A translation can only change with the `Transform`'s tick: joints whose `Joint`,
-    // `Transform` and `JointSeen` are all untouched are skipped on their ticks alone.
+    // A translation can only change with the `Transform`'s tick: joints whose `Joint` and
+    // `Transform` are both untouched are skipped on their ticks alone.
     mut joints: ParamSet<(TouchedJoints, Query<(Entity, &mut JointSeen)>)>,
     execution: Option<Res<IkExecution>>,
     mut structure: ResMut<IkStructure>,
@@ -124,19 +125,12 @@ pub(crate) fn watch_joints<P: Pass>(
     }
     let written = structure.angles_written;
     let changed = AtomicBool::new(false);
-    let slots = &*slots;
-    let look = |(entity, joint, layer, transform, mut seen): (
-        Entity,
+    let look = |(joint, layer, transform, mut seen): (
         Ref<Joint>,
         &JointLayer,
         &Transform,
         Mut<JointSeen>,
     )| {
-        if seen.is_changed() && !seen.is_added() {
-            // Edited from outside: the slot back, and the bone looked at again.
-            let seen = seen.bypass_change_detection();
-            (seen.slot, seen.offset) = (slots.slot_of(entity), Vec3::NAN);
-        }
         let foreign = joint.is_changed() && !written.contains(&joint.last_changed());
         // (A NaN never equals itself: a broken translation counts as a change whenever it
         // is looked at; the solver then reports it.)
@@ -157,18 +151,17 @@ pub(crate) fn watch_joints<P: Pass>(
     }
 }
 
-/// Joints whose `Joint`, `Transform` or `JointSeen` changed since the last look.
+/// Joints whose `Joint` or `Transform` changed since the last look.
 type TouchedJoints<'w, 's> = Query<
     'w,
     's,
     (
-        Entity,
         Ref<'static, Joint>,
         &'static JointLayer,
         &'static Transform,
         &'static mut JointSeen,
     ),
-    Or<(Changed<Joint>, Changed<Transform>, Changed<JointSeen>)>,
+    Or<(Changed<Joint>, Changed<Transform>)>,
 >;
 
 /// Whether `entity` is a joint or an effector.
