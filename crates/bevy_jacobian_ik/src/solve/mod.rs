@@ -43,12 +43,6 @@ impl IkSolvePlugin {
             schedule: schedule.intern(),
         }
     }
-
-    /// The schedule the pass solves in.
-    #[must_use]
-    pub fn schedule(&self) -> Interned<dyn ScheduleLabel> {
-        self.schedule
-    }
 }
 
 impl Plugin for IkSolvePlugin {
