@@ -5,8 +5,8 @@ use bevy_reflect::std_traits::ReflectDefault;
 use glam::{Quat, Vec3, Vec4};
 
 use crate::joint::{
-    Joint, JointKind, angles_into, half_angle_polynomials, half_angle_sin_cos, hinge_turn,
-    in_range, set_angles, unit, validate_root,
+    Joint, JointKind, Joints, half_angle_polynomials, half_angle_sin_cos, hinge_turn, in_range,
+    unit,
 };
 use crate::{Frame, IkError};
 
@@ -122,7 +122,7 @@ impl Chain {
     /// Degrees of freedom: the number of Jacobian columns, one per hinge and three per ball.
     #[must_use]
     pub fn dofs(&self) -> usize {
-        self.joints.iter().map(Joint::dofs).sum()
+        self.joints.dofs()
     }
 
     /// Whether any joint is a [ball](JointKind::Ball).
@@ -141,12 +141,12 @@ impl Chain {
 
     /// Copies the joint angles into `out` (which must have [`len`](Self::len) elements).
     pub fn angles_into(&self, out: &mut [f32]) {
-        angles_into(&self.joints, out);
+        self.joints.angles_into(out);
     }
 
     /// Sets the joint angles from `angles` (taken in order; extra values are ignored).
     pub fn set_angles(&mut self, angles: &[f32]) {
-        set_angles(&mut self.joints, angles);
+        self.joints.set_angles(angles);
     }
 
     /// Checks that the chain can be solved: at least one joint, unit axes, unit rotations,
@@ -155,7 +155,7 @@ impl Chain {
     /// # Errors
     /// The first problem found, naming the joint.
     pub fn validate(&self) -> Result<(), IkError> {
-        validate_root(&self.root, &self.joints)?;
+        self.joints.validate_under(&self.root)?;
         for (index, joint) in self.joints.iter().enumerate() {
             joint.validate(index)?;
         }

@@ -418,48 +418,67 @@ pub(crate) fn in_range(v: Vec3) -> bool {
     v.abs().max_element() <= MAX_COORDINATE
 }
 
-/// Copies the ball joints' rotations (identity for hinges) into `out`.
-pub(crate) fn turns_into(joints: &[Joint], out: &mut [Quat]) {
-    for (o, j) in out.iter_mut().zip(joints) {
-        if let JointKind::Ball { rotation, .. } = j.kind {
-            *o = rotation;
+/// A list of joints, parent before child: what a [`Chain`](crate::Chain) and a
+/// [`Skeleton`](crate::Skeleton) hold, and what the solvers save and restore poses of. The
+/// rules on the list as a whole live here once.
+pub(crate) trait Joints {
+    /// The degrees of freedom of all the joints together (a hinge 1, a ball 3, a fixed 0).
+    fn dofs(&self) -> usize;
+    /// Copies the joints' angles into `out` (taken in order; as far as both go).
+    fn angles_into(&self, out: &mut [f32]);
+    /// Sets the joints' angles from `angles` (taken in order; extra values are ignored).
+    fn set_angles(&mut self, angles: &[f32]);
+    /// Copies the ball joints' rotations into `out` (a hinge's entry is left as it is).
+    fn turns_into(&self, out: &mut [Quat]);
+    /// Sets the ball joints' rotations from `turns`.
+    fn set_turns(&mut self, turns: &[Quat]);
+    /// The checks a chain and a skeleton share before each joint's own: at least one joint,
+    /// and a finite `root` within range whose rotation is a rotation.
+    fn validate_under(&self, root: &Frame) -> Result<(), IkError>;
+}
+
+impl Joints for [Joint] {
+    fn dofs(&self) -> usize {
+        self.iter().map(Joint::dofs).sum()
+    }
+
+    fn angles_into(&self, out: &mut [f32]) {
+        for (o, j) in out.iter_mut().zip(self) {
+            *o = j.angle;
         }
     }
-}
 
-/// Sets the ball joints' rotations from `turns`.
-pub(crate) fn set_turns(joints: &mut [Joint], turns: &[Quat]) {
-    for (j, t) in joints.iter_mut().zip(turns) {
-        if let JointKind::Ball { rotation, .. } = &mut j.kind {
-            *rotation = *t;
+    fn set_angles(&mut self, angles: &[f32]) {
+        for (j, &a) in self.iter_mut().zip(angles) {
+            j.angle = a;
         }
     }
-}
 
-/// Copies the joints' angles into `out` (taken in order; as far as both go).
-pub(crate) fn angles_into(joints: &[Joint], out: &mut [f32]) {
-    for (o, j) in out.iter_mut().zip(joints) {
-        *o = j.angle;
+    fn turns_into(&self, out: &mut [Quat]) {
+        for (o, j) in out.iter_mut().zip(self) {
+            if let JointKind::Ball { rotation, .. } = j.kind {
+                *o = rotation;
+            }
+        }
     }
-}
 
-/// Sets the joints' angles from `angles` (taken in order; extra values are ignored).
-pub(crate) fn set_angles(joints: &mut [Joint], angles: &[f32]) {
-    for (j, &a) in joints.iter_mut().zip(angles) {
-        j.angle = a;
+    fn set_turns(&mut self, turns: &[Quat]) {
+        for (j, t) in self.iter_mut().zip(turns) {
+            if let JointKind::Ball { rotation, .. } = &mut j.kind {
+                *rotation = *t;
+            }
+        }
     }
-}
 
-/// The checks a chain and a skeleton share before their joints': at least one joint, and a
-/// finite root within range whose rotation is a rotation.
-pub(crate) fn validate_root(root: &Frame, joints: &[Joint]) -> Result<(), IkError> {
-    if joints.is_empty() {
-        return Err(IkError::EmptyChain);
+    fn validate_under(&self, root: &Frame) -> Result<(), IkError> {
+        if self.is_empty() {
+            return Err(IkError::EmptyChain);
+        }
+        if !root.is_finite() || !in_range(root.translation) || !unit(root.rotation) {
+            return Err(IkError::NonFiniteRoot);
+        }
+        Ok(())
     }
-    if !root.is_finite() || !in_range(root.translation) || !unit(root.rotation) {
-        return Err(IkError::NonFiniteRoot);
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -3,11 +3,12 @@
 use glam::{DVec3, Quat};
 use nalgebra::{Cholesky, DMatrix, DVector, SymmetricEigen};
 
+use crate::solver::update::{UpdateRules, update};
 use crate::svd::sdls_scale;
-use crate::{DAMPING_FLOOR, Method, SDLS_MAX_ANGLE, SINGULAR_CUTOFF, SolverSettings};
+use crate::{DAMPING_FLOOR, SDLS_MAX_ANGLE, SINGULAR_CUTOFF, SolverSettings};
 
 /// The method's `Δθ` for the (weighted, transposed) task Jacobian `jt` and error `e`, into
-/// `delta`; `jjt` and `y` are scratch (`m × m` and `m`).
+/// `delta`; `jjt` and `y` are scratch (`m × m` and `m`). A step that is not finite is zero.
 pub(super) fn dense_step(
     settings: &SolverSettings,
     lambda: f32,
@@ -17,64 +18,138 @@ pub(super) fn dense_step(
     y: &mut DVector<f64>,
     delta: &mut DVector<f64>,
 ) {
-    let m = e.len();
-    match settings.method {
-        Method::JacobianTranspose => {
-            // Δθ = α Jᵀe, α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩.
-            delta.gemv(1.0, jt, e, 0.0);
-            y.gemv_tr(1.0, jt, delta, 0.0);
-            let denominator = y.norm_squared();
-            let alpha = if denominator > f64::MIN_POSITIVE && denominator.is_finite() {
-                e.dot(y) / denominator
-            } else {
-                0.0
-            };
-            *delta *= alpha;
+    update(
+        &mut Dense {
+            jt,
+            e,
+            jjt,
+            y,
+            delta,
+        },
+        settings,
+        lambda,
+    );
+    if delta.iter().any(|d| !d.is_finite()) {
+        delta.fill(0.0);
+    }
+}
+
+/// The dense stacked task as [`UpdateRules`] see it: `Jᵀ`, the error, scratch, and `Δθ`.
+struct Dense<'a> {
+    jt: &'a DMatrix<f64>,
+    e: &'a DVector<f64>,
+    jjt: &'a mut DMatrix<f64>,
+    y: &'a mut DVector<f64>,
+    delta: &'a mut DVector<f64>,
+}
+
+/// Which rule [`Dense::filtered`] applies to the singular directions of the task.
+#[derive(Clone, Copy, PartialEq)]
+enum Filter {
+    /// Damping `λ²` on every direction (0: the pseudo-inverse).
+    Damped(f64),
+    /// Chiaverini's rule: `λ` rises from 0 as the smallest singular value falls below the
+    /// threshold.
+    Adaptive { lambda: f64, threshold: f64 },
+    /// Buss and Kim's per-direction clamp.
+    Selective,
+}
+
+impl UpdateRules for Dense<'_> {
+    fn transpose(&mut self) {
+        // Δθ = α Jᵀe, α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩.
+        let (jt, e, y, delta) = (self.jt, self.e, &mut *self.y, &mut *self.delta);
+        delta.gemv(1.0, jt, e, 0.0);
+        y.gemv_tr(1.0, jt, delta, 0.0);
+        let denominator = y.norm_squared();
+        let alpha = if denominator > f64::MIN_POSITIVE && denominator.is_finite() {
+            e.dot(y) / denominator
+        } else {
+            0.0
+        };
+        *delta *= alpha;
+    }
+
+    fn damped(&mut self, lambda: f32) {
+        // Δθ = Jᵀ (JJᵀ + λ²I)⁻¹ e, λ² floored as in `damped_least_squares_step`.
+        let (jt, e, jjt, y, delta) = (
+            self.jt,
+            self.e,
+            &mut *self.jjt,
+            &mut *self.y,
+            &mut *self.delta,
+        );
+        let m = e.len();
+        jjt.gemm_tr(1.0, jt, jt, 0.0);
+        let trace = jjt.trace();
+        let lambda2 = f64::from(lambda)
+            .powi(2)
+            .max(f64::from(DAMPING_FLOOR) * trace / m as f64);
+        for i in 0..m {
+            jjt[(i, i)] += lambda2;
         }
-        Method::DampedLeastSquares => {
-            // Δθ = Jᵀ (JJᵀ + λ²I)⁻¹ e, λ² floored as in `damped_least_squares_step`.
-            jjt.gemm_tr(1.0, jt, jt, 0.0);
-            let trace = jjt.trace();
-            let lambda2 = f64::from(lambda)
-                .powi(2)
-                .max(f64::from(DAMPING_FLOOR) * trace / m as f64);
-            for i in 0..m {
-                jjt[(i, i)] += lambda2;
+        y.copy_from(e);
+        let matrix = core::mem::replace(jjt, DMatrix::zeros(0, 0));
+        let solved = trace > f64::MIN_POSITIVE && trace.is_finite();
+        match Cholesky::new(matrix).filter(|_| solved) {
+            Some(cholesky) => {
+                cholesky.solve_mut(y);
+                *jjt = cholesky.unpack_dirty();
+                delta.gemv(1.0, jt, y, 0.0);
             }
-            y.copy_from(e);
-            let matrix = core::mem::replace(jjt, DMatrix::zeros(0, 0));
-            let solved = trace > f64::MIN_POSITIVE && trace.is_finite();
-            match Cholesky::new(matrix).filter(|_| solved) {
-                Some(cholesky) => {
-                    cholesky.solve_mut(y);
-                    *jjt = cholesky.unpack_dirty();
-                    delta.gemv(1.0, jt, y, 0.0);
-                }
-                None => {
-                    *jjt = DMatrix::zeros(m, m);
-                    delta.fill(0.0);
-                }
+            None => {
+                *jjt = DMatrix::zeros(m, m);
+                delta.fill(0.0);
             }
         }
-        Method::PseudoInverse
-        | Method::AdaptiveDampedLeastSquares
-        | Method::SelectivelyDampedLeastSquares => {
-            jjt.gemm_tr(1.0, jt, jt, 0.0);
-            let eigen = SymmetricEigen::new(jjt.clone());
-            let sigma: Vec<f64> = eigen
-                .eigenvalues
-                .iter()
-                .map(|v| v.max(0.0).sqrt())
-                .collect();
-            let largest = sigma.iter().copied().fold(0.0, f64::max);
-            let counts = |s: f64| {
-                s > f64::from(SINGULAR_CUTOFF) * largest && s > f64::from(f32::MIN_POSITIVE)
-            };
-            if settings.method == Method::SelectivelyDampedLeastSquares {
+    }
+
+    fn adaptive(&mut self, lambda: f32, threshold: f32) {
+        self.filtered(Filter::Adaptive {
+            lambda: f64::from(lambda),
+            threshold: f64::from(threshold),
+        });
+    }
+
+    fn selective(&mut self) {
+        self.filtered(Filter::Selective);
+    }
+
+    fn pseudo_inverse(&mut self) {
+        self.filtered(Filter::Damped(0.0));
+    }
+}
+
+impl Dense<'_> {
+    /// The rules that read the task's singular values: `JJᵀ`'s eigen-decomposition, the
+    /// directions whose singular value counts (above [`SINGULAR_CUTOFF`] of the largest), and
+    /// `filter`'s step along them.
+    fn filtered(&mut self, filter: Filter) {
+        let (jt, e, jjt, y, delta) = (
+            self.jt,
+            self.e,
+            &mut *self.jjt,
+            &mut *self.y,
+            &mut *self.delta,
+        );
+        let m = e.len();
+        jjt.gemm_tr(1.0, jt, jt, 0.0);
+        let eigen = SymmetricEigen::new(jjt.clone());
+        let sigma: Vec<f64> = eigen
+            .eigenvalues
+            .iter()
+            .map(|v| v.max(0.0).sqrt())
+            .collect();
+        let largest = sigma.iter().copied().fold(0.0, f64::max);
+        let counts =
+            |s: f64| s > f64::from(SINGULAR_CUTOFF) * largest && s > f64::from(f32::MIN_POSITIVE);
+        let lambda2 = match filter {
+            Filter::Selective => {
                 selectively_damped(jt, e, &eigen.eigenvectors, &sigma, counts, delta);
                 return;
             }
-            let lambda2 = if settings.method == Method::AdaptiveDampedLeastSquares {
+            Filter::Damped(lambda2) => lambda2,
+            Filter::Adaptive { lambda, threshold } => {
                 // Chiaverini's rule on the smallest singular value of the task (zero when there
                 // are more task rows than joints).
                 let smallest = if jt.nrows() < m {
@@ -82,27 +157,21 @@ pub(super) fn dense_step(
                 } else {
                     sigma.iter().copied().fold(f64::INFINITY, f64::min)
                 };
-                let threshold = f64::from(settings.singular_threshold);
                 if smallest < threshold {
-                    f64::from(lambda).powi(2) * (1.0 - (smallest / threshold).powi(2))
+                    lambda.powi(2) * (1.0 - (smallest / threshold).powi(2))
                 } else {
                     0.0
                 }
-            } else {
-                0.0
-            };
-            y.fill(0.0);
-            for (i, &s) in sigma.iter().enumerate() {
-                if counts(s) {
-                    let u = eigen.eigenvectors.column(i);
-                    y.axpy(u.dot(e) / (s * s + lambda2), &u, 1.0);
-                }
             }
-            delta.gemv(1.0, jt, y, 0.0);
+        };
+        y.fill(0.0);
+        for (i, &s) in sigma.iter().enumerate() {
+            if counts(s) {
+                let u = eigen.eigenvectors.column(i);
+                y.axpy(u.dot(e) / (s * s + lambda2), &u, 1.0);
+            }
         }
-    }
-    if delta.iter().any(|d| !d.is_finite()) {
-        delta.fill(0.0);
+        delta.gemv(1.0, jt, y, 0.0);
     }
 }
 

@@ -14,7 +14,7 @@ mod solver;
 
 use glam::{Quat, Vec3};
 
-use crate::joint::{angles_into, in_range, set_angles, unit, validate_root};
+use crate::joint::{Joints, in_range, unit};
 use crate::{Chain, Frame, IkError, Joint, MAX_COORDINATE};
 
 pub use solver::SkeletonSolver;
@@ -229,12 +229,12 @@ impl Skeleton {
 
     /// Copies the joint angles into `out` (as [`Chain::angles_into`]).
     pub fn angles_into(&self, out: &mut [f32]) {
-        angles_into(&self.joints, out);
+        self.joints.angles_into(out);
     }
 
     /// Sets the joint angles from `angles` (as [`Chain::set_angles`]).
     pub fn set_angles(&mut self, angles: &[f32]) {
-        set_angles(&mut self.joints, angles);
+        self.joints.set_angles(angles);
     }
 
     /// Checks that the skeleton can be solved: what [`Chain::validate`] checks for every joint,
@@ -243,7 +243,7 @@ impl Skeleton {
     /// # Errors
     /// The first problem found, naming the joint or effector.
     pub fn validate(&self) -> Result<(), IkError> {
-        validate_root(&self.root, &self.joints)?;
+        self.joints.validate_under(&self.root)?;
         if self.parents.len() != self.joints.len() {
             return Err(IkError::InvalidParent {
                 index: self.parents.len().min(self.joints.len()),

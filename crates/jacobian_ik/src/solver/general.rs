@@ -6,14 +6,12 @@ use super::poses::PoseStore;
 use super::reach::Kernel;
 use super::rules::NEGLIGIBLE_COLUMN;
 use super::seeds::{clamp_into_limits, has_limits, nudge, seed_pose};
-use super::settings::{Method, SolverSettings};
+use super::settings::SolverSettings;
 use super::solve_loop::{Poses, Progress, is_stuck, step_scale};
+use super::update::{Columns, update};
 use super::yaw_pitch::YawPitch;
 use crate::ball::{log, turned};
-use crate::{
-    Chain, Frame, Joint, JointKind, adaptive_damped_step, damped_least_squares_step,
-    jacobian_transpose_step, pseudo_inverse_step, selectively_damped_step,
-};
+use crate::{Chain, Frame, Joint, JointKind};
 
 /// The general path's buffers, reused across solves.
 #[derive(Clone, Debug, Default)]
@@ -180,12 +178,14 @@ fn general_step(
     if !progress.scaled && progress.free_chain {
         // Nothing to hold, weigh or rescale: the step on the columns as they are.
         let delta = &mut work.delta[..n];
-        method_step(
+        update(
+            &mut Columns {
+                columns: &work.columns[..n],
+                e,
+                delta,
+            },
             settings,
-            &work.columns[..n],
-            e,
             progress.control.lambda,
-            delta,
         );
         let scale = step_scale(delta, progress.control.step_scale, settings.max_angle_step);
         for (joint, d) in chain.joints.iter_mut().zip(delta.iter()) {
@@ -214,12 +214,14 @@ fn general_step(
         for (((out, c), s), h) in effective.iter_mut().zip(columns).zip(&*scales).zip(&*held) {
             *out = if *h { Vec3::ZERO } else { *c * *s };
         }
-        method_step(
+        update(
+            &mut Columns {
+                columns: effective,
+                e: remaining,
+                delta,
+            },
             settings,
-            effective,
-            remaining,
             progress.control.lambda,
-            delta,
         );
         delta.iter_mut().zip(&*scales).for_each(|(d, s)| *d *= s);
         let scale = step_scale(delta, progress.control.step_scale, settings.max_angle_step);
@@ -368,12 +370,14 @@ fn ball_step(
             }
             at += k;
         }
-        method_step(
+        update(
+            &mut Columns {
+                columns: effective,
+                e: remaining,
+                delta,
+            },
             settings,
-            effective,
-            remaining,
             progress.control.lambda,
-            delta,
         );
         let mut at = 0;
         for (joint, slide) in chain.joints.iter().zip(&*sliding) {
@@ -512,26 +516,5 @@ impl Sliding {
             return Some(axis);
         }
         None
-    }
-}
-
-/// The method's `Δθ` for `columns` and `e` into `delta`.
-fn method_step(
-    settings: &SolverSettings,
-    columns: &[Vec3],
-    e: Vec3,
-    lambda: f32,
-    delta: &mut [f32],
-) {
-    match settings.method {
-        Method::JacobianTranspose => {
-            jacobian_transpose_step(columns, e, delta);
-        }
-        Method::DampedLeastSquares => damped_least_squares_step(columns, e, lambda, delta),
-        Method::AdaptiveDampedLeastSquares => {
-            adaptive_damped_step(columns, e, lambda, settings.singular_threshold, delta);
-        }
-        Method::SelectivelyDampedLeastSquares => selectively_damped_step(columns, e, delta),
-        Method::PseudoInverse => pseudo_inverse_step(columns, e, delta),
     }
 }

@@ -12,6 +12,7 @@ mod secondary;
 mod seeds;
 mod settings;
 mod solve_loop;
+pub(crate) mod update;
 mod yaw_pitch;
 
 use glam::Vec3;

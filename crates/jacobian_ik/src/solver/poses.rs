@@ -4,7 +4,7 @@
 use glam::Quat;
 
 use crate::Joint;
-use crate::joint::{angles_into, set_angles, set_turns, turns_into};
+use crate::joint::Joints;
 
 /// Which of [`PoseStore::turns`] holds which pose.
 const START: usize = 0;
@@ -34,7 +34,7 @@ impl PoseStore {
                 angles.resize(n, 0.0);
             }
         }
-        angles_into(joints, &mut self.start);
+        joints.angles_into(&mut self.start);
         self.best[..n].copy_from_slice(&self.start[..n]);
         self.stash[..n].copy_from_slice(&self.start[..n]);
         if balls {
@@ -44,7 +44,7 @@ impl PoseStore {
                 }
             }
             let [start, best, stash] = &mut self.turns;
-            turns_into(joints, start);
+            joints.turns_into(start);
             best[..n].copy_from_slice(&start[..n]);
             stash[..n].copy_from_slice(&start[..n]);
         }
@@ -52,9 +52,9 @@ impl PoseStore {
 
     /// Keeps `joints`' pose as the best.
     pub(crate) fn keep_best(&mut self, joints: &[Joint], balls: bool) {
-        angles_into(joints, &mut self.best);
+        joints.angles_into(&mut self.best);
         if balls {
-            turns_into(joints, &mut self.turns[BEST]);
+            joints.turns_into(&mut self.turns[BEST]);
         }
     }
 
@@ -83,9 +83,9 @@ impl PoseStore {
     }
 
     fn restore(&self, which: usize, angles: &[f32], joints: &mut [Joint], balls: bool) {
-        set_angles(joints, angles);
+        joints.set_angles(angles);
         if balls {
-            set_turns(joints, &self.turns[which]);
+            joints.set_turns(&self.turns[which]);
         }
     }
 }

@@ -10,8 +10,10 @@ use super::rules::NEGLIGIBLE_COLUMN;
 use super::seeds::nudge_free;
 use super::settings::{Method, SolverSettings};
 use super::solve_loop::{Poses, Progress, clamp_length, step_scale};
+use super::update::update;
 use crate::joint::{doubled, half_angle_sin_cos};
-use crate::{Chain, DAMPING_FLOOR, wrap_angle};
+use crate::{Chain, wrap_angle};
+use rules::PlanarRules;
 
 /// How far (in units of the damping `λ`) the effector and the goal must be from the yaw axis for
 /// a step to turn the yaw onto the goal in closed form (see [`Planar`]'s `turn_yaw`).
@@ -259,53 +261,38 @@ impl<const N: usize> Planar<N> {
                 ds[k] = self.ds[k] * scales[k + 1];
             }
             let t = self.plane.r * scales[0];
-            planar_step(
+            update(
+                &mut PlanarRules {
+                    t,
+                    dr: &dr[..N - 1],
+                    ds: &ds[..N - 1],
+                    e,
+                    delta: &mut delta,
+                },
                 settings,
-                t,
-                &dr[..N - 1],
-                &ds[..N - 1],
-                e,
                 progress.control.lambda,
-                &mut delta,
             );
             for (d, s) in delta.iter_mut().zip(scales) {
                 *d *= s;
             }
         } else {
             let (dr, ds) = (&self.dr[..N - 1], &self.ds[..N - 1]);
-            planar_step(
+            update(
+                &mut PlanarRules {
+                    t: self.plane.r,
+                    dr,
+                    ds,
+                    e,
+                    delta: &mut delta,
+                },
                 settings,
-                self.plane.r,
-                dr,
-                ds,
-                e,
                 progress.control.lambda,
-                &mut delta,
             );
         }
         let scale = step_scale(&delta, progress.control.step_scale, settings.max_angle_step);
         for (angle, d) in self.angles.iter_mut().zip(delta) {
             *angle = wrap_angle(*angle + d * scale);
         }
-    }
-}
-
-/// The settings' method (damped least squares, else the Jacobian transpose: the kernel takes
-/// only those) on the columns `t` (the yaw's), `dr`, `ds` (the pitches').
-#[inline(always)]
-fn planar_step(
-    settings: &SolverSettings,
-    t: f32,
-    dr: &[f32],
-    ds: &[f32],
-    e: (f32, f32, f32),
-    lambda: f32,
-    delta: &mut [f32],
-) {
-    if settings.method == Method::DampedLeastSquares {
-        dls_step(t, dr, ds, e, lambda, delta);
-    } else {
-        jt_step(t, dr, ds, e, delta);
     }
 }
 
@@ -418,87 +405,12 @@ impl<const N: usize> Poses for Planar<N> {
     }
 }
 
-/// [`damped_least_squares_step`](crate::damped_least_squares_step) for columns in the plane
-/// basis: the yaw's tangential `t`, the pitches' `(dr, ds)`; `e` as (radial, vertical,
-/// tangential). The same floor on `λ²` and the same zero step where the solve breaks down.
-#[inline(always)]
-fn dls_step(t: f32, dr: &[f32], ds: &[f32], e: (f32, f32, f32), damping: f32, delta: &mut [f32]) {
-    let (er, ey, et) = e;
-    let (mut a, mut b, mut d) = (0.0f32, 0.0f32, 0.0f32);
-    for (r, s) in dr.iter().zip(ds) {
-        a += r * r;
-        b += r * s;
-        d += s * s;
-    }
-    let tt = t * t;
-    let trace = a + d + tt;
-    let lambda2 = (damping * damping).max(DAMPING_FLOOR * trace / 3.0);
-    // det(JJᵀ + λ²I) of the 2×2 block as `det(JJᵀ) + λ² tr(JJᵀ) + λ⁴`, with `det(JJᵀ)` from
-    // Cauchy–Binet (the sum of the squared 2×2 minors): `ad − b²` would cancel catastrophically
-    // where the pitch columns are nearly parallel (a nearly straight arm: there it was hundreds
-    // of times the rounding of the general path's 3×3 cofactors).
-    let mut minors = 0.0f32;
-    for i in 0..dr.len() {
-        for j in i + 1..dr.len() {
-            let m = dr[i] * ds[j] - dr[j] * ds[i];
-            minors += m * m;
-        }
-    }
-    let det2 = minors + lambda2 * (a + d) + lambda2 * lambda2;
-    let (a, d, tt) = (a + lambda2, d + lambda2, tt + lambda2);
-    let det = det2 * tt;
-    if !(trace > f32::MIN_POSITIVE
-        && trace.is_finite()
-        && det > f32::MIN_POSITIVE
-        && det.is_finite())
-    {
-        delta.fill(0.0);
-        return;
-    }
-    let ur = (d * er - b * ey) / det2;
-    let uy = (a * ey - b * er) / det2;
-    let ut = et / tt;
-    if !(ur.is_finite() && uy.is_finite() && ut.is_finite()) {
-        delta.fill(0.0);
-        return;
-    }
-    delta[0] = t * ut;
-    for ((out, r), s) in delta[1..].iter_mut().zip(dr).zip(ds) {
-        *out = r * ur + s * uy;
-    }
-}
-
-/// [`jacobian_transpose_step`](crate::jacobian_transpose_step) in the plane basis (see
-/// [`dls_step`]).
-#[inline(always)]
-fn jt_step(t: f32, dr: &[f32], ds: &[f32], e: (f32, f32, f32), delta: &mut [f32]) {
-    let (er, ey, et) = e;
-    // g = Jᵀe, and JJᵀe = Σ cᵢ gᵢ.
-    delta[0] = t * et;
-    let jt = t * delta[0];
-    let (mut jr, mut jy) = (0.0f32, 0.0f32);
-    for ((out, r), s) in delta[1..].iter_mut().zip(dr).zip(ds) {
-        *out = r * er + s * ey;
-        jr += r * *out;
-        jy += s * *out;
-    }
-    let numerator = er * jr + ey * jy + et * jt;
-    let denominator = jr * jr + jy * jy + jt * jt;
-    let alpha = if denominator > f32::MIN_POSITIVE && denominator.is_finite() {
-        numerator / denominator
-    } else {
-        0.0
-    };
-    for out in delta.iter_mut() {
-        *out *= alpha;
-    }
-}
-
 /// An angle too large for the fast path (see [`YawPitch::detect`]).
 #[inline]
 fn big(angle: f32) -> bool {
     angle.abs() > 4.0 * core::f32::consts::TAU
 }
 
+mod rules;
 #[cfg(test)]
 mod tests;

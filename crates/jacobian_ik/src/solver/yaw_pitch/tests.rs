@@ -263,3 +263,70 @@ fn other_shapes_take_the_general_path() {
     let chain = Chain::new(vec![Joint::revolute(Vec3::ZERO, Vec3::Z); 3], Vec3::X);
     assert!(YawPitch::detect(&chain).is_none());
 }
+
+/// The rules that read singular values take the planar kernel's columns as `Vec3`s in the
+/// plane's basis: the same step as the general path's on the world columns (the rules do not
+/// change under a rotation of the task space).
+#[test]
+fn planar_singular_value_rules_match_the_general_ones() {
+    use crate::solver::reach::Kernel;
+    use crate::solver::solve_loop::Progress;
+    use crate::solver::update::{Columns, update};
+
+    let mut arm = Chain::arm([1.0, 0.8, 0.6]);
+    let shape = YawPitch::detect(&arm).expect("the arm has the yaw-pitch shape");
+    let mut seed = 11u32;
+    let mut random = || {
+        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        (seed >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+    };
+    let mut columns = [Vec3::ZERO; 4];
+    let mut compared = 0;
+    for case in 0..500 {
+        let angles = [0; 4].map(|_| random() * 3.1);
+        let e = Vec3::new(random(), random(), random()) * 0.05;
+        arm.set_angles(&angles);
+        // Away from singular poses: near one, the f32 columns' rounding (the yaw's column is
+        // tiny with the effector near the yaw axis) decides the step, in either basis.
+        shape.evaluate(&arm, &mut columns);
+        if crate::svd::TaskSvd::new(&columns).sigma[2] < 0.05 {
+            continue;
+        }
+        for method in [
+            Method::AdaptiveDampedLeastSquares,
+            Method::SelectivelyDampedLeastSquares,
+            Method::PseudoInverse,
+        ] {
+            let settings = SolverSettings {
+                method,
+                max_angle_step: f32::INFINITY,
+                ..SolverSettings::damped_least_squares(0.1)
+            };
+            let mut planar = Planar::<4>::new(&shape, &arm);
+            planar.evaluate();
+            planar.step(e, &settings, &Progress::new(0.1, true));
+            let mut delta = [0.0; 4];
+            update(
+                &mut Columns {
+                    columns: &columns,
+                    e,
+                    delta: &mut delta,
+                },
+                &settings,
+                0.1,
+            );
+            for k in 0..4 {
+                let general = wrap_angle(angles[k] + delta[k]);
+                let gap = wrap_angle(planar.angles[k] - general).abs();
+                assert!(
+                    gap <= 1e-3 * (1.0 + delta[k].abs()),
+                    "case {case}, {}, joint {k}: planar {} against general {general}",
+                    method.name(),
+                    planar.angles[k]
+                );
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared > 1_000, "{compared} poses compared");
+}
