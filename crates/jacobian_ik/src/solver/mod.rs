@@ -379,12 +379,15 @@ impl Solver {
     /// `Δθ = J⁺e + (I − J⁺J) z`, where `z` moves the pole joint's pivot toward the pole and
     /// the joints toward rest, and `I − J⁺J` (with the damped pseudo-inverse `J⁺`) keeps only
     /// the part of it that does not move the effector to first order; `J⁺e` corrects what is
-    /// left of the reach error. It stops when the step is below `10⁻⁴` rad or after
-    /// `max_iterations`. Limits hold (a joint is clamped inside them). If the pose ended
-    /// outside the tolerance (a limit cut the null-space motion short), the reach is solved
-    /// again from there, so the report's error is never above the tolerance because of the
-    /// preference. A chain that does not reach its target is left as [`solve`](Self::solve)
-    /// left it: it has no motion to spare. The report's `iterations` count both passes.
+    /// left of the reach error. The pass runs in the same loop as every solve (its line
+    /// search, stall test and budget of `max_iterations`), judging a pose by its distance to
+    /// the target and what is left of the preference; it stops once the step is below `10⁻⁴`
+    /// rad with the target met, or when no step improves the pose. Limits hold (a joint is
+    /// clamped inside them). If the pose ended outside the tolerance (a limit cut the
+    /// null-space motion short), the reach is solved again from there, so the report's error
+    /// is never above the tolerance because of the preference. A chain that does not reach its
+    /// target is left as [`solve`](Self::solve) left it: it has no motion to spare. The
+    /// report's `iterations` count both passes.
     ///
     /// # Errors
     /// As [`solve`](Self::solve), and [`IkError::InvalidPreference`] for a non-finite pole, a

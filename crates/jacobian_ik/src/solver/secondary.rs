@@ -6,7 +6,10 @@
 use bevy_reflect::std_traits::ReflectDefault;
 use glam::{Quat, Vec3};
 
+use super::poses::PoseStore;
+use super::report::StopReason;
 use super::settings::SolverSettings;
+use super::solve_loop::{self, Objective, Poses, Progress, ReachLimits, Sample, step_scale};
 use crate::ball::{log, turned};
 use crate::{Chain, Frame, IkError, JointKind, damped_least_squares_step};
 
@@ -14,6 +17,13 @@ use crate::{Chain, Frame, IkError, JointKind, damped_least_squares_step};
 const SETTLED: f32 = 1e-4;
 /// Share of the way toward the secondary objectives' optimum one iteration moves.
 const GAIN: f32 = 0.5;
+/// The most one iteration's secondary motion turns a joint (radians): a longer step leaks into
+/// the reach (the null space is exact only to first order) more than the reach's correction
+/// takes back.
+const MAX_SECONDARY_STEP: f32 = 0.2;
+/// How much a metre of distance from the target weighs in the pass's merit against a metre of
+/// secondary motion left: the reach comes first.
+const REACH_WEIGHT: f32 = 10.0;
 
 /// What a solve prefers among the poses that reach the target: objectives met in the null space
 /// of the reach task ([`Solver::solve_preferring`]), so that they never cost the effector its
@@ -99,7 +109,9 @@ impl Preference {
 pub(super) struct SecondaryWork {
     frames: Vec<Frame>,
     columns: Vec<Vec3>,
+    /// The secondary motion wanted, already in the null space.
     wanted: Vec<f32>,
+    /// `J⁺e` plus `wanted`: the step.
     delta: Vec<f32>,
     scratch: Vec<f32>,
     /// The null-space projector `I − J⁺J`, column by column.
@@ -107,12 +119,13 @@ pub(super) struct SecondaryWork {
     /// The pole joint pivot's Jacobian, and that times the projector.
     pivot: Vec<Vec3>,
     projected: Vec<Vec3>,
+    poses: PoseStore,
 }
 
 impl SecondaryWork {
     /// Moves `chain`, which reaches `target`, toward what `preference` asks for within the
-    /// reach task's null space (see [`Solver::solve_preferring`](super::Solver::solve_preferring));
-    /// returns the iterations taken.
+    /// reach task's null space (see [`Solver::solve_preferring`](super::Solver::solve_preferring)),
+    /// through the solve loop every solve runs; returns the iterations taken.
     pub(super) fn prefer(
         &mut self,
         settings: &SolverSettings,
@@ -120,93 +133,186 @@ impl SecondaryWork {
         target: Vec3,
         preference: &Preference,
     ) -> u32 {
-        let work = self;
-        let n = chain.len();
         let dofs = chain.dofs();
-        work.frames.resize(n, Frame::IDENTITY);
-        work.columns.resize(dofs, Vec3::ZERO);
-        work.wanted.resize(dofs, 0.0);
-        work.delta.resize(dofs, 0.0);
-        work.scratch.resize(dofs, 0.0);
+        let work = self;
+        work.frames.resize(chain.len(), Frame::IDENTITY);
+        for v in [&mut work.wanted, &mut work.delta, &mut work.scratch] {
+            v.resize(dofs, 0.0);
+        }
+        for v in [&mut work.columns, &mut work.pivot, &mut work.projected] {
+            v.resize(dofs, Vec3::ZERO);
+        }
         work.null.resize(dofs * dofs, 0.0);
-        work.pivot.resize(dofs, Vec3::ZERO);
-        work.projected.resize(dofs, Vec3::ZERO);
+        let balls = chain.has_balls();
+        work.poses.begin(&chain.joints, balls);
         // Light damping: the projector must be close to exact, or the secondary motion leaks
         // into the effector and the two steps fight.
-        let lambda = settings.damping.min(0.01 * chain.reach());
-        let mut iterations = 0;
-        while iterations < settings.max_iterations {
-            let effector = chain.joint_frames(&mut work.frames);
-            chain.jacobian(&work.frames, effector, &mut work.columns);
-            iterations += 1;
-            // Frozen joints neither take part in the task nor move.
-            let mut d = 0;
-            for joint in &chain.joints {
-                for _ in 0..joint.dofs() {
-                    if joint.weight == 0.0 {
-                        work.columns[d] = Vec3::ZERO;
-                    }
-                    d += 1;
+        let reach = chain.reach();
+        let lambda = settings.damping.min(0.01 * reach);
+        let limits = ReachLimits::new(settings, reach);
+        let mut pass = Prefer {
+            chain,
+            work,
+            target,
+            preference,
+            lambda,
+            balls,
+            reach,
+        };
+        let mut progress = Progress::new(lambda, false);
+        solve_loop::run(&mut pass, settings, &limits, &mut progress).iterations
+    }
+}
+
+/// The secondary pass as an [`Objective`] of the solve loop. Each step is the reach's own
+/// correction `J⁺e` plus the secondary motion projected into its null space (at most
+/// [`MAX_SECONDARY_STEP`] per joint). A pose is judged by a merit: the distance to the target
+/// ([`REACH_WEIGHT`] times), plus the reach times what is left of each objective (the pole's:
+/// the angle from the limb's bend to the pole's side, round the line from the base to the
+/// target; the rest pull's: half the squared distance of the joints from rest, which its steps
+/// descend). The loop's line search, stall test, budget and best-pose bookkeeping apply as in
+/// any solve; it arrives when the target is met and no joint wants to move by more than
+/// [`SETTLED`]. It never nudges or restarts: it moves only among the poses that reach the
+/// target, and a jump elsewhere would leave them.
+struct Prefer<'a> {
+    chain: &'a mut Chain,
+    work: &'a mut SecondaryWork,
+    target: Vec3,
+    preference: &'a Preference,
+    lambda: f32,
+    balls: bool,
+    /// The chain's reach: what turns radians of wanted motion into the merit's length.
+    reach: f32,
+}
+
+impl Poses for Prefer<'_> {
+    fn keep_best(&mut self) {
+        (self.work.poses).keep_best(&self.chain.joints, self.balls);
+    }
+
+    fn restore_best(&mut self) {
+        (self.work.poses).restore_best(&mut self.chain.joints, self.balls);
+    }
+
+    fn stash_best(&mut self) {
+        (self.work.poses).stash_best(self.chain.len(), self.balls);
+    }
+
+    fn restore_stash(&mut self) {
+        (self.work.poses).restore_stash(&mut self.chain.joints, self.balls);
+    }
+
+    fn restore_start(&mut self) {
+        (self.work.poses).restore_start(&mut self.chain.joints, self.balls);
+    }
+
+    /// Never called: [`can_nudge`](Poses::can_nudge) is false.
+    fn nudge(&mut self, _seed: &mut u32) {}
+
+    fn can_nudge(&self) -> bool {
+        false
+    }
+}
+
+impl Objective for Prefer<'_> {
+    type Point = Vec3;
+
+    /// The pose's Jacobian, its null-space projector, the reach's correction and the secondary
+    /// motion wanted, all at once: the merit needs the motion wanted, which needs the rest.
+    fn evaluate(&mut self, tolerance: f32) -> Sample<Vec3> {
+        let (chain, work) = (&mut *self.chain, &mut *self.work);
+        let dofs = work.delta.len();
+        let effector = chain.joint_frames(&mut work.frames);
+        chain.jacobian(&work.frames, effector, &mut work.columns);
+        // Frozen joints neither take part in the task nor move.
+        let mut d = 0;
+        for joint in &chain.joints {
+            for _ in 0..joint.dofs() {
+                if joint.weight == 0.0 {
+                    work.columns[d] = Vec3::ZERO;
                 }
-            }
-            // N = I − J⁺J, column k being e_k − J⁺(J e_k).
-            for k in 0..dofs {
-                let column = &mut work.null[k * dofs..(k + 1) * dofs];
-                damped_least_squares_step(&work.columns, work.columns[k], lambda, column);
-                for (j, n) in column.iter_mut().enumerate() {
-                    *n = f32::from(j == k) - *n;
-                }
-            }
-            // J⁺e: what is left of the reach.
-            damped_least_squares_step(&work.columns, target - effector, lambda, &mut work.delta);
-            work.wanted.fill(0.0);
-            if let Some(pole) = preference.pole {
-                // The task-priority step for the pole joint's pivot within the null space:
-                // `(J_p N)⁺ (pole − pivot)`, which lies in the null space already.
-                let knee = preference
-                    .pole_joint
-                    .unwrap_or_else(|| knee(&work.frames, effector));
-                let pivot = work.frames[knee].translation;
-                pivot_jacobian(chain, &work.frames, knee, &mut work.pivot);
-                for (k, projected) in work.projected.iter_mut().enumerate() {
-                    let column = &work.null[k * dofs..(k + 1) * dofs];
-                    *projected = (work.pivot.iter().zip(column)).map(|(c, n)| *c * *n).sum();
-                }
-                // `J_p N` has the null space's rank, often 1 (a limb's swing round the line
-                // to its target), where a damped solve in f32 is all rounding: the gradient
-                // step `(J_p N)ᵀ m / |J_p N|²` is the exact least-squares step at rank 1 and a
-                // safe one above it.
-                let miss = pole_miss(work.frames[0].translation, effector, pivot, pole);
-                let norm: f32 = work.projected.iter().map(|c| c.length_squared()).sum();
-                if norm > f32::MIN_POSITIVE {
-                    for (s, c) in work.scratch.iter_mut().zip(&work.projected) {
-                        *s = GAIN * c.dot(miss) / norm;
-                    }
-                    project(&work.null, &work.scratch, &mut work.wanted);
-                }
-            }
-            if preference.rest_pull > 0.0 {
-                // Back toward rest, projected into the null space.
-                rest_direction(chain, preference.rest_pull, &mut work.scratch);
-                project(&work.null, &work.scratch, &mut work.wanted);
-            }
-            let mut largest = 0.0f32;
-            for (d, w) in work.delta.iter_mut().zip(&work.wanted) {
-                *d += *w;
-                largest = largest.max(w.abs());
-            }
-            let biggest = work.delta.iter().fold(0.0f32, |m, d| m.max(d.abs()));
-            let scale = if biggest > settings.max_angle_step {
-                settings.max_angle_step / biggest
-            } else {
-                1.0
-            };
-            apply(chain, &work.delta, scale);
-            if largest < SETTLED {
-                break;
+                d += 1;
             }
         }
-        iterations
+        // N = I − J⁺J, column k being e_k − J⁺(J e_k).
+        for k in 0..dofs {
+            let column = &mut work.null[k * dofs..(k + 1) * dofs];
+            damped_least_squares_step(&work.columns, work.columns[k], self.lambda, column);
+            for (j, n) in column.iter_mut().enumerate() {
+                *n = f32::from(j == k) - *n;
+            }
+        }
+        // J⁺e: what is left of the reach.
+        let e = self.target - effector;
+        damped_least_squares_step(&work.columns, e, self.lambda, &mut work.delta);
+        work.wanted.fill(0.0);
+        let preference = self.preference;
+        let mut left = 0.0;
+        if preference.rest_pull > 0.0 {
+            // Back toward rest, projected into the null space: `−pull·Nθ`, a step down half
+            // the squared distance from rest within the poses that keep the effector.
+            rest_direction(chain, preference.rest_pull, &mut work.scratch);
+            project(&work.null, &work.scratch, &mut work.wanted);
+            left += rest_distance(chain);
+        }
+        if let Some(pole) = preference.pole {
+            // The task-priority step for the pole joint's pivot within the null space:
+            // `(J_p N)⁺ (pole − pivot)`, which lies in the null space already.
+            let knee = preference
+                .pole_joint
+                .unwrap_or_else(|| knee(&work.frames, effector));
+            let pivot = work.frames[knee].translation;
+            pivot_jacobian(chain, &work.frames, knee, &mut work.pivot);
+            for (k, projected) in work.projected.iter_mut().enumerate() {
+                let column = &work.null[k * dofs..(k + 1) * dofs];
+                *projected = (work.pivot.iter().zip(column)).map(|(c, n)| *c * *n).sum();
+            }
+            // `J_p N` has the null space's rank, often 1 (a limb's swing round the line to its
+            // target), where a damped solve in f32 is all rounding: the gradient step
+            // `(J_p N)ᵀ m / |J_p N|²` is the exact least-squares step at rank 1 and a safe one
+            // above it.
+            let base = work.frames[0].translation;
+            left += swing_left(base, self.target, pivot, pole);
+            let miss = pole_miss(base, effector, pivot, pole);
+            let norm: f32 = work.projected.iter().map(|c| c.length_squared()).sum();
+            if norm > f32::MIN_POSITIVE {
+                for (s, c) in work.scratch.iter_mut().zip(&work.projected) {
+                    *s = GAIN * c.dot(miss) / norm;
+                }
+                project(&work.null, &work.scratch, &mut work.wanted);
+            }
+        }
+        let wanted = largest(&work.wanted);
+        let distance = e.length();
+        Sample {
+            error: REACH_WEIGHT * distance + self.reach * left,
+            target_error: distance,
+            arrived: (distance <= tolerance && wanted < SETTLED).then_some(StopReason::Converged),
+            point: effector,
+        }
+    }
+
+    /// Everything the step needs was computed with the sample.
+    fn jacobian(&mut self, _at: &Sample<Vec3>) {}
+
+    fn step(&mut self, _at: &Sample<Vec3>, settings: &SolverSettings, progress: &Progress) {
+        let work = &mut *self.work;
+        let share = (MAX_SECONDARY_STEP / largest(&work.wanted)).min(1.0);
+        for (d, w) in work.delta.iter_mut().zip(&work.wanted) {
+            *d += *w * share;
+        }
+        let scale = step_scale(
+            &work.delta,
+            progress.control.step_scale,
+            settings.max_angle_step,
+        );
+        apply(self.chain, &work.delta, scale);
+    }
+
+    /// By the merit: a pose nearer what is preferred is better, even a hair farther from the
+    /// target (within tolerance).
+    fn worse(&self, a: &Sample<Vec3>, b: &Sample<Vec3>) -> bool {
+        a.error > b.error
     }
 }
 
@@ -230,6 +336,35 @@ fn pole_miss(base: Vec3, effector: Vec3, pivot: Vec3, pole: Vec3) -> Vec3 {
         -swing
     };
     toward.normalize_or_zero() * bend.length()
+}
+
+/// The angle, round the line from `base` to `target`, from the bend at `pivot` to the pole's
+/// side (0 where either lies on the line: nothing to turn toward). Round the target's line
+/// rather than the effector's, so that the reach's own correction does not change it.
+fn swing_left(base: Vec3, target: Vec3, pivot: Vec3, pole: Vec3) -> f32 {
+    let Some(line) = (target - base).try_normalize() else {
+        return 0.0;
+    };
+    let off_line = |p: Vec3| (p - base) - line * (p - base).dot(line);
+    let (bend, wanted) = (off_line(pivot), off_line(pole));
+    // atan2 rather than acos: exact near 0, where the pass ends.
+    bend.cross(wanted).length().atan2(bend.dot(wanted))
+}
+
+/// Half the squared distance of the moving joints from rest (angles, a ball's rotation vector):
+/// what the rest pull's steps descend.
+fn rest_distance(chain: &Chain) -> f32 {
+    let moving = chain.joints.iter().filter(|j| j.weight != 0.0);
+    let squared = |j: &crate::Joint| match j.kind {
+        JointKind::Hinge => j.angle * j.angle,
+        JointKind::Ball { rotation, .. } => log(rotation).length_squared(),
+    };
+    0.5 * moving.map(squared).sum::<f32>()
+}
+
+/// The largest magnitude in `v`.
+fn largest(v: &[f32]) -> f32 {
+    v.iter().fold(0.0f32, |m, x| m.max(x.abs()))
 }
 
 /// Adds `N v` to `out`, `N` stored column by column (symmetric, so row by row too).

@@ -97,6 +97,11 @@ pub(crate) trait Poses {
     fn restore_start(&mut self);
     /// [`nudge`]s the angles.
     fn nudge(&mut self, seed: &mut u32);
+    /// Whether a stuck pose may be nudged at all: not where the pose to leave is one the solve
+    /// must keep (a pass that only moves within the poses reaching the target).
+    fn can_nudge(&self) -> bool {
+        true
+    }
     /// Whether a joint that may move has limits: then a stall short of the goal may be the
     /// limits' doing (a limit in the way, or a basin they close off), and a restart from
     /// another seed can get round it.
@@ -340,7 +345,7 @@ fn nudge_out<O: Objective>(
     best: &mut Option<Sample<O::Point>>,
     stashed: &mut Option<Sample<O::Point>>,
 ) -> bool {
-    if progress.nudges == MAX_NUDGES {
+    if progress.nudges == MAX_NUDGES || !objective.can_nudge() {
         return false;
     }
     progress.nudges += 1;

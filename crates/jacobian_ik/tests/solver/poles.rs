@@ -77,7 +77,7 @@ fn poles_on_either_side(arm: fn() -> Chain, cases: usize) -> usize {
 
 #[test]
 fn the_bend_follows_the_pole_from_side_to_side_with_the_hand_on_its_target() {
-    // Measured: 500 of 500 (three hinges and an elbow), 500 of 500 (a ball and an elbow). The
+    // Measured: 498 of 500 (three hinges and an elbow), 500 of 500 (a ball and an elbow). The
     // pole jumps to the exact opposite side between the two solves, the case where a pull
     // toward it alone would leave the bend where it is.
     let cases = 500;
