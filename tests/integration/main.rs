@@ -13,6 +13,7 @@ mod fixed_schedule;
 mod flags;
 mod kept_chains;
 mod model;
+mod motion;
 mod reaching;
 mod reflection;
 mod render;

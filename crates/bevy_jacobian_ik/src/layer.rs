@@ -13,7 +13,9 @@ use crate::slots::JointValues;
 use crate::solve::pass::Layered;
 use crate::solve::{groups, prepare, solving, writeback};
 use crate::structure::{IkStructure, watch_joints};
-use crate::{IkChain, IkLayer, IkReport, IkStatus, Joint, JointLayer, JointPose};
+use crate::{
+    IkChain, IkLayer, IkReport, IkSettings, IkStatus, Joint, JointLayer, JointPose, StopReason,
+};
 
 /// The layered pass: each frame, the chains with an [`IkLayer`] are prepared, solved over the
 /// pose the animation just wrote and drawn at their blend weight, in [`IkSystems::Layered`]
@@ -95,18 +97,20 @@ pub(crate) fn take_animated_pose(
     }
 }
 
-/// Hands each layered chain's blend weight to its joints, and measures the pose that will be
-/// drawn when it is a blend (weight below 1) rather than the solved pose.
+/// Hands each layered chain's blend weight to its joints, and, when it is a blend (weight
+/// below 1), measures the pose that will be drawn rather than the solved one: the report's
+/// error and status describe the drawing, the solve's own status moves to
+/// [`IkReport::solved`].
 pub(crate) fn draw_layers(
-    mut effectors: Query<(&IkChain, &IkLayer, &mut IkReport)>,
+    mut effectors: Query<(&IkChain, &IkLayer, &IkSettings, &ChainState, &mut IkReport)>,
     mut joints: Query<&mut JointLayer>,
 ) {
-    for (chain, layer, mut report) in &mut effectors {
+    for (chain, layer, settings, state, mut report) in &mut effectors {
         // No target, disabled: the animation alone. A chain that could not be solved keeps
         // its last good turn over the animation.
         let weight = match report.status {
             IkStatus::Stopped(_) | IkStatus::Invalid => layer.drawn_weight(),
-            IkStatus::NoTarget | IkStatus::Disabled => 0.0,
+            IkStatus::NoTarget | IkStatus::Disabled | IkStatus::Blended => 0.0,
         };
         for &entity in &chain.joints {
             if let Ok(mut joint) = joints.get_mut(entity)
@@ -115,12 +119,29 @@ pub(crate) fn draw_layers(
                 joint.weight = weight;
             }
         }
+        let report = &mut *report;
+        report.solved = None;
         if weight < 1.0
             && matches!(report.status, IkStatus::Stopped(_) | IkStatus::Disabled)
             && let Some(target) = chain.target
         {
             let drawn = chain.blended_effector_world(weight);
             report.error = drawn.distance(target);
+            if let IkStatus::Stopped(_) = report.status {
+                // Judged as the solve judges its pose: in the chain parent's space.
+                let miss = state.target_local.map_or(f32::INFINITY, |local| {
+                    state
+                        .world_to_parent
+                        .transform_point3(drawn)
+                        .distance(local)
+                });
+                report.solved = Some(report.status);
+                report.status = if miss <= settings.tolerance {
+                    StopReason::Converged.into()
+                } else {
+                    IkStatus::Blended
+                };
+            }
         }
     }
 }
@@ -129,14 +150,16 @@ pub(crate) fn draw_layers(
 /// the chain with the joints' rest poses and writes their rotations at the next step.
 pub(crate) fn on_layer_removed(
     event: On<Remove, IkLayer>,
-    chains: Query<&IkChain>,
+    mut chains: Query<(&IkChain, &mut IkReport)>,
     mut joints: Query<(&mut Joint, &mut JointLayer)>,
     mut structure: ResMut<IkStructure>,
 ) {
     structure.bump();
-    let Ok(chain) = chains.get(event.entity) else {
+    let Ok((chain, mut report)) = chains.get_mut(event.entity) else {
         return;
     };
+    // What the fixed pass draws is what it solves.
+    report.solved = None;
     for &entity in &chain.joints {
         if let Ok((mut joint, mut layer)) = joints.get_mut(entity) {
             layer.active = false;

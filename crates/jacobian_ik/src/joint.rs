@@ -241,8 +241,15 @@ impl Joint {
     }
 
     /// This joint with its turn scaled by `weight`: the angle times `weight` (a hinge), or the
-    /// rotation slerped from identity by `weight` (a ball, `exp(weight · log q)`). At `1` it is
-    /// the joint as it is; at `0`, at rest. What a blend between a pose and the IK's draws.
+    /// rotation's angle times `weight` about its axis (a ball, `exp(weight · log q)`). At `1` it
+    /// is the joint as it is; at `0`, at rest. What a blend between a pose and the IK's draws.
+    ///
+    /// A ball's turn is taken as its quaternion holds it, not the short way round: a turn
+    /// whose quaternion has `w < 0` is one of more than π, and is scaled as such. The solver
+    /// keeps a ball's quaternion continuous from one solve to the next (see
+    /// [`set_rotation`](Self::set_rotation)), so a turn growing past π is blended the way it
+    /// went, where the short way would flip the blend to the other side (at weight 0.5, by
+    /// π/2 in one frame).
     #[must_use]
     pub fn scaled(&self, weight: f32) -> Self {
         match self.kind {
@@ -255,7 +262,8 @@ impl Joint {
                     rotation: if weight == 1.0 {
                         rotation
                     } else {
-                        Quat::IDENTITY.slerp(rotation, weight)
+                        // `to_scaled_axis` takes the angle as `2 acos w`, in `[0, 2π]`.
+                        Quat::from_scaled_axis(rotation.to_scaled_axis() * weight)
                     },
                     swing,
                 },
@@ -308,7 +316,13 @@ impl Joint {
     pub(crate) fn set_rotation(&mut self, turn: Quat) {
         let turn = self.admissible_rotation(turn);
         if let JointKind::Ball { rotation, .. } = &mut self.kind {
-            *rotation = turn;
+            // The same rotation with the sign nearest the last: the projection into limits
+            // returns `w ≥ 0`, and a blend (see `scaled`) reads the sign.
+            *rotation = if turn.dot(*rotation) < 0.0 {
+                -turn
+            } else {
+                turn
+            };
         }
     }
 
@@ -484,6 +498,56 @@ impl Joints for [Joint] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The angle between two rotations (atan2: exact near 0).
+    fn angle(a: Quat, b: Quat) -> f32 {
+        let d = a.inverse() * b;
+        2.0 * Vec3::new(d.x, d.y, d.z).length().atan2(d.w.abs())
+    }
+
+    /// A ball's turn growing past π, its quaternion continuous (`w` through 0): the scaled turn
+    /// moves as little as the turn does, where the short way round would flip it.
+    #[test]
+    fn a_scaled_ball_turn_is_continuous_through_pi() {
+        let axis = Vec3::new(0.2, 1.0, -0.3).normalize();
+        for weight in [0.25, 0.5, 0.75] {
+            let at = |turned: f32| {
+                Joint::ball(Vec3::ZERO, Vec3::X)
+                    .with_rotation(Quat::from_axis_angle(axis, turned))
+                    .scaled(weight)
+                    .turn()
+            };
+            let mut last = at(2.8);
+            for k in 1..=80 {
+                let turned = 2.8 + 0.01 * k as f32;
+                let now = at(turned);
+                let moved = angle(now, last);
+                assert!(
+                    moved < 0.011 * weight + 1e-4,
+                    "weight {weight}, turn {turned}: the scaled turn moved {moved}"
+                );
+                let expected = Quat::from_axis_angle(axis, turned * weight);
+                assert!(angle(now, expected) < 1e-4, "turn {turned}");
+                last = now;
+            }
+        }
+    }
+
+    /// `set_rotation` keeps the sign of the quaternion it had, also where the projection into
+    /// limits hands back the other one.
+    #[test]
+    fn set_rotation_keeps_the_quaternion_continuous() {
+        let mut joint = Joint::ball(Vec3::ZERO, Vec3::X).with_limits(-0.5, 0.5);
+        let swing = Quat::from_rotation_z(3.1);
+        joint.set_rotation(swing);
+        let before = joint.turn();
+        // Past π about Z (`w < 0`) and twisted past the limit: projected, canonical `w ≥ 0`.
+        let wanted = Quat::from_rotation_z(3.2) * Quat::from_rotation_x(0.8);
+        joint.set_rotation(wanted);
+        let after = joint.turn();
+        assert!(after.dot(before) > 0.9, "{before} then {after}");
+        assert!(angle(after, joint.admissible_rotation(wanted)) < 1e-5);
+    }
 
     #[test]
     fn half_angle_sin_cos_matches_the_library() {

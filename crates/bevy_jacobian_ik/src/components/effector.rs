@@ -345,8 +345,14 @@ impl IkTarget {
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq)]
 pub struct IkReport {
-    /// The outcome.
+    /// The outcome, about the pose that is drawn: on a chain layered at a weight below 1
+    /// ([`IkLayer`]) the blend between the animation and the solve, which is
+    /// [`Blended`](IkStatus::Blended) unless it is within tolerance of the target.
     pub status: IkStatus,
+    /// What the solver's own step ended in, where the pose drawn is not the pose it solved (a
+    /// layered chain drawn at a weight below 1); `None` where [`status`](Self::status) is the
+    /// solve's own. See [`solve_status`](Self::solve_status).
+    pub solved: Option<IkStatus>,
     /// Iterations the last step took.
     pub iterations: u32,
     /// Distance from the effector to the target after the last step (world units), in the pose
@@ -366,6 +372,7 @@ impl Default for IkReport {
     fn default() -> Self {
         Self {
             status: IkStatus::NoTarget,
+            solved: None,
             iterations: 0,
             error: f32::NAN,
             rotation_error: f32::NAN,
@@ -376,10 +383,18 @@ impl Default for IkReport {
 }
 
 impl IkReport {
-    /// Whether the effector is within tolerance of its target.
+    /// Whether the effector, as drawn, is within tolerance of its target.
     #[must_use]
     pub fn converged(&self) -> bool {
         self.status == IkStatus::Stopped(StopReason::Converged)
+    }
+
+    /// What the solver's step ended in, about the pose it solved (before any blend with an
+    /// animation): [`solved`](Self::solved) where the drawing differs, else
+    /// [`status`](Self::status).
+    #[must_use]
+    pub fn solve_status(&self) -> IkStatus {
+        self.solved.unwrap_or(self.status)
     }
 }
 
@@ -400,6 +415,11 @@ pub enum IkStatus {
     /// The chain could not be solved (no joints, a non-finite target, a broken hierarchy, bad
     /// settings): the pose is kept and a warning was logged once.
     Invalid,
+    /// The chain is layered over an animation at a weight below 1 ([`IkLayer`]), and the pose
+    /// drawn, a blend of the animation and the solve, is farther than the tolerance from the
+    /// target ([`IkReport::error`] says how far); the solve's own outcome is
+    /// [`IkReport::solved`].
+    Blended,
 }
 
 impl IkStatus {
@@ -421,6 +441,7 @@ impl core::fmt::Display for IkStatus {
             IkStatus::NoTarget => f.write_str("no target"),
             IkStatus::Disabled => f.write_str("disabled"),
             IkStatus::Invalid => f.write_str("invalid (see the log)"),
+            IkStatus::Blended => f.write_str("blended with the animation"),
         }
     }
 }
