@@ -313,7 +313,8 @@ fn view_toggles(ui: &mut egui::Ui, demo: &mut Demo) {
         .on_hover_text("Joints, bones, effector, target and the error line");
     ui.checkbox(&mut demo.interpolation, "interpolation")
         .on_hover_text(
-            "Render joint rotations between the last two fixed steps; off shows the 64 Hz steps",
+            "Draw the arms part-way between their last two fixed steps (smooth, a step behind); \
+             off draws each step as solved",
         );
     ui.checkbox(&mut demo.weights, "weight view")
                 .on_hover_text("Colour the mesh by the model's predefined bone weights: grey base, red shoulder, green elbow, blue wrist");

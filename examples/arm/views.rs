@@ -212,12 +212,22 @@ pub fn apply_demo_settings(
     mut transforms: Query<&mut Transform, Without<TargetMarker>>,
     mut targets: Query<&mut Transform, With<TargetMarker>>,
     mut compare: Query<&mut Visibility, With<CompareArm>>,
-    mut interpolation: ResMut<IkInterpolation>,
+    effectors: Query<(Entity, Has<IkInterpolation>), With<IkEffector>>,
+    mut commands: Commands,
     mut gizmos: ResMut<IkGizmos>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut compared: Local<CompareState>,
 ) {
-    interpolation.enabled = demo.interpolation;
+    // Interpolation is per chain: on both arms or on neither.
+    for (effector, interpolated) in &effectors {
+        if interpolated != demo.interpolation {
+            if demo.interpolation {
+                commands.entity(effector).insert(IkInterpolation);
+            } else {
+                commands.entity(effector).remove::<IkInterpolation>();
+            }
+        }
+    }
     // Switched on, the twin starts from the main arm's pose, so the two methods race from the
     // same start; hidden, it is not solved at all. The first time (at start with `--compare`)
     // both arms go back to the start pose: the main arm may have solved while the twin's model

@@ -58,6 +58,9 @@ fn the_solver_runs_once_per_fixed_step_not_per_frame() {
 fn rendered_rotations_are_interpolated_between_the_last_two_steps() {
     // Several frames per fixed step, so most frames land between two steps.
     let (mut app, arm) = swinging_app(Duration::from_secs_f64(1.0 / 200.0));
+    app.world_mut()
+        .entity_mut(arm.effector)
+        .insert(IkInterpolation);
     let mut strictly_between = 0;
     for _ in 0..400 {
         app.update();
@@ -89,8 +92,10 @@ fn rendered_rotations_are_interpolated_between_the_last_two_steps() {
         "only {strictly_between} frames between two steps"
     );
 
-    // Switched off, the rendered rotation is the solved one.
-    app.world_mut().resource_mut::<IkInterpolation>().enabled = false;
+    // Switched off, the rendered rotation is the solved one, from that frame on.
+    app.world_mut()
+        .entity_mut(arm.effector)
+        .remove::<IkInterpolation>();
     for _ in 0..10 {
         app.update();
         for &joint in &arm.joints {

@@ -48,7 +48,6 @@ pub fn model_app(assets: &Path, render: Option<RenderPlugin>) -> App {
             .disable::<LogPlugin>(),
     )
     .add_plugins(IkPlugin::default())
-    .insert_resource(IkInterpolation { enabled: false })
     .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
         1.0 / 64.0,
     )));

@@ -188,3 +188,76 @@ fn a_blend_stays_continuous_when_the_turn_passes_pi_and_its_report_describes_the
         }
     }
 }
+
+/// Where the arm's target is after `step` fixed steps: a circle of 0.3 m at 0.2 m/s.
+fn circling(step: u32) -> Vec3 {
+    let a = 0.2 / 0.3 * step as f32 / 64.0;
+    Vec3::new(1.2 + 0.3 * a.cos(), 1.0 + 0.3 * a.sin(), 0.3)
+}
+
+#[derive(Component)]
+struct Circling;
+
+fn circle(mut step: Local<u32>, mut targets: Query<&mut Transform, With<Circling>>) {
+    *step += 1;
+    for mut transform in &mut targets {
+        transform.translation = circling(*step);
+    }
+}
+
+/// With the fixed step equal to the frame and the target moved before the solve in the same
+/// step, the drawn hand meets it on that frame: no lag by default. A chain that asks for
+/// interpolation is drawn a step behind, as documented.
+#[test]
+fn the_drawn_hand_meets_a_target_moved_before_the_solve_on_that_frame() {
+    let misses = |interpolated: bool| {
+        let mut app = crate::common::create_app(Duration::from_secs_f64(1.0 / 64.0));
+        app.add_systems(FixedUpdate, circle.in_set(IkSystems::First));
+        let arm = crate::common::spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
+        let target = app
+            .world_mut()
+            .spawn((
+                Circling,
+                Transform::from_translation(circling(0)),
+                IkTarget::new(arm.effector),
+            ))
+            .id();
+        if interpolated {
+            app.world_mut()
+                .entity_mut(arm.effector)
+                .insert(IkInterpolation);
+        }
+        let position =
+            |app: &App, e: Entity| app.world().get::<GlobalTransform>(e).unwrap().translation();
+        let mut gaps = Vec::new();
+        for frame in 0..400 {
+            app.update();
+            if frame >= 64 {
+                let hand = position(&app, arm.effector);
+                gaps.push(hand.distance(position(&app, target)));
+            }
+        }
+        gaps
+    };
+    let tolerance = IkSettings::default().tolerance;
+    let plain = misses(false);
+    let on_target = plain.iter().filter(|&&g| g <= tolerance + 1e-5).count();
+    assert_eq!(
+        on_target,
+        plain.len(),
+        "{on_target} of {} frames",
+        plain.len()
+    );
+    // Interpolated: a step behind, 0.2 m/s over 1/64 s = 3.1 mm.
+    let step = 0.2 / 64.0;
+    let interpolated = misses(true);
+    let behind = interpolated
+        .iter()
+        .filter(|&&g| (g - step).abs() < tolerance)
+        .count();
+    assert!(
+        behind * 10 >= interpolated.len() * 9,
+        "{behind} of {} frames a step behind",
+        interpolated.len()
+    );
+}

@@ -194,9 +194,7 @@ fn circle(time: Res<Time>, mut movers: Query<(&Circling, &mut Transform)>) {
 #[test]
 fn a_moving_gameplay_entity_is_followed() {
     let mut app = create_app(Duration::from_secs_f64(1.0 / 64.0));
-    // Measure the solved pose, not the rendered one (which trails by up to one fixed step).
-    app.insert_resource(IkInterpolation { enabled: false })
-        .add_systems(FixedUpdate, circle.in_set(IkSystems::First));
+    app.add_systems(FixedUpdate, circle.in_set(IkSystems::First));
     let arm = spawn_arm(app.world_mut(), Vec3::ZERO, IkSettings::default());
     let ball = app
         .world_mut()

@@ -18,7 +18,7 @@ use bevy::prelude::*;
 /// chain's space, and, when it is still within tolerance of where the last solve left the
 /// effector, the step ended there. Neither changes a result: batched or not, in one chunk or
 /// many, every chain ends with the angles, report and `Transform`s its own solve gives, to the
-/// bit. The passes over the joints (the look for edits, the write-back, the interpolation) use
+/// bit. The passes over the joints (the look for edits, the write-back) use
 /// the pool from sixteen times `min_chunk` joints (4,096 by default), and run on the calling
 /// thread below that: a joint costs a few nanoseconds there, and waking the pool costs as much
 /// as a few thousand of them.

@@ -29,7 +29,8 @@ use crate::solve::IkSolvePlugin;
 /// # See also
 /// - [`IkPlugin::new`] to run the solver in another schedule.
 /// - [`IkSystems`] to order your systems around the solve.
-/// - [`IkInterpolation`](crate::IkInterpolation) for smooth rendering between fixed steps.
+/// - [`IkInterpolation`](crate::IkInterpolation) on an effector, to draw its chain part-way
+///   between fixed steps (smoother, a step behind).
 ///
 /// It adds each plugin of [`IkPlugins`] the app does not have yet; the debug drawing,
 /// `IkGizmosPlugin`, is the game's to add.
@@ -45,8 +46,8 @@ impl Default for IkPlugin {
 
 impl IkPlugin {
     /// The plugin solving in `schedule`, for example `FixedPostUpdate` to solve after the
-    /// game's fixed-step logic, or `PostUpdate` for once per frame (then turn
-    /// [`IkInterpolation`](crate::IkInterpolation) off).
+    /// game's fixed-step logic, or `PostUpdate` for once per frame (where
+    /// [`IkInterpolation`](crate::IkInterpolation) has nothing to do).
     #[must_use]
     pub fn new(schedule: impl ScheduleLabel) -> Self {
         Self {
@@ -86,7 +87,7 @@ impl Plugin for IkPlugin {
 /// use bevy::prelude::*;
 /// use bevy_jacobian_ik::prelude::*;
 ///
-/// // Solved once a frame, drawn as solved: no interpolation.
+/// // Solved once a frame: no interpolation to run.
 /// App::new()
 ///     .add_plugins((
 ///         MinimalPlugins,

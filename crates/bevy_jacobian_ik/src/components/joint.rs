@@ -164,7 +164,8 @@ fn capture_rest_pose(mut world: DeferredWorld, context: HookContext) {
     }
 }
 
-/// The joint's rotation after the last two solver steps, which rendering interpolates between.
+/// The joint's rotation after the last two solver steps, which a chain with
+/// [`IkInterpolation`](crate::IkInterpolation) is drawn between.
 ///
 /// Added with every [`Joint`]; the plugin keeps it up to date.
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
