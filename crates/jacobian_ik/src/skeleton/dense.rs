@@ -58,7 +58,7 @@ enum Filter {
 impl UpdateRules for Dense<'_> {
     fn transpose(&mut self) {
         // Δθ = α Jᵀe, α = ⟨e, JJᵀe⟩ / ⟨JJᵀe, JJᵀe⟩.
-        let (jt, e, y, delta) = (self.jt, self.e, &mut *self.y, &mut *self.delta);
+        let (jt, e, _, y, delta) = self.parts();
         delta.gemv(1.0, jt, e, 0.0);
         y.gemv_tr(1.0, jt, delta, 0.0);
         let denominator = y.norm_squared();
@@ -72,13 +72,7 @@ impl UpdateRules for Dense<'_> {
 
     fn damped(&mut self, lambda: f32) {
         // Δθ = Jᵀ (JJᵀ + λ²I)⁻¹ e, λ² floored as in `damped_least_squares_step`.
-        let (jt, e, jjt, y, delta) = (
-            self.jt,
-            self.e,
-            &mut *self.jjt,
-            &mut *self.y,
-            &mut *self.delta,
-        );
+        let (jt, e, jjt, y, delta) = self.parts();
         let m = e.len();
         jjt.gemm_tr(1.0, jt, jt, 0.0);
         let trace = jjt.trace();
@@ -120,18 +114,24 @@ impl UpdateRules for Dense<'_> {
     }
 }
 
+/// What a rule reads (`Jᵀ`, the error) and writes (the scratch, `Δθ`).
+type Parts<'s> = (
+    &'s DMatrix<f64>,
+    &'s DVector<f64>,
+    &'s mut DMatrix<f64>,
+    &'s mut DVector<f64>,
+    &'s mut DVector<f64>,
+);
+
 impl Dense<'_> {
+    fn parts(&mut self) -> Parts<'_> {
+        (self.jt, self.e, self.jjt, self.y, self.delta)
+    }
     /// The rules that read the task's singular values: `JJᵀ`'s eigen-decomposition, the
     /// directions whose singular value counts (above [`SINGULAR_CUTOFF`] of the largest), and
     /// `filter`'s step along them.
     fn filtered(&mut self, filter: Filter) {
-        let (jt, e, jjt, y, delta) = (
-            self.jt,
-            self.e,
-            &mut *self.jjt,
-            &mut *self.y,
-            &mut *self.delta,
-        );
+        let (jt, e, jjt, y, delta) = self.parts();
         let m = e.len();
         jjt.gemm_tr(1.0, jt, jt, 0.0);
         let eigen = SymmetricEigen::new(jjt.clone());
