@@ -699,3 +699,98 @@ fn a_ball_neck_turns_the_head_to_an_orientation_goal_every_frame() {
     }
     assert!(widest > 0.5, "the neck turned at most {widest} rad");
 }
+
+/// The walk, started the moment the model spawns (from `WorldInstanceReady`, as Bevy's own
+/// examples start clips), so that the rig binds at an animated pose.
+#[derive(Resource, Clone)]
+struct PlayAtReady(
+    Handle<AnimationGraph>,
+    bevy::animation::graph::AnimationNodeIndex,
+);
+
+fn play_at_ready(
+    _ready: On<bevy::world_serialization::WorldInstanceReady>,
+    walk: Res<PlayAtReady>,
+    mut commands: Commands,
+    mut players: Query<(Entity, &mut AnimationPlayer)>,
+) {
+    for (entity, mut player) in &mut players {
+        commands
+            .entity(entity)
+            .insert(bevy::animation::graph::AnimationGraphHandle(walk.0.clone()));
+        player.play(walk.1).repeat();
+    }
+}
+
+/// A rig bound while its clip plays gets the axes the model file's rest pose gives: the same
+/// joints, to rounding, as the rig bound on the model standing still.
+#[test]
+fn a_rig_bound_while_its_clip_plays_takes_its_axes_from_the_files_rest_pose() {
+    let chain = ["upper_arm.L", "lower_arm.L", "hand.L"];
+    let rig = IkRig::new(
+        vec![
+            RigJoint::ball(chain[0]).with_swing(2.0),
+            RigJoint::in_model_space(chain[1], Vec3::Y).with_limits(-2.6, 0.0),
+            RigJoint::in_model_space(chain[2], Vec3::Z),
+        ],
+        "hand.L",
+    )
+    .over_animation(1.0);
+    let joints = |app: &mut App| {
+        let world = app.world_mut();
+        let status = world.query::<&IkRigStatus>().single(world).unwrap().clone();
+        let IkRigStatus::Bound { joints, .. } = status else {
+            panic!("not bound: {status:?}");
+        };
+        joints
+            .iter()
+            .map(|&e| world.get::<Joint>(e).expect("a joint").axis)
+            .collect::<Vec<Vec3>>()
+    };
+    let mut still = model_app(&assets_dir(), None);
+    spawn_character(&mut still, Some(rig.clone()));
+    let at_rest = joints(&mut still);
+
+    let mut playing = model_app(&assets_dir(), None);
+    let handle: Handle<Gltf> = playing
+        .world()
+        .resource::<AssetServer>()
+        .load("character.glb");
+    while playing
+        .world()
+        .resource::<Assets<Gltf>>()
+        .get(&handle)
+        .is_none()
+    {
+        playing.update();
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let world = playing.world_mut();
+    let walk = world
+        .resource::<Assets<Gltf>>()
+        .get(&handle)
+        .unwrap()
+        .named_animations[Clip::Walk.name()]
+    .clone();
+    let (graph, node) = AnimationGraph::from_clip(walk);
+    let graph = world.resource_mut::<Assets<AnimationGraph>>().add(graph);
+    world.insert_resource(PlayAtReady(graph, node));
+    playing.add_observer(play_at_ready);
+    spawn_character(&mut playing, Some(rig));
+    // The clip did play before the rig bound: the elbow is not at its rest rotation.
+    let elbow = bone_entities(&mut playing)[BONES.iter().position(|b| b.name == chain[1]).unwrap()];
+    let rest = rest_locals()[BONES.iter().position(|b| b.name == chain[1]).unwrap()];
+    let now = playing.world().get::<Joint>(elbow).unwrap().rest;
+    assert!(
+        now.angle_between(rest.1) > 0.01,
+        "the walk had not moved the elbow"
+    );
+    let bound = joints(&mut playing);
+    for (k, (a, b)) in at_rest.iter().zip(&bound).enumerate() {
+        assert!(
+            a.distance(*b) < 1e-5,
+            "joint {k} ({}): bound at rest {a}, while playing {b}",
+            chain[k]
+        );
+    }
+}

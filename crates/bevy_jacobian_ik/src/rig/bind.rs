@@ -2,6 +2,7 @@
 
 use bevy::asset::LoadState;
 use bevy::ecs::system::SystemParam;
+use bevy::gltf::{Gltf, GltfNode};
 use bevy::mesh::skinning::SkinnedMesh;
 use bevy::prelude::*;
 use bevy::world_serialization::{WorldAssetRoot, WorldInstanceReady};
@@ -60,6 +61,31 @@ struct ModelView<'w, 's> {
     skins: Query<'w, 's, &'static SkinnedMesh>,
     /// Absent in apps without `AssetPlugin`; rigs then bind hierarchies spawned by hand.
     assets: Option<Res<'w, AssetServer>>,
+    /// The loaded model files and their nodes, whose transforms are the bones' rest pose.
+    files: Option<Res<'w, Assets<Gltf>>>,
+    nodes: Option<Res<'w, Assets<GltfNode>>>,
+}
+
+/// The bones' rest pose, which a rig's model-space axes and ball axes are read from: each node's
+/// transform in the model file (which an animation playing since the model spawned has not
+/// moved), found by the node's name; where there is no file (a hierarchy spawned by hand) or no
+/// node of that name, the `Transform` as it is.
+struct RestPose<'a, 'w, 's> {
+    file: Option<(&'a Gltf, &'a Assets<GltfNode>)>,
+    names: &'a Query<'w, 's, &'static Name>,
+    transforms: &'a Query<'w, 's, &'static Transform>,
+}
+
+impl RestPose<'_, '_, '_> {
+    fn of(&self, entity: Entity) -> Option<Transform> {
+        let from_file = self.file.and_then(|(file, nodes)| {
+            let name = self.names.get(entity).ok()?;
+            nodes
+                .get(file.named_nodes.get(name.as_str())?)
+                .map(|node| node.transform)
+        });
+        from_file.or_else(|| self.transforms.get(entity).ok().copied())
+    }
 }
 
 type Rigs<'w, 's> = Query<
@@ -83,6 +109,8 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
         transforms,
         skins,
         assets,
+        files,
+        nodes,
     } = model;
     for (rig_entity, rig, mut status, root, spawned) in &mut rigs {
         if !matches!(*status, IkRigStatus::Waiting) {
@@ -211,11 +239,24 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
             fail(&mut status, rig_entity, error);
             continue;
         }
+        // The file the model was spawned from, if it is one.
+        let file = root.zip(files.as_deref()).and_then(|(root, files)| {
+            let id = root.0.id();
+            files
+                .iter()
+                .find(|(_, file)| file.scenes.iter().any(|scene| scene.id() == id))
+                .map(|(_, file)| file)
+        });
+        let rest = RestPose {
+            file: file.zip(nodes.as_deref()),
+            names: &names,
+            transforms: &transforms,
+        };
         for (i, (joint, &entity)) in rig.joints.iter().zip(&joints).enumerate() {
             let given = match joint.space {
                 AxisSpace::Bone => joint.axis,
                 AxisSpace::Model => {
-                    rotation_below(rig_entity, entity, &parents, &transforms).inverse() * joint.axis
+                    rotation_below(rig_entity, entity, &parents, &rest).inverse() * joint.axis
                 }
             };
             let mut component = match joint.kind {
@@ -223,7 +264,7 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
                 RigJointKind::Ball { swing } => {
                     // The bone's direction: toward the next node of the chain, in its frame.
                     let next = joints.get(i + 1).copied().unwrap_or(effector);
-                    let along = transforms.get(next).map_or(Vec3::ZERO, |t| t.translation);
+                    let along = rest.of(next).map_or(Vec3::ZERO, |t| t.translation);
                     let axis = if given == Vec3::ZERO { along } else { given };
                     let axis = if axis.length_squared() > 0.0 {
                         axis
@@ -262,18 +303,13 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
     }
 }
 
-/// The rotation of `bone`'s frame in the frame of `root` (an ancestor), from the `Transform`s
-/// between them: what turns a vector in the bone's frame into the model's.
-fn rotation_below(
-    root: Entity,
-    bone: Entity,
-    parents: &Query<&ChildOf>,
-    transforms: &Query<&Transform>,
-) -> Quat {
+/// The rotation of `bone`'s frame in the frame of `root` (an ancestor), at the rest pose:
+/// what turns a vector in the bone's frame into the model's.
+fn rotation_below(root: Entity, bone: Entity, parents: &Query<&ChildOf>, rest: &RestPose) -> Quat {
     let mut rotation = Quat::IDENTITY;
     let mut node = bone;
     while node != root {
-        if let Ok(transform) = transforms.get(node) {
+        if let Some(transform) = rest.of(node) {
             rotation = transform.rotation * rotation;
         }
         match parents.get(node) {

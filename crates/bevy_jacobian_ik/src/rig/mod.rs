@@ -48,8 +48,10 @@ pub enum AxisSpace {
     /// frames are whatever its author's tool left, so this is rarely a round axis.
     #[default]
     Bone,
-    /// The model's frame: the frame of the entity holding the [`IkRig`], at the pose the model
-    /// has when the rig binds (its rest pose). Converted once, at binding, into the bone's frame.
+    /// The model's frame: the frame of the entity holding the [`IkRig`], at the model file's rest
+    /// pose (each node's transform in the file, whatever an animation has done to the bones by
+    /// the time the rig binds; for a hierarchy spawned by hand, its pose when the rig binds).
+    /// Converted once, at binding, into the bone's frame.
     Model,
 }
 
