@@ -261,3 +261,33 @@ fn the_drawn_hand_meets_a_target_moved_before_the_solve_on_that_frame() {
         interpolated.len()
     );
 }
+
+/// 8 cm beyond the limb's reach (0.58 m), circling 5 cm once in 600 frames.
+fn beyond_reach(frame: u32) -> Vec3 {
+    let a = core::f32::consts::TAU * frame as f32 / 600.0;
+    let out = Vec3::new(0.3, -0.4, 0.5).normalize();
+    let (side, up) = out.any_orthonormal_pair();
+    out * 0.66 + (side * a.cos() + up * a.sin()) * 0.05
+}
+
+/// Out of reach, the limb stretches toward the target and follows it: no restart trades the
+/// stretched pose for another seed's (the CesiumMan case: a shoulder flipping up to π in a frame
+/// on the frames where restarts ran).
+#[test]
+fn an_out_of_reach_target_is_followed_by_the_stretch_without_pops() {
+    let (mut app, limb) = limb_app(1.0, beyond_reach);
+    let motion = run(&mut app, &limb, 600);
+    assert!(motion.pops.is_empty(), "pops {:?}", motion.pops);
+    // Stretched toward it: the hand as near the target as the reach allows, to a millimetre
+    // (the elbow's limits are from the animated bend, so it straightens to 0.05 rad past it).
+    let bend = Quat::from_rotation_z(ANIMATED_ELBOW + 0.05);
+    let reach = (Vec3::X * 0.3 + bend * Vec3::X * 0.28).length();
+    let hand = app.world().get::<GlobalTransform>(limb.hand).unwrap();
+    let target = app.world().get::<GlobalTransform>(limb.target).unwrap();
+    let off = hand.translation().distance(target.translation());
+    let best = target.translation().length() - reach;
+    assert!(
+        off < best + 1e-3,
+        "{off} m off, the stretch would be {best}"
+    );
+}

@@ -223,8 +223,11 @@ impl<K: Kernel> Poses for Reach<'_, '_, K> {
         self.kernel.nudge(seed);
     }
 
+    /// Only toward a target within reach: one out of reach is met by the stretch toward it,
+    /// which the first attempt finds, and a restart would only trade that pose for another
+    /// seed's, a little nearer the target perhaps and far from where the chain was.
     fn limited(&self) -> bool {
-        self.kernel.limited()
+        self.task.reachable && self.kernel.limited()
     }
 
     fn reseed(&mut self, k: u32) -> bool {

@@ -95,9 +95,12 @@ pub struct SolverSettings {
     /// of the target (it stalled, or used its `max_iterations`: a limit in the way, or a slow
     /// basin): each restart begins at a deterministic seed pose inside the limits (the first at the
     /// middle of every joint's range, then a Halton sequence over them) with a budget of
-    /// `max_iterations` of its own, and the solve ends in the best pose of all. A chain without
-    /// limits never restarts; one that does may take up to `(1 + restarts) · max_iterations`
-    /// iterations, and may end far from where it started.
+    /// `max_iterations` of its own. A restart's pose is kept only if it reaches the target;
+    /// otherwise the solve ends in the first attempt's best, so that tracking never trades a
+    /// pose for a distant one a little nearer the target. A chain without limits never
+    /// restarts, nor does one whose target is out of reach (the stretch toward it is the
+    /// answer); one that does may take up to `(1 + restarts) · max_iterations` iterations, and
+    /// when it reaches, may end far from where it started.
     pub restarts: u32,
 }
 

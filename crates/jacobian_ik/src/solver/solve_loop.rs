@@ -265,7 +265,8 @@ pub(crate) fn run<O: Objective>(
             }
             probed = progress.control.best_error;
             attempts.nudged(progress.control.best_error);
-            if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
+            let kept = (&mut best, &mut stashed, attempts.restarted());
+            if !nudge_out(objective, settings, progress, kept) {
                 break objective.out_of_nudges();
             }
             continue;
@@ -277,7 +278,8 @@ pub(crate) fn run<O: Objective>(
                 progress.scaled = true;
             } else if objective.stuck(&sample) || progress.stagnant >= STAGNANT_ITERATIONS {
                 attempts.nudged(progress.control.best_error);
-                if !nudge_out(objective, settings, progress, &mut best, &mut stashed) {
+                let kept = (&mut best, &mut stashed, attempts.restarted());
+                if !nudge_out(objective, settings, progress, kept) {
                     stop_or_restart!(objective.out_of_nudges());
                 }
                 continue;
@@ -296,9 +298,12 @@ pub(crate) fn run<O: Objective>(
     // A pose that a nudge or a restart left and nothing since has beaten. A pose that met the
     // stop test stays: a skeleton's weighted error can favour a pose that misses one goal.
     let mut stop = stop;
+    // After restarts that did not arrive, back to the first attempt's best, however their
+    // errors compare: a restart trades the pose for one from another seed only to reach the
+    // target, never for a pose a little nearer it but far from the one it started from.
     if let Some(stash) = stashed
         && end.arrived.is_none()
-        && (stash.arrived.is_some() || objective.worse(&end, &stash))
+        && (stash.arrived.is_some() || attempts.restarted() || objective.worse(&end, &stash))
     {
         objective.restore_stash();
         end = stash;
@@ -342,14 +347,17 @@ fn nudge_out<O: Objective>(
     objective: &mut O,
     settings: &SolverSettings,
     progress: &mut Progress,
-    best: &mut Option<Sample<O::Point>>,
-    stashed: &mut Option<Sample<O::Point>>,
+    (best, stashed, restarted): (&mut Kept<O::Point>, &mut Kept<O::Point>, bool),
 ) -> bool {
     if progress.nudges == MAX_NUDGES || !objective.can_nudge() {
         return false;
     }
     progress.nudges += 1;
-    set_aside(objective, best, stashed);
+    // In a restart's attempt nothing is set aside: unless the attempt arrives, the solve goes
+    // back to the first attempt's pose.
+    if !restarted {
+        set_aside(objective, best, stashed);
+    }
     objective.nudge(&mut progress.seed);
     progress.control.restart(settings.damping);
     progress.scaled = false;
@@ -415,6 +423,11 @@ impl Attempts {
         self.restarts < settings.restarts
     }
 
+    /// Whether the attempt under way is a restart's (not the first).
+    fn restarted(&self) -> bool {
+        self.restarts > 0
+    }
+
     /// A restart after `iterations`: a budget of its own, and no history.
     fn begin(&mut self, iterations: u32, settings: &SolverSettings) {
         self.restarts += 1;
@@ -443,7 +456,10 @@ fn restart<O: Objective>(
     if !attempts.left(settings) || !short || !objective.limited() {
         return false;
     }
-    set_aside(objective, best, stashed);
+    // The first attempt's best is what the solve returns to unless a restart arrives.
+    if !attempts.restarted() {
+        set_aside(objective, best, stashed);
+    }
     if !objective.reseed(attempts.restarts) {
         return false;
     }

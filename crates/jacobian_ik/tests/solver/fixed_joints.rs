@@ -114,8 +114,9 @@ fn a_fixed_bend_is_one_rigid_link() {
 
 #[test]
 fn fixed_frames_do_not_move_the_restart_seeds() {
-    // Targets all round the arm, many behind its limits, from one start: with restarts, every
-    // solve must end where the same arm without fixed frames ends.
+    // Targets all round the arm within its reach, many behind its limits, from one start: with
+    // restarts, every solve must end where the same arm without fixed frames ends. (Out of
+    // reach nothing restarts: the stretch toward the target is the answer.)
     let mut rng = Rng::new(0x5EED_F1ED);
     let plain = arm([0.5, 0.4, 0.3]);
     let mut restarted = 0;
@@ -133,6 +134,9 @@ fn fixed_frames_do_not_move_the_restart_seeds() {
                 rng.range(-0.5, 1.6),
                 rng.range(-1.2, 1.2),
             );
+            if target.distance(plain.base()) > plain.reach() {
+                continue;
+            }
             let mut one = plain.clone();
             let mut two = with_fixed_frames(&plain);
             let r1 = a.solve(&mut one, target).expect("valid arm");

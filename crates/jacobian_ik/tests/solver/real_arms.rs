@@ -392,7 +392,7 @@ fn iteration_budget_means_a_warm_call_gains() {
     // (0.4 %).
     let mut rng = Rng::new(1);
     let (mut claimed, mut gained) = (0, 0);
-    for case in 0..6_000 {
+    for case in 0..7_000 {
         let mut chain = arm((case % 3) as u8, &mut rng);
         let mut posed = chain.clone();
         posed.set_angles(&within_limits(&chain, &mut rng));
