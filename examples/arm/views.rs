@@ -311,6 +311,7 @@ pub fn apply_demo_settings(
                 },
                 // The twin solves only while it is shown.
                 enabled: demo_settings.ik && (k == 0 || compare_shown),
+                ..*s
             };
             if *s != wanted {
                 *s = wanted;

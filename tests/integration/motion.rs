@@ -33,19 +33,31 @@ const ANIMATED_ELBOW: f32 = 0.6;
 #[derive(Resource)]
 struct Bones([Entity; 2]);
 
+/// The "animation": the shoulder's and the elbow's rotations at a frame.
+#[derive(Resource, Clone, Copy)]
+struct Animation(fn(u32) -> [Quat; 2]);
+
+/// A still pose: the shoulder at rest, the elbow at its animated bend.
+fn still(_frame: u32) -> [Quat; 2] {
+    [Quat::IDENTITY, Quat::from_rotation_z(ANIMATED_ELBOW)]
+}
+
 #[derive(Resource)]
 struct TargetPath(fn(u32) -> Vec3);
 
 #[derive(Resource, Default)]
 struct Frame(u32);
 
-fn animate(bones: Res<Bones>, mut transforms: Query<&mut Transform>) {
-    let [shoulder, elbow] = bones.0;
-    if let Ok(mut t) = transforms.get_mut(shoulder) {
-        t.rotation = Quat::IDENTITY;
-    }
-    if let Ok(mut t) = transforms.get_mut(elbow) {
-        t.rotation = Quat::from_rotation_z(ANIMATED_ELBOW);
+fn animate(
+    bones: Res<Bones>,
+    animation: Res<Animation>,
+    frame: Res<Frame>,
+    mut transforms: Query<&mut Transform>,
+) {
+    for (bone, rotation) in bones.0.into_iter().zip((animation.0)(frame.0)) {
+        if let Ok(mut t) = transforms.get_mut(bone) {
+            t.rotation = rotation;
+        }
     }
 }
 
@@ -61,12 +73,26 @@ fn move_target(
 }
 
 fn limb_app(weight: f32, path: fn(u32) -> Vec3) -> (App, Limb) {
+    limb_app_with(Some((weight, Animation(still))), path)
+}
+
+/// The limb, layered at `layer`'s weight over its animation, or (`None`) a fixed chain, solved
+/// in the fixed pass at one step a frame, with no animation, its target moved in the step
+/// before the solve.
+fn limb_app_with(layer: Option<(f32, Animation)>, path: fn(u32) -> Vec3) -> (App, Limb) {
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, TransformPlugin, IkPlugin::default()))
         .insert_resource(TimeUpdateStrategy::ManualDuration(FRAME))
+        .insert_resource(Time::<Fixed>::from_duration(FRAME))
         .insert_resource(TargetPath(path))
-        .init_resource::<Frame>()
-        .add_systems(Update, (animate, move_target));
+        .init_resource::<Frame>();
+    if let Some((_, animation)) = layer {
+        app.insert_resource(animation)
+            .add_systems(Update, (move_target, animate).chain());
+    } else {
+        // Before the solve, in the same step: met on that frame (see the README's lag table).
+        app.add_systems(FixedUpdate, move_target.in_set(IkSystems::First));
+    }
     app.finish();
     app.cleanup();
     let world = app.world_mut();
@@ -81,16 +107,20 @@ fn limb_app(weight: f32, path: fn(u32) -> Vec3) -> (App, Limb) {
             Joint::new(Vec3::Z).with_limits(0.05, 2.6),
         ))
         .id();
+    let settings = IkSettings::default()
+        .with_tolerance(TOLERANCE)
+        .with_max_iterations(30);
     let hand = world
         .spawn((
             Transform::from_xyz(0.28, 0.0, 0.0),
             ChildOf(elbow),
-            IkLayer::new(weight),
-            IkSettings::default()
-                .with_tolerance(TOLERANCE)
-                .with_max_iterations(30),
+            IkEffector::default(),
+            settings,
         ))
         .id();
+    if let Some((weight, _)) = layer {
+        world.entity_mut(hand).insert(IkLayer::new(weight));
+    }
     let target = world
         .spawn((Transform::from_translation(path(0)), IkTarget::new(hand)))
         .id();
@@ -115,6 +145,13 @@ struct Motion {
     misreported: Vec<(u32, IkStatus, f32)>,
     /// Frames whose solve (before the blend) converged.
     solved: u32,
+    /// The drawn upper arm's direction (shoulder to elbow), frame by frame.
+    upper_arm: Vec<Vec3>,
+    /// How far the shoulder and the elbow turned in each frame relative to their parents (the
+    /// joints' own speed; radians, from the first solved frame).
+    turns: Vec<[f32; 2]>,
+    /// Each frame's report.
+    reports: Vec<IkReport>,
 }
 
 /// Runs `frames` frames of `app` and measures `limb`'s drawn motion and its reports.
@@ -126,28 +163,35 @@ fn run(app: &mut App, limb: &Limb, frames: u32) -> Motion {
             .compute_transform()
     };
     let mut motion = Motion::default();
-    let mut last: Option<([Quat; 2], Vec3)> = None;
+    let local = |app: &App, e: Entity| app.world().get::<Transform>(e).expect("a bone").rotation;
+    let mut last: Option<([Quat; 2], [Quat; 2], Vec3)> = None;
     for frame in 0..frames {
         app.update();
         let rotations = [limb.shoulder, limb.elbow].map(|e| drawn(app, e).rotation);
+        let locals = [limb.shoulder, limb.elbow].map(|e| local(app, e));
         let target = drawn(app, limb.target).translation;
-        if let Some((before, target_before)) = last
-            && target.distance(target_before) < POP_TARGET_MOVE
-        {
-            for (k, name) in ["shoulder", "elbow"].into_iter().enumerate() {
-                let turn = rotation_angle(before[k], rotations[k]);
-                if turn > POP_TURN {
+        if let Some((before, locals_before, target_before)) = last {
+            motion
+                .turns
+                .push([0, 1].map(|k| rotation_angle(locals_before[k], locals[k])));
+            let turns = [0, 1].map(|k| rotation_angle(before[k], rotations[k]));
+            for (name, turn) in ["shoulder", "elbow"].into_iter().zip(turns) {
+                if turn > POP_TURN && target.distance(target_before) < POP_TARGET_MOVE {
                     motion.pops.push((frame, name, turn));
                 }
             }
         }
-        last = Some((rotations, target));
         let report = *app.world().get::<IkReport>(limb.hand).expect("a report");
+        // From the first pose a step solved (the fixed pass's first step is a frame late).
+        last = (report.steps > 0).then_some((rotations, locals, target));
+        let [shoulder, elbow] = [limb.shoulder, limb.elbow].map(|e| drawn(app, e).translation);
+        motion.upper_arm.push((elbow - shoulder).normalize());
         let off = drawn(app, limb.hand).translation.distance(target);
         if frame > 0 && report.converged() != (off <= TOLERANCE) {
             motion.misreported.push((frame, report.status, off));
         }
         motion.solved += u32::from(report.solve_status() == StopReason::Converged.into());
+        motion.reports.push(report);
     }
     motion
 }
@@ -207,7 +251,8 @@ fn circle(mut step: Local<u32>, mut targets: Query<&mut Transform, With<Circling
 
 /// With the fixed step equal to the frame and the target moved before the solve in the same
 /// step, the drawn hand meets it on that frame: no lag by default. A chain that asks for
-/// interpolation is drawn a step behind, as documented.
+/// interpolation is drawn a step behind, as documented, and its report says so (`Blended`, the
+/// solve converged).
 #[test]
 fn the_drawn_hand_meets_a_target_moved_before_the_solve_on_that_frame() {
     let misses = |interpolated: bool| {
@@ -229,12 +274,26 @@ fn the_drawn_hand_meets_a_target_moved_before_the_solve_on_that_frame() {
         }
         let position =
             |app: &App, e: Entity| app.world().get::<GlobalTransform>(e).unwrap().translation();
+        let tolerance = IkSettings::default().tolerance;
         let mut gaps = Vec::new();
         for frame in 0..400 {
             app.update();
             if frame >= 64 {
                 let hand = position(&app, arm.effector);
-                gaps.push(hand.distance(position(&app, target)));
+                let gap = hand.distance(position(&app, target));
+                gaps.push(gap);
+                // The report describes the drawn hand, interpolated or not.
+                let report = app.world().get::<IkReport>(arm.effector).unwrap();
+                assert_eq!(
+                    report.converged(),
+                    gap <= tolerance,
+                    "frame {frame}, interpolated {interpolated}: {report:?}, {gap} m off"
+                );
+                assert!(
+                    (report.error - gap).abs() < 1e-5,
+                    "frame {frame}: {report:?} {gap}"
+                );
+                assert_eq!(report.solve_status(), StopReason::Converged.into());
             }
         }
         gaps
@@ -290,4 +349,163 @@ fn an_out_of_reach_target_is_followed_by_the_stretch_without_pops() {
         off < best + 1e-3,
         "{off} m off, the stretch would be {best}"
     );
+}
+
+/// Frames in a cycle of the periodic cases: 2 s, the target at 0.5 Hz, a walk cycle.
+const CYCLE: usize = 120;
+
+/// Both joints swing under the IK, once a cycle, as a walk swings an arm.
+fn swinging(frame: u32) -> [Quat; 2] {
+    let phase = core::f32::consts::TAU * frame as f32 / CYCLE as f32;
+    [
+        Quat::from_rotation_y(0.4 * phase.sin()) * Quat::from_rotation_z(0.3 * (phase + 0.5).sin()),
+        Quat::from_rotation_z(ANIMATED_ELBOW + 0.3 * phase.cos()),
+    ]
+}
+
+/// Reachable all the way round: 10 cm round a point 0.42 m from the shoulder, once a cycle.
+fn circling_hand(frame: u32) -> Vec3 {
+    let phase = core::f32::consts::TAU * frame as f32 / CYCLE as f32;
+    Vec3::new(0.3, -0.25, 0.15) + 0.1 * (Vec3::Y * phase.cos() + Vec3::Z * phase.sin())
+}
+
+fn still_hand(_frame: u32) -> Vec3 {
+    Vec3::new(0.3, -0.25, 0.15)
+}
+
+/// The drawn upper arm's drift over `motion`: the largest turn from one cycle to the next at
+/// the same phase, and from the first cycle's end to the last's (degrees). The first cycle is
+/// left out: a limb starts from its rest pose and settles within it.
+fn drift(motion: &Motion) -> (f32, f32) {
+    let at_cycle: Vec<Vec3> = motion
+        .upper_arm
+        .iter()
+        .step_by(CYCLE)
+        .skip(1)
+        .copied()
+        .collect();
+    let degrees = |a: Vec3, b: Vec3| a.angle_between(b).to_degrees();
+    let per_cycle = at_cycle
+        .windows(2)
+        .map(|w| degrees(w[0], w[1]))
+        .fold(0.0, f32::max);
+    (
+        per_cycle,
+        degrees(at_cycle[0], at_cycle[at_cycle.len() - 1]),
+    )
+}
+
+/// Over 30 s, with no pole and no rest pull (the plugin's defaults): a limb layered over a
+/// swinging animation keeps the animation's bend, a fixed limb its own, at most 1° a cycle of a
+/// periodic target and 2° in all with a still one, no pops. With the bend left free, the same
+/// cases drift by degrees a cycle (the elbow of a walking CesiumMan drifted 42° a cycle).
+#[test]
+fn the_bend_does_not_drift_over_thirty_seconds() {
+    type Case = (&'static str, Option<(f32, Animation)>, fn(u32) -> Vec3);
+    let cases: [Case; 3] = [
+        ("fixed, target circling", None, circling_hand),
+        (
+            "layered, still target",
+            Some((1.0, Animation(swinging))),
+            still_hand,
+        ),
+        (
+            "layered, target circling",
+            Some((1.0, Animation(swinging))),
+            circling_hand,
+        ),
+    ];
+    for (name, layer, path) in cases {
+        let frames = 30 * 60 + 1;
+        let (mut app, limb) = limb_app_with(layer, path);
+        let motion = run(&mut app, &limb, frames);
+        let (per_cycle, total) = drift(&motion);
+        assert!(motion.pops.is_empty(), "{name}: pops {:?}", motion.pops);
+        assert!(
+            motion.solved as usize >= CYCLE * 15 - 5,
+            "{name}: {motion:?}"
+        );
+        assert!(
+            per_cycle <= 1.0 && total <= 2.0,
+            "{name}: {per_cycle}° a cycle, {total}° in all"
+        );
+
+        let (mut app, limb) = limb_app_with(layer, path);
+        app.world_mut()
+            .get_mut::<IkTarget>(limb.target)
+            .unwrap()
+            .keep_bend = false;
+        let (free, _) = drift(&run(&mut app, &limb, frames));
+        assert!(
+            free > 1.0,
+            "{name}: the free bend drifted only {free}° a cycle"
+        );
+    }
+}
+
+/// Still until frame 120, then 0.6 m away at once, still again.
+fn jumping(frame: u32) -> Vec3 {
+    if frame < 120 {
+        Vec3::new(0.3, -0.25, 0.15)
+    } else {
+        Vec3::new(-0.1, 0.3, 0.35)
+    }
+}
+
+/// With a speed limit, a target that jumps is followed at that speed: no drawn joint turns
+/// faster (over a still animation, or none), the report says `SpeedLimited` while the hand is
+/// on its way and what the solve reached beside it, and the hand arrives. Without one, the limb
+/// snaps across in a frame or two.
+#[test]
+fn a_speed_limit_turns_the_limb_toward_a_jumped_target_at_that_speed() {
+    const SPEED: f32 = 2.0;
+    let per_frame = SPEED * FRAME.as_secs_f32();
+    for layer in [None, Some((1.0, Animation(still)))] {
+        let name = if layer.is_some() { "layered" } else { "fixed" };
+        let (mut app, limb) = limb_app_with(layer, jumping);
+        app.world_mut()
+            .get_mut::<IkSettings>(limb.hand)
+            .unwrap()
+            .max_speed = Some(SPEED);
+        let motion = run(&mut app, &limb, 400);
+        let fastest = motion.turns.iter().flatten().fold(0.0f32, |m, &t| m.max(t));
+        assert!(
+            fastest <= per_frame * 1.01,
+            "{name}: {fastest} rad in a frame"
+        );
+        assert!(
+            motion.misreported.is_empty(),
+            "{name}: {:?}",
+            motion.misreported.first()
+        );
+        let limited: Vec<&IkReport> = (motion.reports.iter())
+            .filter(|r| r.status == IkStatus::SpeedLimited)
+            .collect();
+        // The shoulder turns well over a radian: at 2 rad/s, many frames on the way.
+        assert!(
+            limited.len() > 20,
+            "{name}: {} frames limited",
+            limited.len()
+        );
+        assert!(
+            limited
+                .iter()
+                .all(|r| r.solved == Some(StopReason::Converged.into())),
+            "{name}: {:?}",
+            limited.first()
+        );
+        let last = motion.reports.last().unwrap();
+        assert!(
+            last.converged() && last.solved.is_none(),
+            "{name}: {last:?}"
+        );
+
+        let (mut app, limb) = limb_app_with(layer, jumping);
+        let free = run(&mut app, &limb, 400);
+        let snap = free.turns.iter().flatten().fold(0.0f32, |m, &t| m.max(t));
+        assert!(
+            snap > 10.0 * per_frame,
+            "{name}: unlimited, only {snap} rad in a frame"
+        );
+    }
 }

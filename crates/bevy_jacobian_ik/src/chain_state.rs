@@ -19,6 +19,8 @@ pub(crate) struct Claim {
     pub(crate) pole: Option<Entity>,
     /// Its [`IkTarget::rest_pull`](crate::IkTarget::rest_pull).
     pub(crate) rest_pull: f32,
+    /// Its [`IkTarget::keep_bend`](crate::IkTarget::keep_bend).
+    pub(crate) keep_bend: bool,
     /// How many targets name the effector (more than one is warned about).
     pub(crate) count: u32,
 }

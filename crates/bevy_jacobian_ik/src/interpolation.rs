@@ -4,7 +4,10 @@
 use bevy::app::RunFixedMainLoopSystems;
 use bevy::prelude::*;
 
-use crate::{IkChain, JointLayer, JointPose};
+use jacobian_ik::{Frame, StopReason};
+
+use crate::chain_state::ChainState;
+use crate::{IkChain, IkReport, IkSettings, IkStatus, JointLayer, JointPose};
 
 /// Interpolates the drawn joint rotations of the chains with an [`IkInterpolation`] between
 /// their last two solver steps; part of [`IkPlugins`](crate::IkPlugins).
@@ -60,26 +63,78 @@ fn restore(pose: &JointPose, layer: &JointLayer, mut transform: Mut<Transform>) 
     }
 }
 
-/// After the fixed steps: show the rotation part-way between the last two solver steps.
+/// After the fixed steps: show the rotation part-way between the last two solver steps, and
+/// judge the pose so drawn in the chain's report (see [`judge_drawn`]).
 fn interpolate_rotations(
     time: Res<Time<Fixed>>,
-    chains: Query<&IkChain, With<IkInterpolation>>,
+    mut chains: Query<(&IkChain, &ChainState, &IkSettings, &mut IkReport), With<IkInterpolation>>,
     mut joints: Query<(&JointPose, &JointLayer, &mut Transform)>,
 ) {
     let t = time.overstep_fraction();
-    for chain in &chains {
-        for &joint in &chain.joints {
+    for (chain, state, settings, mut report) in &mut chains {
+        let mut frame = chain.chain.root;
+        let mut drawn_whole = true;
+        for (&joint, solved) in chain.joints.iter().zip(&chain.chain.joints) {
             let Ok((pose, layer, mut transform)) = joints.get_mut(joint) else {
+                drawn_whole = false;
                 continue;
             };
             if layer.active {
+                drawn_whole = false;
                 continue;
             }
             let rotation = pose.previous.slerp(pose.current, t);
             if transform.rotation != rotation {
                 transform.rotation = rotation;
             }
+            frame = frame.mul_frame(&Frame::new(solved.offset, rotation));
         }
+        if drawn_whole && let Some(target) = state.target_local {
+            let drawn = frame.transform_point(chain.chain.effector);
+            judge_drawn(chain, state, settings, &mut report, drawn, target);
+        }
+    }
+}
+
+/// The report of a chain drawn part-way between its last two steps describes that pose: its
+/// error is the drawn effector's, and a solve that converged is [`IkStatus::Blended`] while
+/// the drawn effector (`drawn`, in the chain parent's space) is farther than the tolerance from
+/// the `target` (a speed-limited one stays [`IkStatus::SpeedLimited`]); the solve's own outcome
+/// is then `solved`. Judged every frame, from the step's own outcome (kept in `solved` once
+/// judged).
+fn judge_drawn(
+    chain: &IkChain,
+    state: &ChainState,
+    settings: &IkSettings,
+    report: &mut Mut<IkReport>,
+    drawn: Vec3,
+    target: Vec3,
+) {
+    let solve = report.solved.unwrap_or(report.status);
+    let IkStatus::Stopped(_) = solve else {
+        return;
+    };
+    let miss = drawn.distance(target);
+    let error = match state.uniform_scale {
+        Some(scale) => scale * miss,
+        None => (chain.parent_to_world.transform_point3(drawn))
+            .distance(chain.parent_to_world.transform_point3(target)),
+    };
+    let (status, solved) = if miss <= settings.tolerance {
+        (
+            StopReason::Converged.into(),
+            (solve != StopReason::Converged.into()).then_some(solve),
+        )
+    } else if report.status == IkStatus::SpeedLimited {
+        (IkStatus::SpeedLimited, Some(solve))
+    } else {
+        (IkStatus::Blended, Some(solve))
+    };
+    if report.status != status || report.solved != solved || report.error != error {
+        let report = report.as_mut();
+        report.status = status;
+        report.solved = solved;
+        report.error = error;
     }
 }
 

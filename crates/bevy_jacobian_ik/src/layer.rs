@@ -109,7 +109,9 @@ pub(crate) fn draw_layers(
         // No target, disabled: the animation alone. A chain that could not be solved keeps
         // its last good turn over the animation.
         let weight = match report.status {
-            IkStatus::Stopped(_) | IkStatus::Invalid => layer.drawn_weight(),
+            IkStatus::Stopped(_) | IkStatus::SpeedLimited | IkStatus::Invalid => {
+                layer.drawn_weight()
+            }
             IkStatus::NoTarget | IkStatus::Disabled | IkStatus::Blended => 0.0,
         };
         for &entity in &chain.joints {
@@ -120,14 +122,20 @@ pub(crate) fn draw_layers(
             }
         }
         let report = &mut *report;
-        report.solved = None;
+        // A speed limit's hold-back has set `solved` already (this frame's solve).
+        if report.status != IkStatus::SpeedLimited {
+            report.solved = None;
+        }
         if weight < 1.0
-            && matches!(report.status, IkStatus::Stopped(_) | IkStatus::Disabled)
+            && matches!(
+                report.status,
+                IkStatus::Stopped(_) | IkStatus::SpeedLimited | IkStatus::Disabled
+            )
             && let Some(target) = chain.target
         {
             let drawn = chain.blended_effector_world(weight);
             report.error = drawn.distance(target);
-            if let IkStatus::Stopped(_) = report.status {
+            if let IkStatus::Stopped(_) | IkStatus::SpeedLimited = report.status {
                 // Judged as the solve judges its pose: in the chain parent's space.
                 let miss = state.target_local.map_or(f32::INFINITY, |local| {
                     state
@@ -135,7 +143,7 @@ pub(crate) fn draw_layers(
                         .transform_point3(drawn)
                         .distance(local)
                 });
-                report.solved = Some(report.status);
+                report.solved = Some(report.solved.unwrap_or(report.status));
                 report.status = if miss <= settings.tolerance {
                     StopReason::Converged.into()
                 } else {

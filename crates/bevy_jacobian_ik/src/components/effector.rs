@@ -17,7 +17,8 @@ use jacobian_ik::{Method, SolverSettings, StopReason};
 ///
 /// [`weight`](Self::weight) blends the IK in: `0` draws the animated pose exactly (bit for bit),
 /// `1` the solved pose, anything between the slerp of each joint from one to the other (the
-/// report then measures the blended pose, while its status is the solve's). A chain without a
+/// report then describes the blended pose, and the solve's own outcome is
+/// [`IkReport::solved`]). A chain without a
 /// target, or disabled, draws the animation. [`fade_to`](Self::fade_to) moves the weight over
 /// time; removing the component hands the bones back to the fixed-schedule solve.
 ///
@@ -190,6 +191,14 @@ pub struct IkSettings {
     /// Whether the chain solves at all. Off, its joints keep their angles (and still follow
     /// the joint's angle when it is set by hand).
     pub enabled: bool,
+    /// The most any joint of the chain turns in a second (radians), or `None` (default): no
+    /// limit. Each step the solved pose is approached at that rate from the last
+    /// ([`Joint::turned_toward`](jacobian_ik::Joint::turned_toward)), so a target that jumps is
+    /// followed at a bounded speed instead of in a snap; while it holds the chain back the
+    /// report says [`IkStatus::SpeedLimited`]. On a chain layered over an animation it bounds
+    /// the IK's own turn over the animated pose, not the animation's motion. Chains solved alone
+    /// only (not those sharing joints or reaching for a rotation).
+    pub max_speed: Option<f32>,
 }
 
 impl Default for IkSettings {
@@ -220,7 +229,16 @@ impl IkSettings {
         Self {
             solver,
             enabled: true,
+            max_speed: None,
         }
+    }
+
+    /// These settings with a speed limit on every joint (radians a second; see
+    /// [`max_speed`](Self::max_speed)).
+    #[must_use]
+    pub fn with_max_speed(mut self, radians_per_second: f32) -> Self {
+        self.max_speed = Some(radians_per_second);
+        self
     }
 
     /// These settings with another method.
@@ -280,12 +298,24 @@ pub struct IkTarget {
     /// [`Solver::solve_preferring`](jacobian_ik::Solver::solve_preferring)): the pivot of the
     /// chain's joint farthest from both its base and its effector is pulled toward it. A chain
     /// with spare freedom (a ball shoulder and an elbow, or three shoulder hinges and an elbow)
-    /// follows it; position targets on chains solved alone only.
+    /// follows it; position targets on chains solved alone only. Overrides
+    /// [`keep_bend`](Self::keep_bend).
     pub pole: Option<Entity>,
     /// How strongly the joints are pulled back toward rest, in the null space too: for a chain
     /// layered over an animation, toward the animated pose, so that redundant joints do not
-    /// wander (`0`, default: off; up to `1`).
+    /// wander (`0`, default: off; up to `1`). Above 0 it overrides
+    /// [`keep_bend`](Self::keep_bend).
     pub rest_pull: f32,
+    /// Where there is neither a pole nor a rest pull: after each solve, swing a limb that has a
+    /// ball joint above its knee (a ball shoulder or hip) round the line from that ball to its
+    /// effector, toward the side its rest pose bends to, so that the elbow or knee does not
+    /// drift as the target moves (see [`Preference::keep_bend`](jacobian_ik::Preference::keep_bend)).
+    /// Layered over an animation, the rest pose is the animated pose: the limb keeps the bend
+    /// the animation gives it. A fixed chain keeps the bend of the pose its joints were spawned
+    /// in. Closed form, at most 0.2 rad a step, the effector left where the solve put it.
+    /// `true` by default; chains of hinges only are not affected (give them a pole or a rest
+    /// pull).
+    pub keep_bend: bool,
 }
 
 impl Default for IkTarget {
@@ -306,7 +336,16 @@ impl IkTarget {
             angle_tolerance: None,
             pole: None,
             rest_pull: 0.0,
+            keep_bend: true,
         }
+    }
+
+    /// This target without [`keep_bend`](Self::keep_bend): the limb's swing goes wherever the
+    /// solve's smallest steps take it.
+    #[must_use]
+    pub fn with_free_bend(mut self) -> Self {
+        self.keep_bend = false;
+        self
     }
 
     /// This target with a pole: the chain's bend turns toward `pole` (see
@@ -346,11 +385,14 @@ impl IkTarget {
 #[reflect(Component, Default, Debug, PartialEq)]
 pub struct IkReport {
     /// The outcome, about the pose that is drawn: on a chain layered at a weight below 1
-    /// ([`IkLayer`]) the blend between the animation and the solve, which is
-    /// [`Blended`](IkStatus::Blended) unless it is within tolerance of the target.
+    /// ([`IkLayer`]) the blend between the animation and the solve, on a chain with
+    /// [`IkInterpolation`](crate::IkInterpolation) the pose part-way between its last two steps
+    /// (judged each frame), both [`Blended`](IkStatus::Blended) unless within tolerance of the
+    /// target; on a chain held back by its speed limit, the pose on its way
+    /// ([`SpeedLimited`](IkStatus::SpeedLimited) unless within tolerance).
     pub status: IkStatus,
     /// What the solver's own step ended in, where the pose drawn is not the pose it solved (a
-    /// layered chain drawn at a weight below 1); `None` where [`status`](Self::status) is the
+    /// blend, an interpolation, a speed limit); `None` where [`status`](Self::status) is the
     /// solve's own. See [`solve_status`](Self::solve_status).
     pub solved: Option<IkStatus>,
     /// Iterations the last step took.
@@ -418,8 +460,14 @@ pub enum IkStatus {
     /// The chain is layered over an animation at a weight below 1 ([`IkLayer`]), and the pose
     /// drawn, a blend of the animation and the solve, is farther than the tolerance from the
     /// target ([`IkReport::error`] says how far); the solve's own outcome is
-    /// [`IkReport::solved`].
+    /// [`IkReport::solved`]. Also a chain drawn part-way between its last two steps
+    /// ([`IkInterpolation`](crate::IkInterpolation)) whose drawn effector is farther than the
+    /// tolerance from the target.
     Blended,
+    /// The chain's speed limit ([`IkSettings::max_speed`]) held its joints back this step: the
+    /// pose written is on its way to the solve's, farther than the tolerance from the target
+    /// ([`IkReport::error`] says how far); the solve's own outcome is [`IkReport::solved`].
+    SpeedLimited,
 }
 
 impl IkStatus {
@@ -441,7 +489,8 @@ impl core::fmt::Display for IkStatus {
             IkStatus::NoTarget => f.write_str("no target"),
             IkStatus::Disabled => f.write_str("disabled"),
             IkStatus::Invalid => f.write_str("invalid (see the log)"),
-            IkStatus::Blended => f.write_str("blended with the animation"),
+            IkStatus::Blended => f.write_str("blended"),
+            IkStatus::SpeedLimited => f.write_str("speed limited"),
         }
     }
 }

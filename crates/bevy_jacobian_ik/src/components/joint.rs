@@ -24,6 +24,19 @@ use bevy::prelude::*;
 ///
 /// Joints should have unit scale (glTF rigs do); a scale on the chain's ancestors is fine.
 ///
+/// # On a joint layered over an animation
+/// While the joint's chain has an [`IkLayer`](crate::IkLayer) (its [`JointLayer`] active), the
+/// bone is drawn from the animated pose, and the accessors say different things:
+///
+/// | accessor | what it is on a layered joint |
+/// |---|---|
+/// | [`angle`](jacobian_ik::Joint::angle), a ball's rotation ([`turn`](jacobian_ik::Joint::turn)) | the IK's own turn on top of the animated pose, as solved (before the blend weight) |
+/// | [`rest`](jacobian_ik::Joint::rest) | the rotation the bone had when the joint was added (or the rig bound), not this frame's animated pose |
+/// | [`JointLayer::base`] | this frame's animated rotation, under the IK's turn |
+/// | [`Joint::rotation`] | `rest · turn`: not what is drawn |
+/// | [`JointLayer::rotation`] | what is drawn: `base · turn` with the turn scaled by the blend weight; the `Transform` holds it after the layered pass |
+/// | [`JointPose`] | both entries the drawn rotation (a layered joint is not interpolated) |
+///
 /// # Example
 /// ```
 /// use bevy::prelude::*;

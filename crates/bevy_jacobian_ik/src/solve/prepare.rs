@@ -133,6 +133,7 @@ pub(crate) fn prepare_chains<P: Pass>(
         chain.grouped = false;
         state.solved = false;
         state.plain = false;
+        report.solved = None;
         report.steps += 1;
         let built = if kept {
             chain.refresh_parent(state, &placement)
@@ -164,6 +165,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 angle_tolerance,
                 pole,
                 rest_pull,
+                keep_bend,
                 count,
             }) = cold.claim
             else {
@@ -201,6 +203,9 @@ pub(crate) fn prepare_chains<P: Pass>(
                 pole,
                 pole_joint: None,
                 rest_pull: rest_pull.clamp(0.0, 1.0),
+                // Only a ball above the last joint has a swing to keep: other chains stay
+                // plain (and in the lanes).
+                keep_bend: keep_bend && has_swing(&chain.chain),
             };
             Ok((count > 1).then_some(target))
         });
@@ -298,7 +303,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 return deferred;
             }
             jobs.iter_mut().for_each(&prepare);
-            deferred += solve_chunk(&mut jobs, task, shared, batching, defer);
+            deferred += solve_chunk(&mut jobs, task, shared, batching, defer, 0.0);
         }
     });
     solvers.stage_balls(&mut values);
@@ -368,4 +373,13 @@ pub(crate) fn touch_joints(chain: &jacobian_ik::Chain) {
         sum + joint.angle + joint.offset.x + joint.weight
     });
     core::hint::black_box(sum);
+}
+
+/// Whether the chain has a ball joint above its last joint: a limb that can swing round the line
+/// from that ball to its effector (see [`Preference::keep_bend`](jacobian_ik::Preference::keep_bend)).
+fn has_swing(chain: &jacobian_ik::Chain) -> bool {
+    let above_last = chain.joints.len().saturating_sub(1);
+    chain.joints[..above_last]
+        .iter()
+        .any(jacobian_ik::Joint::is_ball)
 }

@@ -24,6 +24,7 @@ pub(crate) fn settle(
 ) {
     state.solved = false;
     report.status = StopReason::Converged.into();
+    report.solved = None;
     report.iterations = 0;
     report.rotation_error = f32::NAN;
     report.error = world_error(chain, state.uniform_scale, distance);
@@ -75,6 +76,7 @@ pub(crate) type Deferrals = (
 /// chunks like the rest (see [`prepare_chains`]).
 pub(crate) fn solve_chains<P: Pass>(
     mut effectors: Query<Deferrals, P::Effectors>,
+    time: Res<Time>,
     execution: Option<Res<IkExecution>>,
     mut values: ResMut<JointValues<P>>,
     deferred: Res<Deferred<P>>,
@@ -111,6 +113,9 @@ pub(crate) fn solve_chains<P: Pass>(
         );
     }
     let batching = execution.batching;
+    // The step's time, for the speed limits (the fixed step in the fixed pass, the frame's in
+    // the layered one).
+    let seconds = time.delta_secs();
     let shared = &*values;
     let threads = ComputeTaskPool::try_get().map_or(1, |pool| pool.thread_num().max(1));
     let chunk = chunk_size(jobs.len(), threads, execution.min_chunk);
@@ -119,26 +124,29 @@ pub(crate) fn solve_chains<P: Pass>(
         jobs.chunks_mut(chunk).collect(),
         parallel,
         &mut solvers,
-        |jobs, task| solve_chunk(jobs, task, shared, batching, Defer::None),
+        |jobs, task| solve_chunk(jobs, task, shared, batching, Defer::None, seconds),
     );
     solvers.stage_balls(&mut values);
 }
 
 /// Solves one chunk of chains: the free yaw-pitch arms with the same settings through
 /// `solver`'s lanes (`batching`), every other chain through its own solver; the chains `defer`
-/// names are only marked, for after the grouping. Returns how many were.
+/// names are only marked, for after the grouping, as are speed-limited chains unless `defer` is
+/// [`Defer::None`] (they need the step's time, `seconds`). Returns how many were.
 pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>(
     jobs: &mut [J],
     work: &mut TaskWork,
     values: &JointValues<P>,
     batching: bool,
     defer: Defer,
+    seconds: f32,
 ) -> usize {
     let TaskWork {
         solver,
         order,
         solved,
         balls,
+        before,
     } = work;
     let mut lanes = 0;
     let mut deferred = 0;
@@ -157,7 +165,10 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         let Some(target) = state.target_local.filter(|_| !*settled) else {
             continue;
         };
-        if defer == Defer::All || (defer == Defer::Groupable && state.groupable()) {
+        let limit = settings.max_speed;
+        if defer == Defer::All
+            || (defer == Defer::Groupable && (state.groupable() || limit.is_some()))
+        {
             state.deferred = true;
             deferred += 1;
             continue;
@@ -174,7 +185,7 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             }
         }
         state.effector_local = None;
-        if batching && !prefers && state.lanes {
+        if batching && !prefers && state.lanes && limit.is_none() {
             // Solved in the lanes below.
             *lane = true;
             lanes += 1;
@@ -182,12 +193,28 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         }
         let own = cold.solver.get_or_insert_with(Box::default);
         own.settings = settings.solver;
+        if limit.is_some() {
+            before.clear();
+            before.extend_from_slice(&chain.chain.joints);
+        }
         let solved = if prefers {
             own.solve_preferring(&mut chain.chain, target, &cold.preference)
         } else {
             own.solve(&mut chain.chain, target)
         };
         finish_solve(*effector, chain, state, report, solved);
+        if let Some(speed) = limit
+            && report.status != IkStatus::Invalid
+        {
+            hold_back(
+                chain,
+                state,
+                report,
+                before,
+                speed * seconds,
+                settings.tolerance,
+            );
+        }
         if state.solved {
             chain.stage_shared(state, values, balls);
         }
@@ -250,6 +277,7 @@ pub(crate) fn finish_solve(
             // nothing to write back (most steps of a tracking arm at a loose tolerance).
             state.solved = solve.iterations > 0;
             report.status = solve.stop.into();
+            report.solved = None;
             report.iterations = solve.iterations;
             report.rotation_error = f32::NAN;
             report.error = world_error(chain, state.uniform_scale, solve.error);
@@ -260,6 +288,40 @@ pub(crate) fn finish_solve(
             report.iterations = 0;
             warn_once(chain, ChainProblem::Solver { effector, error });
         }
+    }
+}
+
+/// Holds a speed-limited chain back: each joint turned from where it was `before` the solve
+/// toward the solved pose by at most `max_turn` radians. The report then describes the pose
+/// written: [`IkStatus::SpeedLimited`], with the solve's outcome in `solved`, while it is
+/// farther than `tolerance` from the target.
+fn hold_back(
+    chain: &mut IkChain,
+    state: &mut ChainState,
+    report: &mut IkReport,
+    before: &[jacobian_ik::Joint],
+    max_turn: f32,
+    tolerance: f32,
+) {
+    let mut held = false;
+    for (joint, from) in chain.chain.joints.iter_mut().zip(before) {
+        let toward = from.turned_toward(joint, max_turn);
+        held |= toward != *joint;
+        *joint = toward;
+    }
+    if !held {
+        return;
+    }
+    let effector = chain.chain.effector_position();
+    state.effector_local = Some(effector);
+    state.solved = true;
+    let distance = state
+        .target_local
+        .map_or(f32::NAN, |t| effector.distance(t));
+    report.error = world_error(chain, state.uniform_scale, distance);
+    if distance > tolerance || distance.is_nan() {
+        report.solved = Some(report.status);
+        report.status = IkStatus::SpeedLimited;
     }
 }
 

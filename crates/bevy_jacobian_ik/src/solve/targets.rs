@@ -77,6 +77,7 @@ impl TargetClaims {
                     angle_tolerance: named.angle_tolerance,
                     pole: named.pole,
                     rest_pull: named.rest_pull,
+                    keep_bend: named.keep_bend,
                     count: 1,
                 };
                 claims

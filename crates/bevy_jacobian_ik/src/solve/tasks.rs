@@ -270,6 +270,8 @@ pub(crate) struct TaskWork {
     pub(crate) solved: Vec<(usize, Result<SolveReport, IkError>)>,
     /// The balls of the chains it solved, by slot, staged after the tasks.
     pub(crate) balls: Vec<(u32, jacobian_ik::JointKind)>,
+    /// A speed-limited chain's joints before its solve.
+    pub(crate) before: Vec<jacobian_ik::Joint>,
 }
 
 /// Chains per parallel task: a few tasks per thread (so that a slow chunk does not hold the

@@ -495,5 +495,6 @@ impl Joints for [Joint] {
     }
 }
 
+mod speed;
 #[cfg(test)]
 mod tests;

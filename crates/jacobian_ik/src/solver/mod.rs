@@ -3,6 +3,7 @@
 //! arm), the SIMD lanes of [`Solver::solve_many`] in `batch`.
 
 mod batch;
+mod bend;
 mod general;
 mod poses;
 mod reach;
@@ -63,6 +64,8 @@ pub struct Solver {
     pose: PoseWork,
     /// [`solve_preferring`](Self::solve_preferring)'s null-space pass.
     secondary: SecondaryWork,
+    /// [`solve_preferring`](Self::solve_preferring)'s kept bend.
+    bend: bend::BendWork,
 }
 
 /// The chain as a skeleton, and its solver, kept for the next pose solve.
@@ -389,6 +392,12 @@ impl Solver {
     /// target is left as [`solve`](Self::solve) left it: it has no motion to spare. The
     /// report's `iterations` count both passes.
     ///
+    /// A preference with neither a pole nor a rest pull but with
+    /// [`keep_bend`](Preference::keep_bend) runs no pass: after the solve (reached or not) the
+    /// limb is swung round the line from its ball to its effector toward its rest pose's bend,
+    /// in closed form, leaving the effector where the solve left it; the swing counts as one
+    /// iteration when it turned the limb.
+    ///
     /// # Errors
     /// As [`solve`](Self::solve), and [`IkError::InvalidPreference`] for a non-finite pole, a
     /// pole joint past the chain's end or a rest pull outside `[0, 1]`.
@@ -400,7 +409,16 @@ impl Solver {
     ) -> Result<SolveReport, IkError> {
         preference.validate(chain.len())?;
         let mut report = self.solve(chain, target)?;
-        if preference.is_empty() || report.stop != StopReason::Converged {
+        if preference.keep_bend && !preference.needs_pass() {
+            let tolerance = self.settings.tolerance;
+            if self.bend.keep(chain, target, tolerance) {
+                report.iterations += 1;
+                report.effector = chain.effector_position();
+                report.error = report.effector.distance(target);
+            }
+            return Ok(report);
+        }
+        if !preference.needs_pass() || report.stop != StopReason::Converged {
             return Ok(report);
         }
         let iterations = self

@@ -68,6 +68,13 @@ pub struct Preference {
     /// chain layered over an animation, the animated pose), so that redundant joints do not
     /// wander: the share of the way back each iteration would go, in `[0, 1]`; `0` is off.
     pub rest_pull: f32,
+    /// Where neither a pole nor a rest pull is asked for: after each solve, swing the limb round
+    /// the line from its first ball joint to its effector (which leaves the effector exactly where
+    /// it is) toward the side its rest pose bends to, so that its bend does not drift from solve
+    /// to solve. For a chain layered over an animation the rest pose is the animated pose: the
+    /// limb keeps the bend the animation gives it. In closed form, at most 0.2 rad a solve; a
+    /// chain with no ball above its knee is left as the solve leaves it.
+    pub keep_bend: bool,
 }
 
 impl Preference {
@@ -87,10 +94,25 @@ impl Preference {
         self
     }
 
+    /// Only the bend kept (see [`keep_bend`](Self::keep_bend)).
+    #[must_use]
+    pub fn keeping_bend() -> Self {
+        Self {
+            keep_bend: true,
+            ..Self::default()
+        }
+    }
+
     /// Whether it asks for anything.
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.pole.is_none() && self.rest_pull == 0.0
+        self.pole.is_none() && self.rest_pull == 0.0 && !self.keep_bend
+    }
+
+    /// Whether it asks for the null-space pass (a pole or a rest pull), which overrides
+    /// [`keep_bend`](Self::keep_bend).
+    pub(super) fn needs_pass(&self) -> bool {
+        self.pole.is_some() || self.rest_pull != 0.0
     }
 
     pub(super) fn validate(&self, joints: usize) -> Result<(), IkError> {

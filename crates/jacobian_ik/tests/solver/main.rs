@@ -6,6 +6,7 @@ mod arm_formula;
 mod bad_input;
 mod ball_joints;
 mod batch;
+mod bend;
 mod convergence;
 mod finite_differences;
 mod fixed_joints;
