@@ -244,7 +244,7 @@ fn sampled(clip: Clip, t: f32) -> Vec<(Vec3, Quat)> {
 
 /// Spawns the character's scene (with `rig`, if any) and updates until the file is loaded and
 /// the scene has its animation player (and the rig is bound): the file's handle.
-fn spawn_character(app: &mut App, rig: Option<IkRig>) -> Handle<Gltf> {
+pub(crate) fn spawn_character(app: &mut App, rig: Option<IkRig>) -> Handle<Gltf> {
     // The scene is taken from the loaded file rather than requested by its label: two requests
     // for parts of one glTF can deliver the scene twice, and a second delivery more than a few
     // frames after the first respawns it, with a new AnimationPlayer (Bevy's scene debounce,
@@ -291,7 +291,7 @@ fn bound_effector(app: &mut App) -> Entity {
 }
 
 /// Plays `clip` on a loop on the character's player, from its start.
-fn play(app: &mut App, handle: &Handle<Gltf>, clip: Clip) {
+pub(crate) fn play(app: &mut App, handle: &Handle<Gltf>, clip: Clip) {
     let world = app.world_mut();
     let gltf = world.resource::<Assets<Gltf>>().get(handle).unwrap();
     let animation: Handle<AnimationClip> = gltf.named_animations[clip.name()].clone();

@@ -11,17 +11,18 @@
 //! `cargo run -p character_model --bin generate_character` rewrites `assets/character.glb`; a
 //! test checks that the committed file is exactly what [`character_glb`] produces.
 
+mod document;
 mod geometry;
+mod variant;
 
 use core::f32::consts::TAU;
 
-use glb_writer::{Data, Writer};
 /// The glTF JSON types the document is made of, and the GLB packing.
 pub use glb_writer::{json, to_glb};
 use jacobian_ik::glam::{Mat4, Quat, Vec3};
-use json::validation::Checked::Valid;
 
 pub use geometry::{BLEND, CharacterMesh};
+pub use variant::Variant;
 
 /// One bone of the skeleton.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -196,34 +197,20 @@ pub const MESH_NAME: &str = "character_mesh";
 /// Each bone's rotation in model space at rest: +Y along the bone, turned by its roll.
 #[must_use]
 pub fn rest_rotations() -> [Quat; 21] {
-    BONES.map(|b| {
-        let along = (b.tail - b.head).normalize();
-        Quat::from_rotation_arc(Vec3::Y, along) * Quat::from_rotation_y(b.roll)
-    })
+    Variant::NONE.rest_rotations()
 }
 
 /// Each bone's transform relative to its parent at rest (what its glTF node holds):
 /// translation and rotation.
 #[must_use]
 pub fn rest_locals() -> [(Vec3, Quat); 21] {
-    let world = rest_rotations();
-    core::array::from_fn(|i| {
-        let b = &BONES[i];
-        match b.parent {
-            None => (b.head, world[i]),
-            Some(p) => {
-                let inverse = world[p].inverse();
-                (inverse * (b.head - BONES[p].head), inverse * world[i])
-            }
-        }
-    })
+    Variant::NONE.rest_locals()
 }
 
 /// Each bone's model-space matrix at rest, in skin order: the `Aⱼ` of skinning.
 #[must_use]
 pub fn bind_matrices() -> [Mat4; 21] {
-    let world = rest_rotations();
-    core::array::from_fn(|i| Mat4::from_rotation_translation(world[i], BONES[i].head))
+    Variant::NONE.bind_matrices()
 }
 
 /// The clips in the file.
@@ -333,134 +320,18 @@ impl Clip {
     /// own frame.
     #[must_use]
     pub fn local_pose(self, t: f32) -> [(Vec3, Quat); 21] {
-        let rest = rest_locals();
-        let world = rest_rotations();
-        core::array::from_fn(|i| {
-            let (translation, rotation) = rest[i];
-            let turn = world[i].inverse() * self.articulation(i, t) * world[i];
-            let translation = if i == index::HIPS {
-                translation + self.hips_offset(t)
-            } else {
-                translation
-            };
-            (translation, (rotation * turn).normalize())
-        })
+        Variant::NONE.local_pose(self, t)
     }
 }
 
 /// The character as a `.glb` file. Deterministic: the same bytes on every run and machine.
 #[must_use]
 pub fn character_glb() -> Vec<u8> {
-    let (root, bin) = character_document();
-    to_glb(&root, bin)
+    Variant::NONE.glb()
 }
 
 /// The glTF document and its binary chunk, before they are packed.
 #[must_use]
 pub fn character_document() -> (json::Root, Vec<u8>) {
-    let mesh = CharacterMesh::build();
-    let mut writer = Writer::new("bevy_jacobian_ik character_model");
-    let vertices = writer.skinned_vertices(mesh.0.vertices());
-    let inverse_binds = writer.inverse_binds(&bind_matrices());
-
-    // The clips: one time accessor each, a rotation channel per bone and the hips' translation.
-    let mut clips = Vec::new();
-    for clip in Clip::ALL {
-        let times = clip.key_times();
-        let input = writer.accessor(Data::Scalars(&times));
-        let poses: Vec<[(Vec3, Quat); 21]> = times.iter().map(|&t| clip.local_pose(t)).collect();
-        let mut outputs = Vec::new();
-        for bone in 0..BONES.len() {
-            let rotations: Vec<[f32; 4]> = poses.iter().map(|p| p[bone].1.to_array()).collect();
-            outputs.push((bone, json::animation::Property::Rotation, {
-                writer.accessor(Data::Rotations(&rotations))
-            }));
-        }
-        let translations: Vec<[f32; 3]> =
-            poses.iter().map(|p| p[index::HIPS].0.to_array()).collect();
-        outputs.push((
-            index::HIPS,
-            json::animation::Property::Translation,
-            writer.accessor(Data::Translations(&translations)),
-        ));
-        clips.push((clip, input, outputs));
-    }
-    let (mut root, bin) = writer.finish();
-
-    let gltf_mesh = vertices.push_mesh(&mut root, "character", 0.0, 0.7);
-
-    // The bones, in skin order, each under its parent.
-    let mut nodes = Vec::new();
-    for (bone, (translation, rotation)) in BONES.iter().zip(rest_locals()) {
-        nodes.push(root.push(json::Node {
-            name: Some(bone.name.into()),
-            translation: Some(translation.to_array()),
-            rotation: Some(json::scene::UnitQuaternion(rotation.normalize().to_array())),
-            ..Default::default()
-        }));
-    }
-    for (i, bone) in BONES.iter().enumerate() {
-        if let Some(parent) = bone.parent {
-            root.nodes[nodes[parent].value()]
-                .children
-                .get_or_insert_with(Vec::new)
-                .push(nodes[i]);
-        }
-    }
-    let skin = root.push(json::Skin {
-        extensions: None,
-        extras: Default::default(),
-        inverse_bind_matrices: Some(inverse_binds),
-        joints: nodes.clone(),
-        name: Some("character_skin".into()),
-        skeleton: Some(nodes[index::HIPS]),
-    });
-    let mesh_node = root.push(json::Node {
-        name: Some(MESH_NAME.into()),
-        mesh: Some(gltf_mesh),
-        skin: Some(skin),
-        ..Default::default()
-    });
-
-    for (clip, input, outputs) in clips {
-        let mut samplers = Vec::new();
-        let mut channels = Vec::new();
-        for (bone, property, output) in outputs {
-            channels.push(json::animation::Channel {
-                sampler: json::Index::new(samplers.len() as u32),
-                target: json::animation::Target {
-                    node: nodes[bone],
-                    path: Valid(property),
-                    extensions: None,
-                    extras: Default::default(),
-                },
-                extensions: None,
-                extras: Default::default(),
-            });
-            samplers.push(json::animation::Sampler {
-                input,
-                interpolation: Valid(json::animation::Interpolation::Linear),
-                output,
-                extensions: None,
-                extras: Default::default(),
-            });
-        }
-        root.push(json::Animation {
-            name: Some(clip.name().into()),
-            channels,
-            samplers,
-            extensions: None,
-            extras: Default::default(),
-        });
-    }
-
-    // The skinned mesh is a root node, as the spec recommends; the skeleton is the other root.
-    let scene = root.push(json::Scene {
-        extensions: None,
-        extras: Default::default(),
-        name: Some("character".into()),
-        nodes: vec![mesh_node, nodes[index::HIPS]],
-    });
-    root.scene = Some(scene);
-    (root, bin)
+    Variant::NONE.document()
 }

@@ -306,15 +306,16 @@ pub struct IkTarget {
     /// wander (`0`, default: off; up to `1`). Above 0 it overrides
     /// [`keep_bend`](Self::keep_bend).
     pub rest_pull: f32,
-    /// Where there is neither a pole nor a rest pull: after each solve, swing a limb that has a
-    /// ball joint above its knee (a ball shoulder or hip) round the line from that ball to its
-    /// effector, toward the side its rest pose bends to, so that the elbow or knee does not
-    /// drift as the target moves (see [`Preference::keep_bend`](jacobian_ik::Preference::keep_bend)).
-    /// Layered over an animation, the rest pose is the animated pose: the limb keeps the bend
-    /// the animation gives it. A fixed chain keeps the bend of the pose its joints were spawned
-    /// in. Closed form, at most 0.2 rad a step, the effector left where the solve put it.
-    /// `true` by default; chains of hinges only are not affected (give them a pole or a rest
-    /// pull).
+    /// Where there is neither a pole nor a rest pull: keep a chain's spare freedom at its rest
+    /// pose's, so that the elbow or knee does not drift as the target moves (see
+    /// [`Preference::keep_bend`](jacobian_ik::Preference::keep_bend)). A limb with a ball above
+    /// its knee (a ball shoulder or hip and a hinge) is swung round the line from the ball to
+    /// the effector toward the side its rest pose bends to, in closed form, at most 0.2 rad a
+    /// step, the effector left where the solve put it; a chain of two balls or more takes a rest
+    /// pull in the null space. Layered over an animation, the rest pose is the animated pose:
+    /// the limb keeps the bend the animation gives it. A fixed chain keeps the bend of the pose
+    /// its joints were spawned in. `true` by default; chains of hinges only are not affected
+    /// (give them a pole or a rest pull).
     pub keep_bend: bool,
 }
 

@@ -1,5 +1,6 @@
 //! Keeping a limb's bend: the swing of a ball-rooted chain round the line from its ball to its
-//! effector, turned to the side its rest pose bends to, in closed form.
+//! effector, turned to the side its rest pose bends to, in closed form; and, for a stretched
+//! chain of balls, each ball's twist about the line to the effector taken out.
 //!
 //! A ball and a hinge have four degrees of freedom for a point's three: the limb can swing round
 //! the line from the shoulder to the hand without the hand moving. A warm-started solve moves
@@ -32,6 +33,8 @@ const SETTLED: f32 = 1e-5;
 pub(super) struct BendWork {
     frames: Vec<Frame>,
     pivots: Vec<Vec3>,
+    /// The joints as [`save`](Self::save) found them.
+    saved: Vec<crate::Joint>,
 }
 
 impl BendWork {
@@ -56,23 +59,28 @@ impl BendWork {
         let Some(line) = (effector - pivot).try_normalize() else {
             return false;
         };
-        // The rest knee, from the ball's parent frame as it is now (the joints above the ball
-        // keep their turns: the swing is the ball's).
+        // The rest pose from the ball down, from the ball's parent frame as it is now (the
+        // joints above the ball keep their turns: the swing is the ball's).
         let mut reference = if ball == 0 {
             chain.root
         } else {
             frames[ball - 1]
         };
-        for joint in &chain.joints[ball..=knee] {
+        let mut rest_knee = reference;
+        for (j, joint) in chain.joints.iter().enumerate().skip(ball) {
             reference = reference.mul_frame(&Frame::new(joint.offset, joint.rest));
+            if j == knee {
+                rest_knee = reference;
+            }
         }
+        let rest_effector = reference.transform_point(chain.effector);
+        let Some(side) = bend_side(chain, knee, pivot, &rest_knee, rest_effector) else {
+            return false;
+        };
         let off_line = |p: Vec3| (p - pivot) - line * (p - pivot).dot(line);
-        let (bend, wanted) = (
-            off_line(frames[knee].translation),
-            off_line(reference.translation),
-        );
-        let clear = CLEAR * reference.translation.distance(pivot);
-        let fade = (bend.length() / clear).min(1.0) * (wanted.length() / clear).min(1.0);
+        let (bend, wanted) = (off_line(frames[knee].translation), off_line(pivot + side));
+        let clear = CLEAR * rest_knee.translation.distance(pivot);
+        let fade = (bend.length() / clear).min(1.0) * (wanted.length() / CLEAR).min(1.0);
         if fade.is_nan() || fade <= 0.0 {
             return false;
         }
@@ -97,6 +105,108 @@ impl BendWork {
         }
         true
     }
+}
+
+/// The side the rest pose's knee bends to, as a unit vector: the knee's offset from the rest
+/// pose's own line from the ball's `pivot` to its effector. Where the rest pose is nearly
+/// straight, that offset fades into the side a knee hinge bends to (against the turn its
+/// limits allow the bone below: a knee that bends the shin back comes forward), so that a
+/// limb the animation straightens keeps its side; without such a hinge it is shorter the
+/// straighter the pose. `None` where neither says.
+fn bend_side(
+    chain: &Chain,
+    knee: usize,
+    pivot: Vec3,
+    rest_knee: &Frame,
+    rest_effector: Vec3,
+) -> Option<Vec3> {
+    let line = (rest_effector - pivot).try_normalize()?;
+    let out = (rest_knee.translation - pivot) - line * (rest_knee.translation - pivot).dot(line);
+    let clear = CLEAR * rest_knee.translation.distance(pivot);
+    let joint = &chain.joints[knee];
+    let hinge = match (joint.kind, joint.limits) {
+        (JointKind::Hinge, Some(limits)) if limits.min >= 0.0 || limits.max <= 0.0 => {
+            let sign = if limits.min >= 0.0 { 1.0 } else { -1.0 };
+            let axis = rest_knee.rotation * joint.axis;
+            (-sign * axis.cross(rest_effector - rest_knee.translation)).try_normalize()
+        }
+        _ => None,
+    };
+    let share = (out.length() / clear).min(1.0);
+    match (out.try_normalize(), hinge) {
+        (Some(out), Some(hinge)) => (out * share + hinge * (1.0 - share)).try_normalize(),
+        // Fading out with the bend, so that the turn toward it does too.
+        (Some(out), None) => Some(out * share),
+        (None, hinge) => hinge,
+    }
+}
+
+/// How many ball joints `chain` has that can turn.
+pub(super) fn moving_balls(chain: &Chain) -> usize {
+    (chain.joints.iter())
+        .filter(|j| j.is_ball() && j.weight > 0.0)
+        .count()
+}
+
+impl BendWork {
+    /// Keeps a copy of `chain`'s joints, for [`restore`](Self::restore).
+    pub(super) fn save(&mut self, chain: &Chain) {
+        self.saved.clear();
+        self.saved.extend_from_slice(&chain.joints);
+    }
+
+    /// Puts back the joints [`save`](Self::save) kept.
+    pub(super) fn restore(&self, chain: &mut Chain) {
+        chain.joints.copy_from_slice(&self.saved);
+    }
+
+    /// Turns each ball joint of `chain` round the line from its pivot to the effector (which
+    /// leaves the effector where it is) so that its turn has no twist about that line, at most
+    /// [`MAX_SWING`] a joint: the spare freedom of a stretched chain of balls, whose joints can
+    /// each spin about the line without moving the effector. Returns whether it turned any.
+    pub(super) fn untwist(&mut self, chain: &mut Chain, target: Vec3, tolerance: f32) -> bool {
+        let mut turned = false;
+        for ball in 0..chain.len() {
+            let joint = chain.joints[ball];
+            let JointKind::Ball { rotation, .. } = joint.kind else {
+                continue;
+            };
+            if joint.weight == 0.0 {
+                continue;
+            }
+            let frames = &mut self.frames;
+            frames.resize(chain.len(), Frame::IDENTITY);
+            let effector = chain.joint_frames(frames);
+            let Some(line) = (effector - frames[ball].translation).try_normalize() else {
+                continue;
+            };
+            let rest_frame = frames[ball].rotation * rotation.inverse();
+            let axis = rest_frame.inverse() * line;
+            // The turn about `axis` that brings `rotation` nearest the identity: the one that
+            // maximizes the product's `w`, `cos(φ/2)·w − sin(φ/2)·(axis·v)`.
+            let angle = 2.0 * (-axis.dot(rotation.xyz())).atan2(rotation.w);
+            let angle = wrap(angle).clamp(-MAX_SWING, MAX_SWING);
+            if angle.abs() < SETTLED {
+                continue;
+            }
+            let error = effector.distance(target);
+            chain.joints[ball]
+                .set_rotation((Quat::from_axis_angle(axis, angle) * rotation).normalize());
+            if chain.effector_position().distance(target) > error.max(tolerance) + 0.01 * tolerance
+            {
+                chain.joints[ball] = joint;
+            } else {
+                turned = true;
+            }
+        }
+        turned
+    }
+}
+
+/// `angle` in `[-π, π]`.
+fn wrap(angle: f32) -> f32 {
+    let tau = core::f32::consts::TAU;
+    angle - tau * (angle / tau).round()
 }
 
 /// The chain's knee at its rest pose: the joint whose pivot is farthest from both the base and

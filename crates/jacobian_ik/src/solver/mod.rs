@@ -32,6 +32,9 @@ use solve_loop::Outcome;
 pub(crate) use solve_loop::{Objective, Poses, Progress, ReachLimits, Sample, clamp_length, run};
 use yaw_pitch::{Planar, YawPitch};
 
+/// The rest pull [`Preference::keep_bend`] asks of a chain with two balls or more.
+const KEPT_BEND_PULL: f32 = 0.2;
+
 /// An IK solver: its settings plus a workspace reused across solves.
 ///
 /// After the first solve of a chain with `n` joints, solving chains of up to `n` joints allocates
@@ -409,22 +412,49 @@ impl Solver {
     ) -> Result<SolveReport, IkError> {
         preference.validate(chain.len())?;
         let mut report = self.solve(chain, target)?;
-        if preference.keep_bend && !preference.needs_pass() {
-            let tolerance = self.settings.tolerance;
-            if self.bend.keep(chain, target, tolerance) {
+        let tolerance = self.settings.tolerance;
+        let reached = report.stop == StopReason::Converged;
+        let stretched = report.stop == StopReason::Unreachable;
+        let balls = bend::moving_balls(chain);
+        // The pass's preference and the point it holds the effector at.
+        let (pass, hold) = if preference.needs_pass() {
+            if !reached {
+                return Ok(report);
+            }
+            (*preference, target)
+        } else if preference.keep_bend && balls > 1 && (reached || stretched) {
+            // More spare freedom than one swing: all of it kept near rest, in the null space of
+            // holding the effector on the target, or where the stretch toward it left it.
+            let pull = Preference::default().with_rest_pull(KEPT_BEND_PULL);
+            (pull, if reached { target } else { report.effector })
+        } else {
+            let kept = preference.keep_bend
+                && if balls > 1 {
+                    self.bend.untwist(chain, target, tolerance)
+                } else {
+                    self.bend.keep(chain, target, tolerance)
+                };
+            if kept {
                 report.iterations += 1;
                 report.effector = chain.effector_position();
                 report.error = report.effector.distance(target);
             }
             return Ok(report);
-        }
-        if !preference.needs_pass() || report.stop != StopReason::Converged {
+        };
+        self.bend.save(chain);
+        let iterations = self.secondary.prefer(&self.settings, chain, hold, &pass);
+        let error = chain.effector_position().distance(target);
+        if stretched {
+            // Held near the stretch: kept unless it lost more than the tolerance of it.
+            if error <= report.error + tolerance {
+                report.iterations += iterations;
+                report.error = error;
+                report.effector = chain.effector_position();
+            } else {
+                self.bend.restore(chain);
+            }
             return Ok(report);
         }
-        let iterations = self
-            .secondary
-            .prefer(&self.settings, chain, target, preference);
-        let error = chain.effector_position().distance(target);
         report.iterations += iterations;
         report.error = error;
         report.effector = chain.effector_position();

@@ -68,12 +68,21 @@ pub struct Preference {
     /// chain layered over an animation, the animated pose), so that redundant joints do not
     /// wander: the share of the way back each iteration would go, in `[0, 1]`; `0` is off.
     pub rest_pull: f32,
-    /// Where neither a pole nor a rest pull is asked for: after each solve, swing the limb round
-    /// the line from its first ball joint to its effector (which leaves the effector exactly where
-    /// it is) toward the side its rest pose bends to, so that its bend does not drift from solve
-    /// to solve. For a chain layered over an animation the rest pose is the animated pose: the
-    /// limb keeps the bend the animation gives it. In closed form, at most 0.2 rad a solve; a
-    /// chain with no ball above its knee is left as the solve leaves it.
+    /// Where neither a pole nor a rest pull is asked for: keep the chain's spare freedom at its
+    /// rest pose's, so that it does not drift from solve to solve. For a chain layered over an
+    /// animation the rest pose is the animated pose: the limb keeps the bend the animation gives
+    /// it.
+    ///
+    /// - A chain with one ball above its knee (a ball shoulder and an elbow hinge): after the
+    ///   solve, in closed form, the limb is swung round the line from the ball to its effector
+    ///   (which leaves the effector exactly where it is) toward the side its rest pose bends to
+    ///   (the rest knee's offset from the rest pose's own line; where the rest pose is nearly
+    ///   straight, the side a one-way knee hinge bends to), at most 0.2 rad a solve.
+    /// - A chain with two balls or more (a neck and a head): the null-space pass with a rest pull
+    ///   of 0.2, holding the effector on the target, or where the stretch toward a target out of
+    ///   reach left it; a solve that ends short otherwise takes the twist of each ball about the
+    ///   line to the effector out, in closed form.
+    /// - A chain of hinges is left as the solve leaves it.
     pub keep_bend: bool,
 }
 

@@ -14,11 +14,16 @@ const CYCLES: u32 = 15;
 
 /// A ball shoulder, a hinge elbow bent 0.6 rad at rest, a hand: 0.3 m and 0.28 m.
 fn limb() -> Chain {
+    limb_bent(0.6)
+}
+
+/// The limb with its elbow bent `bend` at rest (0: straight, its side only the hinge's).
+fn limb_bent(bend: f32) -> Chain {
     Chain::new(
         vec![
             Joint::ball(Vec3::ZERO, Vec3::X),
             Joint::revolute(Vec3::X * 0.3, Vec3::Z)
-                .with_rest(Quat::from_rotation_z(0.6))
+                .with_rest(Quat::from_rotation_z(bend))
                 .with_limits(0.05, 2.6),
         ],
         Vec3::X * 0.28,
@@ -45,8 +50,8 @@ struct Tracking {
 
 /// Tracks a target circling 10 cm round a point at 0.42 m (reachable all the way round) with
 /// `preference`; `animated`: the rest pose moves too, a periodic "animation" of both joints.
-fn track(preference: Preference, animated: bool) -> Tracking {
-    let mut chain = limb();
+fn track(preference: Preference, animated: bool, rest_bend: f32) -> Tracking {
+    let mut chain = limb_bent(rest_bend);
     let mut solver = Solver::new(SolverSettings {
         tolerance: 1e-4,
         max_iterations: 30,
@@ -62,7 +67,7 @@ fn track(preference: Preference, animated: bool) -> Tracking {
         if animated {
             chain.joints[0].rest = Quat::from_rotation_y(0.4 * phase.sin())
                 * Quat::from_rotation_z(0.3 * (phase + 0.5).sin());
-            chain.joints[1].rest = Quat::from_rotation_z(0.6 + 0.3 * phase.cos());
+            chain.joints[1].rest = Quat::from_rotation_z(rest_bend + 0.3 * phase.cos());
         }
         let target = centre + 0.1 * (Vec3::Y * phase.cos() + Vec3::Z * phase.sin());
         // Where the plain solve leaves the hand, from the same start: the bend may not move it.
@@ -97,15 +102,16 @@ fn track(preference: Preference, animated: bool) -> Tracking {
 
 #[test]
 fn a_kept_bend_does_not_drift_round_a_periodic_path() {
-    for animated in [false, true] {
+    // Fixed, animated, and fixed with a straight rest pose (the side is the hinge's).
+    for (animated, rest_bend) in [(false, 0.6), (true, 0.6), (false, 0.0)] {
         // The fixture drifts without it (measured: 5.6° a cycle fixed, 6.5° animated).
-        let free = track(Preference::default(), animated);
+        let free = track(Preference::default(), animated, rest_bend);
         assert!(
             free.per_cycle > 2.0,
             "animated {animated}: {}",
             free.per_cycle
         );
-        let kept = track(Preference::keeping_bend(), animated);
+        let kept = track(Preference::keeping_bend(), animated, rest_bend);
         // Measured: below 0.001° a cycle, 0.03° in 15 cycles.
         assert!(
             kept.per_cycle < 0.1,
@@ -131,8 +137,9 @@ fn a_kept_bend_does_not_drift_round_a_periodic_path() {
     }
 }
 
-/// The kept bend lies on the rest pose's side of the line from the shoulder to the hand, and a
-/// limb started with its elbow on the far side comes round at most 0.2 rad a solve.
+/// The kept bend lies on the side the rest pose's elbow bends to (its offset from the rest
+/// pose's own line from the shoulder to the hand), and a limb started with its elbow on the far
+/// side comes round at most 0.2 rad a solve.
 #[test]
 fn a_kept_bend_comes_back_to_the_rest_side_at_a_bounded_rate() {
     let mut solver = Solver::new(SolverSettings::default());
@@ -148,12 +155,14 @@ fn a_kept_bend_comes_back_to_the_rest_side_at_a_bounded_rate() {
         unreachable!()
     };
     chain.joints[0] = chain.joints[0].with_rotation(Quat::from_axis_angle(line, 3.0) * rotation);
-    let side = |chain: &Chain| {
-        let mut rest = limb();
-        rest.joints[0] = rest.joints[0].with_rotation(Quat::IDENTITY);
-        let off = |p: Vec3| p - line * p.dot(line);
-        off(upper_arm(chain)).angle_between(off(upper_arm(&rest)))
-    };
+    // The rest pose's side: its elbow's offset from its own line from the shoulder to the
+    // hand, seen across the line to the target.
+    let rest = limb();
+    let rest_hand = rest.effector_position().normalize();
+    let rest_elbow = Vec3::X * 0.3;
+    let rest_side = rest_elbow - rest_hand * rest_elbow.dot(rest_hand);
+    let off = |p: Vec3| p - line * p.dot(line);
+    let side = |chain: &Chain| off(upper_arm(chain)).angle_between(off(rest_side));
     let mut last = upper_arm(&chain);
     let start = side(&chain);
     assert!(start > 2.5, "{start}");

@@ -10,6 +10,8 @@ use bevy_jacobian_ik::prelude::*;
 
 use crate::common::rotation_angle;
 
+mod humanoid;
+
 const FRAME: Duration = Duration::from_nanos(16_666_667);
 /// A pop: an IK joint turning more than this in one frame (radians)...
 const POP_TURN: f32 = 0.3;
@@ -506,6 +508,61 @@ fn a_speed_limit_turns_the_limb_toward_a_jumped_target_at_that_speed() {
         assert!(
             snap > 10.0 * per_frame,
             "{name}: unlimited, only {snap} rad in a frame"
+        );
+    }
+}
+
+/// A fade from the solve to the animation and back over the π crossing: no pop, and every
+/// frame's report describes the drawn hand, whatever the weight is on that frame.
+#[test]
+fn a_fade_is_continuous_and_reported_as_drawn() {
+    let (mut app, limb) = limb_app(1.0, round_the_shoulder);
+    let mut motions = Vec::new();
+    for (to, seconds) in [(0.0, 3.0), (1.0, 2.0)] {
+        (app.world_mut().get_mut::<IkLayer>(limb.hand).unwrap()).fade_to(to, seconds);
+        motions.push(run(&mut app, &limb, 300));
+    }
+    for motion in &motions {
+        assert!(motion.pops.is_empty(), "pops {:?}", motion.pops);
+        assert!(
+            motion.misreported.is_empty(),
+            "{} frames misreported, first {:?}",
+            motion.misreported.len(),
+            motion.misreported.first()
+        );
+    }
+    let blended = motions[0]
+        .reports
+        .iter()
+        .filter(|r| r.status == IkStatus::Blended);
+    assert!(blended.count() > 100, "the fade out was drawn as a blend");
+    let last = motions[1].reports.last().unwrap();
+    assert!(last.converged() && last.solved.is_none(), "{last:?}");
+}
+
+/// Past the shoulder, 3 cm from it, at 5 mm a frame: inside the limb's inner reach for a few
+/// frames, the line from the shoulder to the target turning through half a turn. The limb
+/// follows without a pop.
+fn past_the_base(frame: u32) -> Vec3 {
+    let s = frame as f32 * 0.005 - 0.75;
+    Vec3::new(0.03, s, 0.1)
+}
+
+#[test]
+fn a_target_passing_the_shoulder_is_followed_without_pops() {
+    for layer in [None, Some((1.0, Animation(still)))] {
+        let (mut app, limb) = limb_app_with(layer, past_the_base);
+        let motion = run(&mut app, &limb, 300);
+        assert!(
+            motion.pops.is_empty(),
+            "layered {}: {:?}",
+            layer.is_some(),
+            motion.pops
+        );
+        assert!(
+            motion.misreported.is_empty(),
+            "{:?}",
+            motion.misreported.first()
         );
     }
 }
