@@ -9,8 +9,13 @@
 //! mesh: neither system reads either). The schedule runs on one thread, so that the two spans
 //! do not overlap; inside each span the systems' parallel queries use the compute pool.
 //!
+//! After the timings, the drawn motion over the same frames (after transform propagation, read
+//! in `Last`, outside the timed spans): pops, frames on target, reports against the drawing and
+//! the fastest IK joint turn, as MOTION.md measures them.
+//!
 //! `cargo bench -p ik_bench --bench characters [-- FRAMES [THREADS]]`
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use bevy::animation::animation_curves::AnimatableCurve;
@@ -78,6 +83,59 @@ fn move_targets(time: Res<Time>, mut targets: Query<(&Mover, &mut Transform)>) {
     for (mover, mut transform) in &mut targets {
         let a = 2.0 * t + mover.phase;
         transform.translation = mover.centre + Vec3::new(0.04 * a.cos(), 0.04 * a.sin(), 0.0);
+    }
+}
+
+/// The chains' tolerance (metres; the characters are unscaled, so world and chain space agree).
+const TOLERANCE: f32 = 1e-3;
+
+/// The drawn motion of every chain over the measured frames: a pop is an IK joint turning more
+/// than 0.3 rad in a frame while its target moved less than 1 cm.
+#[derive(Resource, Default)]
+struct MotionReadout {
+    measuring: bool,
+    rotations: HashMap<Entity, Quat>,
+    targets: HashMap<Entity, Vec3>,
+    pops: usize,
+    chain_frames: usize,
+    on_target: usize,
+    misreported: usize,
+    fastest: f32,
+}
+
+fn read_motion(
+    mut readout: ResMut<MotionReadout>,
+    effectors: Query<(Entity, &IkChain, &IkReport, &GlobalTransform)>,
+    joints: Query<&Transform>,
+) {
+    let readout = &mut *readout;
+    for (effector, chain, report, drawn) in &effectors {
+        let Some(target) = chain.target() else {
+            continue;
+        };
+        let moved = (readout.targets.insert(effector, target))
+            .map_or(f32::INFINITY, |was| was.distance(target));
+        let mut turned = 0.0f32;
+        for &joint in chain.joints() {
+            let Ok(transform) = joints.get(joint) else {
+                continue;
+            };
+            if let Some(was) = readout.rotations.insert(joint, transform.rotation) {
+                turned = turned.max(was.angle_between(transform.rotation));
+            }
+        }
+        if !readout.measuring {
+            continue;
+        }
+        let off = drawn.translation().distance(target);
+        let on = off <= TOLERANCE * 1.001;
+        readout.chain_frames += 1;
+        readout.on_target += usize::from(on);
+        readout.misreported += usize::from(report.converged() != on);
+        if moved < 0.01 {
+            readout.fastest = readout.fastest.max(turned);
+            readout.pops += usize::from(turned > 0.3);
+        }
     }
 }
 
@@ -243,6 +301,11 @@ struct Row {
     animation: Duration,
     ik: Duration,
     converged: f64,
+    pops: usize,
+    chain_frames: usize,
+    on_target: usize,
+    misreported: usize,
+    fastest: f32,
 }
 
 fn measure(characters: usize, frames: usize, threads: usize) -> Row {
@@ -262,7 +325,9 @@ fn measure(characters: usize, frames: usize, threads: usize) -> Row {
         1.0 / 60.0,
     )))
     .init_resource::<Spans>()
+    .init_resource::<MotionReadout>()
     .add_systems(Update, move_targets)
+    .add_systems(Last, read_motion)
     .add_systems(
         PostUpdate,
         (
@@ -297,7 +362,10 @@ fn measure(characters: usize, frames: usize, threads: usize) -> Row {
         let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
         spawn_character(app.world_mut(), origin, &names, &graph, i as f32 * 0.137);
     }
-    for _ in 0..frames {
+    // The first frames bind and settle; the rest are measured.
+    let skip = frames / 5;
+    for frame in 0..frames {
+        app.world_mut().resource_mut::<MotionReadout>().measuring = frame >= skip;
         app.update();
     }
     let world = app.world_mut();
@@ -323,14 +391,25 @@ fn measure(characters: usize, frames: usize, threads: usize) -> Row {
             iterations as f64 / n as f64
         );
     }
+    let motion = world.resource::<MotionReadout>();
+    let (pops, chain_frames, on_target, misreported, fastest) = (
+        motion.pops,
+        motion.chain_frames,
+        motion.on_target,
+        motion.misreported,
+        motion.fastest,
+    );
     let mut spans = world.resource_mut::<Spans>();
-    // The first frames bind and settle; the rest are measured.
-    let skip = frames / 5;
     Row {
         characters,
         animation: median(&mut spans.animation[skip..]),
         ik: median(&mut spans.ik[skip..]),
         converged: converged as f64 / chains as f64,
+        pops,
+        chain_frames,
+        on_target,
+        misreported,
+        fastest,
     }
 }
 
@@ -349,6 +428,7 @@ fn main() {
         "| characters | chains | animation | IK (layered pass) | IK / animation | chains converged in the last frame |"
     );
     println!("|---:|---:|---:|---:|---:|---:|");
+    let mut rows = Vec::new();
     for characters in [100, 1_000] {
         let row = measure(characters, frames, threads);
         println!(
@@ -359,6 +439,24 @@ fn main() {
             pretty(row.ik),
             row.ik.as_secs_f64() / row.animation.as_secs_f64(),
             100.0 * row.converged
+        );
+        rows.push(row);
+    }
+    println!();
+    println!("the drawn motion over the measured frames (MOTION.md's measures)");
+    println!(
+        "| characters | chain-frames | pops | drawn within 1 mm | reports disagreeing with the drawing | fastest IK joint turn in a frame |"
+    );
+    println!("|---:|---:|---:|---:|---:|---:|");
+    for row in rows {
+        println!(
+            "| {} | {} | {} | {:.1} % | {} | {:.3} rad |",
+            row.characters,
+            row.chain_frames,
+            row.pops,
+            100.0 * row.on_target as f64 / row.chain_frames.max(1) as f64,
+            row.misreported,
+            row.fastest
         );
     }
 }

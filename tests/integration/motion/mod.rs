@@ -566,3 +566,85 @@ fn a_target_passing_the_shoulder_is_followed_without_pops() {
         );
     }
 }
+
+/// A limb of hinges layered over a still pose: a yaw without limits at the shoulder, a pitch
+/// under it, an elbow.
+fn hinge_limb_app(weight: f32) -> (App, Limb) {
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin, IkPlugin::default()))
+        .insert_resource(TimeUpdateStrategy::ManualDuration(FRAME))
+        .insert_resource(TargetPath(round_the_shoulder))
+        .insert_resource(Animation(still))
+        .init_resource::<Frame>()
+        .add_systems(Update, (move_target, animate).chain());
+    app.finish();
+    app.cleanup();
+    let world = app.world_mut();
+    let root = world.spawn(Transform::default()).id();
+    let yaw = world
+        .spawn((Transform::default(), ChildOf(root), Joint::new(Vec3::Y)))
+        .id();
+    let pitch = world
+        .spawn((
+            Transform::default(),
+            ChildOf(yaw),
+            Joint::new(Vec3::Z).with_limits(-1.5, 1.5),
+        ))
+        .id();
+    let elbow = world
+        .spawn((
+            Transform::from_xyz(0.3, 0.0, 0.0).with_rotation(Quat::from_rotation_z(ANIMATED_ELBOW)),
+            ChildOf(pitch),
+            Joint::new(Vec3::Z).with_limits(0.05, 2.6),
+        ))
+        .id();
+    let hand = world
+        .spawn((
+            Transform::from_xyz(0.28, 0.0, 0.0),
+            ChildOf(elbow),
+            IkLayer::new(weight),
+            IkSettings::default()
+                .with_tolerance(TOLERANCE)
+                .with_max_iterations(30),
+        ))
+        .id();
+    let target = world
+        .spawn((
+            Transform::from_translation(round_the_shoulder(0)),
+            IkTarget::new(hand),
+        ))
+        .id();
+    // The "animation" writes the yaw (at rest) and the elbow, as it does the ball limb's.
+    world.insert_resource(Bones([yaw, elbow]));
+    let limb = Limb {
+        shoulder: yaw,
+        elbow,
+        hand,
+        target,
+    };
+    (app, limb)
+}
+
+/// A yaw without limits turning the whole way round under a blend: its angle passes ±π, and
+/// the blend (which scales the angle) stays continuous rather than flipping to the other side.
+#[test]
+fn a_blended_hinge_passing_pi_does_not_flip() {
+    for weight in [0.5, 1.0] {
+        let (mut app, limb) = hinge_limb_app(weight);
+        let motion = run(&mut app, &limb, 600);
+        assert!(motion.pops.is_empty(), "weight {weight}: {:?}", motion.pops);
+        assert!(
+            motion.misreported.is_empty(),
+            "weight {weight}: {:?}",
+            motion.misreported.first()
+        );
+        assert!(
+            motion.solved >= 595,
+            "weight {weight}: {} solved",
+            motion.solved
+        );
+        // The yaw went round: its angle is past π, not wrapped back.
+        let yaw = app.world().get::<Joint>(limb.shoulder).unwrap().angle;
+        assert!(yaw.abs() > 5.0, "weight {weight}: the yaw ended at {yaw}");
+    }
+}

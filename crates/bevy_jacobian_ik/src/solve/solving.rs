@@ -185,7 +185,10 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             }
         }
         state.effector_local = None;
-        if batching && !prefers && state.lanes && limit.is_none() {
+        // Over an animation, a hinge without limits keeps its angle continuous from frame to
+        // frame rather than wrapped into ±π: a blend scales the angle, and a wrap would flip it.
+        let unwrap = P::LAYERED && chain.chain.joints.iter().any(free_hinge);
+        if batching && !prefers && state.lanes && limit.is_none() && !unwrap {
             // Solved in the lanes below.
             *lane = true;
             lanes += 1;
@@ -193,7 +196,7 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         }
         let own = cold.solver.get_or_insert_with(Box::default);
         own.settings = settings.solver;
-        if limit.is_some() {
+        if limit.is_some() || unwrap {
             before.clear();
             before.extend_from_slice(&chain.chain.joints);
         }
@@ -203,6 +206,13 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             own.solve(&mut chain.chain, target)
         };
         finish_solve(*effector, chain, state, report, solved);
+        if unwrap {
+            for (joint, was) in chain.chain.joints.iter_mut().zip(&*before) {
+                if free_hinge(joint) {
+                    joint.angle = was.angle + jacobian_ik::wrap_angle(joint.angle - was.angle);
+                }
+            }
+        }
         if let Some(speed) = limit
             && report.status != IkStatus::Invalid
         {
@@ -289,6 +299,11 @@ pub(crate) fn finish_solve(
             warn_once(chain, ChainProblem::Solver { effector, error });
         }
     }
+}
+
+/// A hinge without limits, whose angle the solver wraps into `[-π, π]`.
+fn free_hinge(joint: &jacobian_ik::Joint) -> bool {
+    !joint.is_ball() && !joint.is_fixed() && joint.limits.is_none()
 }
 
 /// Holds a speed-limited chain back: each joint turned from where it was `before` the solve

@@ -6,6 +6,7 @@ mod batch;
 mod bend;
 mod general;
 mod poses;
+mod preferring;
 mod reach;
 mod report;
 mod rules;
@@ -31,9 +32,6 @@ pub use settings::{Method, SolverSettings};
 use solve_loop::Outcome;
 pub(crate) use solve_loop::{Objective, Poses, Progress, ReachLimits, Sample, clamp_length, run};
 use yaw_pitch::{Planar, YawPitch};
-
-/// The rest pull [`Preference::keep_bend`] asks of a chain with two balls or more.
-const KEPT_BEND_PULL: f32 = 0.2;
 
 /// An IK solver: its settings plus a workspace reused across solves.
 ///
@@ -380,95 +378,6 @@ impl Solver {
 }
 
 impl Solver {
-    /// [`solve`](Self::solve), then, once the target is reached, the pose moved toward what
-    /// `preference` asks for without leaving the target: every iteration the step
-    /// `Δθ = J⁺e + (I − J⁺J) z`, where `z` moves the pole joint's pivot toward the pole and
-    /// the joints toward rest, and `I − J⁺J` (with the damped pseudo-inverse `J⁺`) keeps only
-    /// the part of it that does not move the effector to first order; `J⁺e` corrects what is
-    /// left of the reach error. The pass runs in the same loop as every solve (its line
-    /// search, stall test and budget of `max_iterations`), judging a pose by its distance to
-    /// the target and what is left of the preference; it stops once the step is below `10⁻⁴`
-    /// rad with the target met, or when no step improves the pose. Limits hold (a joint is
-    /// clamped inside them). If the pose ended outside the tolerance (a limit cut the
-    /// null-space motion short), the reach is solved again from there, so the report's error
-    /// is never above the tolerance because of the preference. A chain that does not reach its
-    /// target is left as [`solve`](Self::solve) left it: it has no motion to spare. The
-    /// report's `iterations` count both passes.
-    ///
-    /// A preference with neither a pole nor a rest pull but with
-    /// [`keep_bend`](Preference::keep_bend) runs no pass: after the solve (reached or not) the
-    /// limb is swung round the line from its ball to its effector toward its rest pose's bend,
-    /// in closed form, leaving the effector where the solve left it; the swing counts as one
-    /// iteration when it turned the limb.
-    ///
-    /// # Errors
-    /// As [`solve`](Self::solve), and [`IkError::InvalidPreference`] for a non-finite pole, a
-    /// pole joint past the chain's end or a rest pull outside `[0, 1]`.
-    pub fn solve_preferring(
-        &mut self,
-        chain: &mut Chain,
-        target: Vec3,
-        preference: &Preference,
-    ) -> Result<SolveReport, IkError> {
-        preference.validate(chain.len())?;
-        let mut report = self.solve(chain, target)?;
-        let tolerance = self.settings.tolerance;
-        let reached = report.stop == StopReason::Converged;
-        let stretched = report.stop == StopReason::Unreachable;
-        let balls = bend::moving_balls(chain);
-        // The pass's preference and the point it holds the effector at.
-        let (pass, hold) = if preference.needs_pass() {
-            if !reached {
-                return Ok(report);
-            }
-            (*preference, target)
-        } else if preference.keep_bend && balls > 1 && (reached || stretched) {
-            // More spare freedom than one swing: all of it kept near rest, in the null space of
-            // holding the effector on the target, or where the stretch toward it left it.
-            let pull = Preference::default().with_rest_pull(KEPT_BEND_PULL);
-            (pull, if reached { target } else { report.effector })
-        } else {
-            let kept = preference.keep_bend
-                && if balls > 1 {
-                    self.bend.untwist(chain, target, tolerance)
-                } else {
-                    self.bend.keep(chain, target, tolerance)
-                };
-            if kept {
-                report.iterations += 1;
-                report.effector = chain.effector_position();
-                report.error = report.effector.distance(target);
-            }
-            return Ok(report);
-        };
-        self.bend.save(chain);
-        let iterations = self.secondary.prefer(&self.settings, chain, hold, &pass);
-        let error = chain.effector_position().distance(target);
-        if stretched {
-            // Held near the stretch: kept unless it lost more than the tolerance of it.
-            if error <= report.error + tolerance {
-                report.iterations += iterations;
-                report.error = error;
-                report.effector = chain.effector_position();
-            } else {
-                self.bend.restore(chain);
-            }
-            return Ok(report);
-        }
-        report.iterations += iterations;
-        report.error = error;
-        report.effector = chain.effector_position();
-        if error > self.settings.tolerance {
-            let again = self.solve(chain, target)?;
-            report = SolveReport {
-                iterations: report.iterations + again.iterations,
-                initial_error: report.initial_error,
-                ..again
-            };
-        }
-        Ok(report)
-    }
-
     /// Moves `chain`'s joint angles so that its effector frame (the tool frame: position
     /// [`Chain::effector`], rotation [`Chain::effector_rotation`]) reaches `goal`: a position
     /// and, if the goal has one, a rotation (a 6D goal), met within
