@@ -131,7 +131,10 @@ fn read_motion(
         let on = off <= TOLERANCE * 1.001;
         readout.chain_frames += 1;
         readout.on_target += usize::from(on);
-        readout.misreported += usize::from(report.converged() != on);
+        // Within 10 µm of the tolerance either answer is rounding (the crowd stands up to 64 m
+        // from the origin, where an f32 position holds about 4 µm).
+        let clear = (off - TOLERANCE).abs() > 1e-5;
+        readout.misreported += usize::from(clear && report.converged() != on);
         if moved < 0.01 {
             readout.fastest = readout.fastest.max(turned);
             readout.pops += usize::from(turned > 0.3);

@@ -308,8 +308,9 @@ pub struct IkTarget {
     pub rest_pull: f32,
     /// Where there is neither a pole nor a rest pull: keep a chain's spare freedom at its rest
     /// pose's, so that the elbow or knee does not drift as the target moves (see
-    /// [`Preference::keep_bend`](jacobian_ik::Preference::keep_bend)). A limb with a ball above
-    /// its knee (a ball shoulder or hip and a hinge) is swung round the line from the ball to
+    /// [`Preference::keep_bend`](jacobian_ik::Preference::keep_bend)). A limb of exactly a ball
+    /// and a hinge (a shoulder and an elbow, a hip and a knee) is solved in closed form, exactly,
+    /// its knee on the rest pose's side; a longer limb with a ball above its knee is swung round the line from the ball to
     /// the effector toward the side its rest pose bends to, in closed form, at most 0.2 rad a
     /// step, the effector left where the solve put it; a chain of two balls or more takes a rest
     /// pull in the null space. Layered over an animation, the rest pose is the animated pose:

@@ -59,22 +59,7 @@ impl BendWork {
         let Some(line) = (effector - pivot).try_normalize() else {
             return false;
         };
-        // The rest pose from the ball down, from the ball's parent frame as it is now (the
-        // joints above the ball keep their turns: the swing is the ball's).
-        let mut reference = if ball == 0 {
-            chain.root
-        } else {
-            frames[ball - 1]
-        };
-        let mut rest_knee = reference;
-        for (j, joint) in chain.joints.iter().enumerate().skip(ball) {
-            reference = reference.mul_frame(&Frame::new(joint.offset, joint.rest));
-            if j == knee {
-                rest_knee = reference;
-            }
-        }
-        let rest_effector = reference.transform_point(chain.effector);
-        let Some(side) = bend_side(chain, knee, pivot, &rest_knee, rest_effector) else {
+        let Some((side, rest_knee)) = rest_side(chain, frames, ball, knee) else {
             return false;
         };
         let off_line = |p: Vec3| (p - pivot) - line * (p - pivot).dot(line);
@@ -105,6 +90,36 @@ impl BendWork {
         }
         true
     }
+}
+
+/// The side the rest pose's knee bends to (see [`bend_side`]), and the rest knee's frame: the
+/// rest pose from joint `ball` down, from the ball's parent frame as `frames` has it now (the
+/// joints above the ball keep their turns: the swing is the ball's).
+pub(super) fn rest_side(
+    chain: &Chain,
+    frames: &[Frame],
+    ball: usize,
+    knee: usize,
+) -> Option<(Vec3, Frame)> {
+    let mut reference = if ball == 0 {
+        chain.root
+    } else {
+        frames[ball - 1]
+    };
+    let mut rest_knee = reference;
+    for (j, joint) in chain.joints.iter().enumerate().skip(ball) {
+        reference = reference.mul_frame(&Frame::new(joint.offset, joint.rest));
+        if j == knee {
+            rest_knee = reference;
+        }
+    }
+    let pivot = if ball == 0 {
+        chain.root.transform_point(chain.joints[0].offset)
+    } else {
+        frames[ball - 1].transform_point(chain.joints[ball].offset)
+    };
+    let rest_effector = reference.transform_point(chain.effector);
+    bend_side(chain, knee, pivot, &rest_knee, rest_effector).map(|side| (side, rest_knee))
 }
 
 /// The side the rest pose's knee bends to, as a unit vector: the knee's offset from the rest

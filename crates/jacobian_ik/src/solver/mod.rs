@@ -14,6 +14,7 @@ mod secondary;
 mod seeds;
 mod settings;
 mod solve_loop;
+mod two_bone;
 pub(crate) mod update;
 mod yaw_pitch;
 

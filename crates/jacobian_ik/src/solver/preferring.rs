@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 
-use super::{Preference, SolveReport, Solver, StopReason, bend};
+use super::{Preference, SolveReport, Solver, StopReason, bend, two_bone};
 use crate::{Chain, IkError};
 
 /// The rest pull [`Preference::keep_bend`] asks of a chain with two balls or more.
@@ -41,6 +41,9 @@ impl Solver {
         preference: &Preference,
     ) -> Result<SolveReport, IkError> {
         preference.validate(chain.len())?;
+        if let Some(report) = self.two_bone(chain, target, preference)? {
+            return Ok(report);
+        }
         let mut report = self.solve(chain, target)?;
         let tolerance = self.settings.tolerance;
         let reached = report.stop == StopReason::Converged;
@@ -97,5 +100,32 @@ impl Solver {
             };
         }
         Ok(report)
+    }
+
+    /// A limb of a ball and a hinge with a pole or a kept bend and nothing else asked: solved in
+    /// closed form ([`two_bone`]), its knee toward the pole or the rest pose's side. `None`
+    /// where the closed form does not apply (another shape, a ball's limits in the way, no side
+    /// to bend to): the iterative solve then runs.
+    fn two_bone(
+        &mut self,
+        chain: &mut Chain,
+        target: Vec3,
+        preference: &Preference,
+    ) -> Result<Option<SolveReport>, IkError> {
+        let asks = preference.pole.is_some() || preference.keep_bend;
+        if !two_bone::fits(chain)
+            || !asks
+            || preference.rest_pull != 0.0
+            || preference.pole_joint.is_some_and(|j| j != 1)
+        {
+            return Ok(None);
+        }
+        self.check(chain, target)?;
+        let base = chain.root.transform_point(chain.joints[0].offset);
+        let side = match preference.pole {
+            Some(pole) => Some(pole - base),
+            None => bend::rest_side(chain, &[], 0, 1).map(|(side, _)| side),
+        };
+        Ok(side.and_then(|side| two_bone::solve(chain, target, side, self.settings.tolerance)))
     }
 }

@@ -73,7 +73,11 @@ pub struct Preference {
     /// animation the rest pose is the animated pose: the limb keeps the bend the animation gives
     /// it.
     ///
-    /// - A chain with one ball above its knee (a ball shoulder and an elbow hinge): after the
+    /// - A limb of exactly a ball and a hinge: solved in closed form, in one pass (the hinge's
+    ///   angle from the triangle, the ball aiming the limb with the knee on that side): a
+    ///   reachable target is met to rounding. The same holds with a [`pole`](Self::pole) for
+    ///   the side. Where the ball's limits would cut the aim, the iterative solve runs instead.
+    /// - Another chain with one ball above its knee: after the
     ///   solve, in closed form, the limb is swung round the line from the ball to its effector
     ///   (which leaves the effector exactly where it is) toward the side its rest pose bends to
     ///   (the rest knee's offset from the rest pose's own line; where the rest pose is nearly

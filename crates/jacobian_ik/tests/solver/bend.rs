@@ -12,27 +12,30 @@ use jacobian_ik::{Chain, Frame, Joint, Preference, Solver, SolverSettings};
 const CYCLE: u32 = 120;
 const CYCLES: u32 = 15;
 
-/// A ball shoulder, a hinge elbow bent 0.6 rad at rest, a hand: 0.3 m and 0.28 m.
+/// A ball shoulder, a hinge elbow bent 0.6 rad at rest, a hand: 0.3 m and 0.28 m, with a fixed
+/// wrist at the hand (three joints: the iterative solve and the closed-form swing of the bend).
 fn limb() -> Chain {
-    limb_bent(0.6)
+    limb_bent(0.6, true)
 }
 
-/// The limb with its elbow bent `bend` at rest (0: straight, its side only the hinge's).
-fn limb_bent(bend: f32) -> Chain {
-    Chain::new(
-        vec![
-            Joint::ball(Vec3::ZERO, Vec3::X),
-            Joint::revolute(Vec3::X * 0.3, Vec3::Z)
-                .with_rest(Quat::from_rotation_z(bend))
-                .with_limits(0.05, 2.6),
-        ],
-        Vec3::X * 0.28,
-    )
+/// The limb with its elbow bent `bend` at rest (0: straight, its side only the hinge's), and
+/// a fixed wrist at the hand or none (two joints: the closed-form two-bone solve).
+fn limb_bent(bend: f32, wrist: bool) -> Chain {
+    let mut joints = vec![
+        Joint::ball(Vec3::ZERO, Vec3::X),
+        Joint::revolute(Vec3::X * 0.3, Vec3::Z)
+            .with_rest(Quat::from_rotation_z(bend))
+            .with_limits(0.05, 2.6),
+    ];
+    if wrist {
+        joints.push(Joint::fixed(Vec3::X * 0.28, Quat::IDENTITY));
+    }
+    Chain::new(joints, if wrist { Vec3::ZERO } else { Vec3::X * 0.28 })
 }
 
 /// The direction from the shoulder to the elbow.
 fn upper_arm(chain: &Chain) -> Vec3 {
-    let mut frames = [Frame::IDENTITY; 2];
+    let mut frames = [Frame::IDENTITY; 3];
     chain.joint_frames(&mut frames);
     (frames[1].translation - frames[0].translation).normalize()
 }
@@ -50,8 +53,8 @@ struct Tracking {
 
 /// Tracks a target circling 10 cm round a point at 0.42 m (reachable all the way round) with
 /// `preference`; `animated`: the rest pose moves too, a periodic "animation" of both joints.
-fn track(preference: Preference, animated: bool, rest_bend: f32) -> Tracking {
-    let mut chain = limb_bent(rest_bend);
+fn track(preference: Preference, animated: bool, rest_bend: f32, wrist: bool) -> Tracking {
+    let mut chain = limb_bent(rest_bend, wrist);
     let mut solver = Solver::new(SolverSettings {
         tolerance: 1e-4,
         max_iterations: 30,
@@ -102,16 +105,18 @@ fn track(preference: Preference, animated: bool, rest_bend: f32) -> Tracking {
 
 #[test]
 fn a_kept_bend_does_not_drift_round_a_periodic_path() {
-    // Fixed, animated, and fixed with a straight rest pose (the side is the hinge's).
-    for (animated, rest_bend) in [(false, 0.6), (true, 0.6), (false, 0.0)] {
+    // Fixed, animated, and fixed with a straight rest pose (the side is the hinge's); solved
+    // iteratively and swung (with a wrist), and in closed form (without).
+    let cases = [(false, 0.6), (true, 0.6), (false, 0.0)];
+    for ((animated, rest_bend), wrist) in cases.into_iter().flat_map(|c| [(c, true), (c, false)]) {
         // The fixture drifts without it (measured: 5.6° a cycle fixed, 6.5° animated).
-        let free = track(Preference::default(), animated, rest_bend);
+        let free = track(Preference::default(), animated, rest_bend, wrist);
         assert!(
             free.per_cycle > 2.0,
             "animated {animated}: {}",
             free.per_cycle
         );
-        let kept = track(Preference::keeping_bend(), animated, rest_bend);
+        let kept = track(Preference::keeping_bend(), animated, rest_bend, wrist);
         // Measured: below 0.001° a cycle, 0.03° in 15 cycles.
         assert!(
             kept.per_cycle < 0.1,
@@ -123,9 +128,11 @@ fn a_kept_bend_does_not_drift_round_a_periodic_path() {
             "animated {animated}: {}° in all",
             kept.total
         );
-        // The swing turns round the line through the hand: it stays where the solve put it.
+        // The swing turns round the line through the hand: it stays where the solve put it (the
+        // closed form puts it on the target, the plain solve within the tolerance of it).
+        let allowed = if wrist { 1e-5 } else { 1.1e-4 };
         assert!(
-            kept.hand_moved < 1e-5,
+            kept.hand_moved < allowed,
             "animated {animated}: {} m",
             kept.hand_moved
         );

@@ -18,3 +18,4 @@ mod real_arms;
 mod rng;
 mod skeleton;
 mod stop_reasons;
+mod two_bone;

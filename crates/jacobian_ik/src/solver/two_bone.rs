@@ -1,0 +1,158 @@
+//! A limb of two bones in closed form: a ball joint and a hinge (a shoulder and an elbow, a hip
+//! and a knee), the hinge's angle from the distance to the target (the triangle), the ball's
+//! rotation aiming the limb at it with the knee on a given side of the line from the ball to
+//! the target. One pass, no iteration: the effector lands on a reachable target to rounding.
+
+use glam::{Quat, Vec3};
+
+use super::report::{SolveReport, StopReason};
+use crate::{Chain, JointKind};
+
+/// Below this, a length or an offset from a line counts as zero (in the chain's units, relative
+/// to its reach).
+const EPSILON: f32 = 1e-6;
+
+/// Whether `chain` is a limb the closed form solves: a ball joint, then a hinge, both free to
+/// move (weight 1), nothing else.
+pub(super) fn fits(chain: &Chain) -> bool {
+    let [ball, hinge] = chain.joints.as_slice() else {
+        return false;
+    };
+    ball.is_ball() && !hinge.is_ball() && ball.weight == 1.0 && hinge.weight == 1.0
+}
+
+/// Solves a limb that [`fits`] toward `target`, its knee toward the side `side` points to (a
+/// world direction, seen across the line from the ball to the target); within `tolerance` of
+/// the target it is converged. `None`, with the chain as it was, where the closed form does not
+/// apply: the ball's limits would cut its turn, the elbow does not change the limb's length.
+pub(super) fn solve(
+    chain: &mut Chain,
+    target: Vec3,
+    side: Vec3,
+    tolerance: f32,
+) -> Option<SolveReport> {
+    let (ball, hinge) = (chain.joints[0], chain.joints[1]);
+    let JointKind::Ball { rotation, .. } = ball.kind else {
+        return None;
+    };
+    let initial_error = chain.effector_position().distance(target);
+    let reach = chain.reach();
+    let base = chain.root.transform_point(ball.offset);
+    // In the ball's turned frame: the knee at `u`, the effector at `u + R(a, θ) w`.
+    let (u, a, w) = (
+        hinge.offset,
+        hinge.rest * hinge.axis,
+        hinge.rest * chain.effector,
+    );
+    let along = a * a.dot(w);
+    let across = w - along;
+    // |u + R(a, θ) w|² = c + x cos θ + y sin θ.
+    let c = u.length_squared() + w.length_squared() + 2.0 * u.dot(along);
+    let (x, y) = (2.0 * u.dot(across), 2.0 * u.dot(a.cross(across)));
+    let swing = x.hypot(y);
+    if swing <= EPSILON * reach * reach {
+        return None;
+    }
+    let phase = y.atan2(x);
+    let distance = target.distance(base);
+    let angle = elbow_angle(&hinge, distance, c, swing, phase);
+    let bent = u + Quat::from_axis_angle(a, angle) * w;
+    // The ball's world frame: the limb's line turned onto the target's, then round it so that
+    // the knee lies toward `side`.
+    let line = (target - base)
+        .try_normalize()
+        .or_else(|| side.try_normalize())?;
+    let aim = Quat::from_rotation_arc(bent.try_normalize()?, line);
+    let knee = aim * u;
+    let off = |v: Vec3| v - line * v.dot(line);
+    let (bend, wanted) = (off(knee), off(side));
+    let parent = chain.root.rotation * ball.rest;
+    let roll = if bend.length() > EPSILON * reach && wanted.length() > EPSILON {
+        line.dot(bend.cross(wanted)).atan2(bend.dot(wanted))
+    } else {
+        // No side to turn to: the roll nearest the ball's present one.
+        let now = (parent * rotation) * aim.inverse();
+        2.0 * line.dot(now.xyz()).atan2(now.w)
+    };
+    let world = Quat::from_axis_angle(line, roll) * aim;
+    let turn = (parent.inverse() * world).normalize();
+    // A ball with limits that would cut this turn: the iterative solve handles it.
+    let admissible = chain.joints[0].admissible_rotation(turn);
+    // (Compared by components: `angle_between` is all rounding this close to 0.)
+    if (admissible - turn).length() > 1e-5 && (admissible + turn).length() > 1e-5 {
+        return None;
+    }
+    chain.joints[0] = chain.joints[0].with_rotation(if turn.dot(rotation) < 0.0 {
+        -turn
+    } else {
+        turn
+    });
+    chain.joints[1].angle = angle;
+    let effector = chain.effector_position();
+    let error = effector.distance(target);
+    let stop = if error <= tolerance {
+        StopReason::Converged
+    } else if distance > chain.reach() || distance < chain.inner_reach() {
+        StopReason::Unreachable
+    } else {
+        // A limit on the elbow keeps it from the length the target needs.
+        StopReason::Stalled
+    };
+    Some(SolveReport {
+        iterations: 1,
+        initial_error,
+        error,
+        stop,
+        effector,
+        rotation_error: f32::NAN,
+    })
+}
+
+/// The elbow angle whose limb length, `√(c + swing·cos(θ − phase))`, is nearest `distance`,
+/// within the hinge's limits: of the two exact solutions the one inside the limits (nearest the
+/// present angle when both are), else the admissible angle whose length comes nearest.
+fn elbow_angle(hinge: &crate::Joint, distance: f32, c: f32, swing: f32, phase: f32) -> f32 {
+    let now = hinge.angle;
+    // An angle as the hinge holds it: inside its limits' turn (then clamped), or, without
+    // limits, the turn nearest the present angle (so that it stays continuous past ±π).
+    let near_now = |theta: f32| match hinge.limits {
+        Some(limits) => {
+            let middle = 0.5 * (limits.min + limits.max);
+            limits.clamp(middle + crate::wrap_angle(theta - middle))
+        }
+        None => now + crate::wrap_angle(theta - now),
+    };
+    let length = |theta: f32| (c + swing * (theta - phase).cos()).max(0.0).sqrt();
+    let cosine = (distance * distance - c) / swing;
+    let mut candidates: [Option<f32>; 6] = [None; 6];
+    if (-1.0..=1.0).contains(&cosine) {
+        let spread = cosine.acos();
+        candidates[0] = Some(near_now(phase + spread));
+        candidates[1] = Some(near_now(phase - spread));
+    }
+    // Where no exact angle is allowed: the longest and shortest limb, and the limits.
+    candidates[2] = Some(near_now(phase));
+    candidates[3] = Some(near_now(phase + core::f32::consts::PI));
+    if let Some(limits) = hinge.limits {
+        candidates[4] = Some(limits.min);
+        candidates[5] = Some(limits.max);
+    }
+    let score = |theta: f32| {
+        let miss = (length(theta) - distance).abs();
+        (miss, crate::wrap_angle(theta - now).abs())
+    };
+    candidates
+        .into_iter()
+        .flatten()
+        .map(near_now)
+        .min_by(|&p, &q| {
+            let (a, b) = (score(p), score(q));
+            // Lengths within a micron of each other are a tie, decided by continuity.
+            if (a.0 - b.0).abs() > 1e-6 {
+                a.0.total_cmp(&b.0)
+            } else {
+                a.1.total_cmp(&b.1)
+            }
+        })
+        .unwrap_or(now)
+}

@@ -1,0 +1,176 @@
+//! Limbs of a ball and a hinge with a pole or a kept bend, which `solve_preferring` solves in
+//! closed form: on random limbs (arbitrary bone frames, hinge axes and effector offsets, as
+//! real files have them) a reachable target is met to rounding in one pass, the knee lies on
+//! the pole's side, the elbow stays within its limits, and a target out of reach gets the
+//! stretch toward it.
+
+use jacobian_ik::glam::{Quat, Vec3};
+use jacobian_ik::{Chain, Frame, Joint, Preference, Solver, SolverSettings, StopReason};
+
+use crate::rng::Rng;
+
+fn random_rotation(rng: &mut Rng) -> Quat {
+    Quat::from_axis_angle(rng.direction(), rng.angle())
+}
+
+/// A ball and a hinge with random frames: the upper bone 0.2–0.5 long, the lower 0.15–0.5, the
+/// hinge's axis and the effector's offset random (not along the axis), limits on the elbow or
+/// none.
+fn random_limb(rng: &mut Rng) -> Chain {
+    let upper = rng.direction() * rng.range(0.2, 0.5);
+    let axis = rng.direction();
+    let lower = (rng.direction().reject_from(axis)).normalize() * rng.range(0.15, 0.5)
+        + axis * rng.range(-0.05, 0.05);
+    let hinge = Joint::revolute(upper, axis).with_rest(random_rotation(rng));
+    let hinge = if rng.range(0.0, 1.0) < 0.5 {
+        hinge.with_limits(-3.0, 0.0)
+    } else {
+        hinge
+    };
+    Chain::new(
+        vec![
+            Joint::ball(Vec3::ZERO, upper.normalize()).with_rest(random_rotation(rng)),
+            hinge,
+        ],
+        lower,
+    )
+    .with_root(Frame::new(rng.direction(), random_rotation(rng)))
+}
+
+/// The knee's offset from the line from the base to `target`, as a unit vector.
+fn knee_side(chain: &Chain, target: Vec3) -> Vec3 {
+    let mut frames = vec![Frame::IDENTITY; chain.len()];
+    chain.joint_frames(&mut frames);
+    let base = frames[0].translation;
+    let line = (target - base).normalize();
+    (frames[1].translation - base).reject_from(line).normalize()
+}
+
+#[test]
+fn a_reachable_target_is_met_to_rounding_with_the_knee_toward_the_pole() {
+    let mut rng = Rng::new(21);
+    let mut solver = Solver::new(SolverSettings {
+        tolerance: 1e-5,
+        ..SolverSettings::default()
+    });
+    let mut worst = 0.0f32;
+    for case in 0..2_000 {
+        let mut chain = random_limb(&mut rng);
+        // A target some pose reaches: the limb posed at random, within its limits.
+        let mut posed = chain.clone();
+        posed.joints[0] = posed.joints[0].with_rotation(random_rotation(&mut rng));
+        posed.joints[1].angle = posed.joints[1].admissible_angle(rng.angle());
+        let target = posed.effector_position();
+        let base = chain.base();
+        let pole = base + rng.direction();
+        let report = solver
+            .solve_preferring(&mut chain, target, &Preference::pole(pole))
+            .unwrap();
+        assert_eq!(report.iterations, 1, "case {case}: closed form, one pass");
+        let error = chain.effector_position().distance(target);
+        worst = worst.max(error / chain.reach());
+        assert!(report.converged(), "case {case}: {report:?}");
+        assert_eq!(
+            chain.joints[1].admissible_angle(chain.joints[1].angle),
+            chain.joints[1].angle
+        );
+        // The knee toward the pole, seen across the line to the target (where both are off it).
+        let line = (target - base).normalize();
+        let wanted = (pole - base).reject_from(line);
+        let side = knee_side(&chain, target);
+        if wanted.length() > 0.1 && side.is_finite() {
+            assert!(
+                side.angle_between(wanted) < 1e-2,
+                "case {case}: the knee {} rad from the pole's side",
+                side.angle_between(wanted)
+            );
+        }
+    }
+    // Measured: 1.7e-6 of the reach at worst.
+    assert!(worst < 1e-5, "worst error {worst} of the reach");
+}
+
+#[test]
+fn a_target_out_of_reach_gets_the_stretch() {
+    let mut rng = Rng::new(22);
+    let mut solver = Solver::new(SolverSettings::default());
+    for case in 0..500 {
+        let mut chain = random_limb(&mut rng);
+        chain.joints[1].limits = None;
+        let base = chain.base();
+        let target = base + rng.direction() * chain.reach() * rng.range(1.1, 3.0);
+        let report = solver
+            .solve_preferring(&mut chain, target, &Preference::keeping_bend())
+            .unwrap();
+        assert_eq!(
+            report.stop,
+            StopReason::Unreachable,
+            "case {case}: {report:?}"
+        );
+        // As near as any pose gets: the longest the limb can be, toward the target.
+        let mut longest = 0.0f32;
+        let mut probe = chain.clone();
+        for k in 0..720 {
+            probe.joints[1].angle = k as f32 / 720.0 * core::f32::consts::TAU;
+            let mut frames = [Frame::IDENTITY; 2];
+            let effector = probe.joint_frames(&mut frames);
+            longest = longest.max(effector.distance(frames[0].translation));
+        }
+        let best = target.distance(base) - longest;
+        assert!(
+            report.error <= best + 1e-4,
+            "case {case}: {} off, the stretch is {best}",
+            report.error
+        );
+    }
+}
+
+/// The closed form and the iterative kept bend agree: both put the knee on the rest pose's
+/// side, so a limb solved one way and then the other does not move.
+#[test]
+fn the_closed_form_keeps_the_same_bend_as_the_iterative_swing() {
+    let mut rng = Rng::new(23);
+    let mut solver = Solver::new(SolverSettings {
+        tolerance: 1e-5,
+        ..SolverSettings::default()
+    });
+    let mut compared = 0;
+    for _ in 0..300 {
+        // A ball, a hinge bent at rest, and a fixed wrist: three joints, so the closed form
+        // does not take it; the same limb without the wrist, which it does.
+        let limb = random_limb(&mut rng);
+        let mut posed = limb.clone();
+        posed.joints[0] = posed.joints[0].with_rotation(random_rotation(&mut rng));
+        posed.joints[1].angle = posed.joints[1].admissible_angle(rng.angle());
+        let target = posed.effector_position();
+        let mut closed = limb.clone();
+        let mut iterative = limb.clone();
+        iterative
+            .joints
+            .push(Joint::fixed(iterative.effector, Quat::IDENTITY));
+        iterative.effector = Vec3::ZERO;
+        let keep = Preference::keeping_bend();
+        let a = solver.solve_preferring(&mut closed, target, &keep).unwrap();
+        let mut b = solver
+            .solve_preferring(&mut iterative, target, &keep)
+            .unwrap();
+        for _ in 0..40 {
+            b = solver
+                .solve_preferring(&mut iterative, target, &keep)
+                .unwrap();
+        }
+        if !(a.converged() && b.converged()) {
+            continue;
+        }
+        let (p, q) = (knee_side(&closed, target), knee_side(&iterative, target));
+        if p.is_finite() && q.is_finite() {
+            compared += 1;
+            assert!(
+                p.angle_between(q) < 0.02,
+                "{} rad apart",
+                p.angle_between(q)
+            );
+        }
+    }
+    assert!(compared > 200, "only {compared} compared");
+}
