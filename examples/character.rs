@@ -406,9 +406,9 @@ fn rig_body(
             IkLayer::new(weight),
             settings,
         ));
-        // The pull toward rest keeps the limbs' spare freedom (a knee's swing round the line
-        // from hip to foot) near the animation's pose, in the null space of the reach.
-        let target = IkTarget::new(effector).with_rest_pull(0.2);
+        // The target's default kept bend: a ball hip and a knee hinge are solved in closed
+        // form, the knee on the side the walk bends it to, so it neither drifts nor swings.
+        let target = IkTarget::new(effector);
         commands.spawn((Transform::default(), target)).id()
     };
     // Legs: a ball at the hip (twisting about the thigh), a knee about the model's left-right

@@ -164,6 +164,10 @@ struct Metrics {
     animation_fastest: f32,
     /// Frames whose report disagrees with the drawn effector (converged or not).
     misreported: usize,
+    /// The largest angle (degrees, after the first cycle, a hand or a foot on a reachable
+    /// target) between the side the drawn elbow or knee lies on and the side the animation's
+    /// lies on, both seen across the drawn line from the shoulder or hip to the effector.
+    bend_off: f32,
 }
 
 struct Rigged {
@@ -267,6 +271,7 @@ fn run(model: Model, clip: Clip, path: Path, cycles: u32) -> Vec<(Limb, Metrics)
         // The animation alone, this frame and the last (the clip plays from frame 0).
         let [before, now] = [frame.saturating_sub(1), frame]
             .map(|f| variant.local_pose(clip, (f as f32 * FRAME) % clip.duration()));
+        let animated = model_positions(&now, variant.scale);
         for (k, rig) in rigs.iter().enumerate() {
             let m = &mut metrics[k];
             let world = app.world();
@@ -317,6 +322,24 @@ fn run(model: Model, clip: Clip, path: Path, cycles: u32) -> Vec<(Limb, Metrics)
             if frame % period == 0 {
                 at_cycle[k].push(locals);
             }
+            let [upper, lower] = rig.limb.joints();
+            if rig.limb != Limb::Face && path.reachable() && frame >= period {
+                let [base, knee] = rig
+                    .joints
+                    .map(|j| world.get::<GlobalTransform>(j).unwrap().translation());
+                let tip = match rig.limb {
+                    Limb::Hand => index::HAND_L,
+                    _ => index::FOOT_L,
+                };
+                let line = (hand - base).normalize();
+                let across = |v: Vec3| v.reject_from(line);
+                let animated_line = (animated[tip] - animated[upper]).normalize();
+                let animated_side = (animated[lower] - animated[upper]).reject_from(animated_line);
+                let (drawn, wanted) = (across(knee - base), across(animated_side));
+                if drawn.length() > 0.02 && wanted.length() > 0.02 {
+                    m.bend_off = m.bend_off.max(drawn.angle_between(wanted).to_degrees());
+                }
+            }
         }
     }
     for (k, cycles) in at_cycle.iter().enumerate() {
@@ -333,12 +356,26 @@ fn run(model: Model, clip: Clip, path: Path, cycles: u32) -> Vec<(Limb, Metrics)
     rigs.iter().map(|r| r.limb).zip(metrics).collect()
 }
 
+/// Every bone's model-space position in a pose of local transforms (translations in the
+/// armature's units, scaled by `scale`).
+fn model_positions(pose: &[(Vec3, Quat); 21], scale: f32) -> [Vec3; 21] {
+    let mut frames = [(Vec3::ZERO, Quat::IDENTITY); 21];
+    for (i, bone) in BONES.iter().enumerate() {
+        let (t, r) = pose[i];
+        frames[i] = match bone.parent {
+            None => (t, r),
+            Some(p) => (frames[p].0 + frames[p].1 * t, frames[p].1 * r),
+        };
+    }
+    frames.map(|(t, _)| t * scale)
+}
+
 /// One row of the table per limb, and the suite's thresholds asserted.
 fn check(model: Model, clip: Clip, path: Path, cycles: u32) {
     let results = run(model, clip, path, cycles);
     for (limb, m) in &results {
         println!(
-            "| {model:?} | {clip:?} | {limb:?} | {path:?} | {} | {:.3}° / {:.3}° | {}/{} | {:.1} mm | {:.3} ({:.3}) | {} |",
+            "| {model:?} | {clip:?} | {limb:?} | {path:?} | {} | {:.3}° / {:.3}° | {}/{} | {:.1} mm | {:.3} ({:.3}) | {} | {} |",
             m.pops,
             m.drift_per_cycle,
             m.drift_total,
@@ -348,6 +385,11 @@ fn check(model: Model, clip: Clip, path: Path, cycles: u32) {
             m.fastest,
             m.animation_fastest,
             m.misreported,
+            if *limb != Limb::Face && path.reachable() {
+                format!("{:.1}°", m.bend_off)
+            } else {
+                "–".to_owned()
+            },
         );
     }
     for (limb, m) in results {
@@ -361,6 +403,8 @@ fn check(model: Model, clip: Clip, path: Path, cycles: u32) {
             assert!(m.drift_total <= 2.0, "{case}: {m:?}");
         }
         assert!(m.drift_per_cycle <= 1.0, "{case}: {m:?}");
+        // The animation's bend: measured at most 2.1° (the clip's time read a frame apart).
+        assert!(m.bend_off <= 5.0, "{case}: {m:?}");
     }
 }
 
