@@ -174,3 +174,56 @@ fn the_closed_form_keeps_the_same_bend_as_the_iterative_swing() {
     }
     assert!(compared > 200, "only {compared} compared");
 }
+
+/// Whatever the limb and the target (zero-length bones, a hinge along its bone, the target on
+/// the base or far away, limits anywhere): finite angles within the limits, and never farther
+/// from the target than the start (the closed form takes the best admissible length, or the
+/// iterative solve runs).
+#[test]
+fn degenerate_limbs_and_targets_are_handled() {
+    let mut rng = Rng::new(24);
+    let mut solver = Solver::new(SolverSettings::default());
+    for case in 0..3_000 {
+        let mut chain = random_limb(&mut rng);
+        match case % 6 {
+            0 => chain.joints[1].offset = Vec3::ZERO,
+            1 => chain.effector = Vec3::ZERO,
+            2 => chain.effector = chain.joints[1].axis * 0.3,
+            _ => {}
+        }
+        if case % 5 == 0 {
+            let a = rng.range(-3.0, 3.0);
+            chain.joints[1] = chain.joints[1].with_limits(a, a + rng.range(0.0, 2.0));
+            // Started inside them, so that the start is a pose the limb may take.
+            chain.joints[1].angle = chain.joints[1].admissible_angle(chain.joints[1].angle);
+        }
+        let base = chain.base();
+        let target = match case % 4 {
+            0 => base,
+            1 => base + rng.direction() * 1e6,
+            _ => base + rng.direction() * rng.range(0.0, 3.0 * chain.reach().max(0.1)),
+        };
+        let preference = if case % 2 == 0 {
+            Preference::keeping_bend()
+        } else {
+            Preference::pole(base + rng.direction())
+        };
+        let before = chain.effector_position().distance(target);
+        let report = solver
+            .solve_preferring(&mut chain, target, &preference)
+            .unwrap();
+        let hinge = &chain.joints[1];
+        assert!(hinge.angle.is_finite(), "case {case}: {report:?}");
+        assert_eq!(
+            hinge.admissible_angle(hinge.angle),
+            hinge.angle,
+            "case {case}"
+        );
+        assert!(chain.effector_position().is_finite(), "case {case}");
+        assert!(
+            report.error <= before + 1e-4 * before.max(1.0),
+            "case {case}: {} from {before}",
+            report.error
+        );
+    }
+}
