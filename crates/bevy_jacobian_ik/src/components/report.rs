@@ -3,15 +3,12 @@
 use bevy::prelude::*;
 use jacobian_ik::StopReason;
 
-#[cfg(doc)]
-use super::{IkEffector, IkLayer, IkSettings, IkTarget};
-
-/// What the last solver step did for a chain; on every [`IkEffector`].
+/// What the last solver step did for a chain; on every [`IkEffector`](crate::IkEffector).
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq)]
 pub struct IkReport {
     /// The outcome, about the pose that is drawn: on a chain layered at a weight below 1
-    /// ([`IkLayer`]) the blend between the animation and the solve, on a chain with
+    /// ([`IkLayer`](crate::IkLayer)) the blend between the animation and the solve, on a chain with
     /// [`IkInterpolation`](crate::IkInterpolation) the pose part-way between its last two steps
     /// (judged each frame), both [`Blended`](IkStatus::Blended) unless within tolerance of the
     /// target; on a chain held back by its speed limit, the pose on its way
@@ -28,7 +25,7 @@ pub struct IkReport {
     /// or NaN when there was nothing to measure.
     pub error: f32,
     /// Angle between the effector's and the target's rotation after the last step (radians),
-    /// for an orientation target ([`IkTarget::with_rotation`]); NaN otherwise.
+    /// for an orientation target ([`IkTarget::with_rotation`](crate::IkTarget::with_rotation)); NaN otherwise.
     pub rotation_error: f32,
     /// Number of joints in the chain.
     pub joints: u32,
@@ -76,21 +73,21 @@ pub enum IkStatus {
     /// gets to a target out of reach, [`StopReason::Stalled`] stuck short of it (joint limits,
     /// axes that cannot reach it, an error that stopped falling).
     Stopped(StopReason),
-    /// No [`IkTarget`] names this effector (or it was despawned): the pose is kept.
+    /// No [`IkTarget`](crate::IkTarget) names this effector (or it was despawned): the pose is kept.
     NoTarget,
-    /// [`IkSettings::enabled`] is off.
+    /// [`IkSettings::enabled`](crate::IkSettings::enabled) is off.
     Disabled,
     /// The chain could not be solved (no joints, a non-finite target, a broken hierarchy, bad
     /// settings): the pose is kept and a warning was logged once.
     Invalid,
-    /// The chain is layered over an animation at a weight below 1 ([`IkLayer`]), and the pose
+    /// The chain is layered over an animation at a weight below 1 ([`IkLayer`](crate::IkLayer)), and the pose
     /// drawn, a blend of the animation and the solve, is farther than the tolerance from the
     /// target ([`IkReport::error`] says how far); the solve's own outcome is
     /// [`IkReport::solved`]. Also a chain drawn part-way between its last two steps
     /// ([`IkInterpolation`](crate::IkInterpolation)) whose drawn effector is farther than the
     /// tolerance from the target.
     Blended,
-    /// The chain's speed limit ([`IkSettings::max_speed`]) held its joints back this step: the
+    /// The chain's speed limit ([`IkSettings::max_speed`](crate::IkSettings::max_speed)) held its joints back this step: the
     /// pose written is on its way to the solve's, farther than the tolerance from the target
     /// ([`IkReport::error`] says how far); the solve's own outcome is [`IkReport::solved`].
     SpeedLimited,

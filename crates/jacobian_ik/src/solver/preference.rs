@@ -5,11 +5,9 @@ use bevy_reflect::std_traits::ReflectDefault;
 use glam::Vec3;
 
 use crate::IkError;
-#[cfg(doc)]
-use crate::Solver;
 
 /// What a solve prefers among the poses that reach the target: objectives met in the null space
-/// of the reach task ([`Solver::solve_preferring`]), so that they never cost the effector its
+/// of the reach task ([`Solver::solve_preferring`](crate::Solver::solve_preferring)), so that they never cost the effector its
 /// target (to first order, with the reach corrected every iteration).
 ///
 /// # Example
