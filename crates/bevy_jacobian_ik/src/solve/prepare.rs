@@ -111,11 +111,22 @@ pub(crate) fn prepare_chains<P: Pass>(
         let (chain, state, cold, report) = (&mut **chain, &mut **state, &mut **cold, &mut **report);
         // Unchanged since the last build (see `structure`): the chain as it was, its angles
         // those last solved and written; only the world above it is read again.
+        // A direct chain reads two things of its tip: the translation (the effector) and the
+        // rotation (the hand frame). A tip that only turned (an animated hand or foot bone, every
+        // frame) keeps the chain; its hand frame is taken anew below, as a rebuild would.
+        let tip_turned = *tip_changed
+            && cold.tip_seen.translation == tip.translation
+            && cold.tip_seen.scale == tip.scale;
         let kept = state.built == Some(generation)
             && state.direct
             && !*settings_changed
             // (The effector's `Transform` is compared only when its tick says it may differ.)
-            && (!*tip_changed || cold.tip_seen == *tip);
+            && (!*tip_changed || cold.tip_seen == *tip || tip_turned);
+        if kept && tip_turned && cold.tip_seen.rotation != tip.rotation {
+            cold.tip_seen = *tip;
+            cold.effector_rotation =
+                crate::components::unit(tip.rotation).unwrap_or(Quat::IDENTITY);
+        }
         if kept
             && batching
             && state.plain
