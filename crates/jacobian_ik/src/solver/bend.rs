@@ -80,16 +80,29 @@ impl BendWork {
         // The world swing in the ball's rest frame: its frame is `parent · rest · rotation`.
         let rest_frame = frames[ball].rotation * rotation.inverse();
         let local = Quat::from_axis_angle(rest_frame.inverse() * line, angle);
-        let before = chain.joints[ball];
         let error = effector.distance(target);
-        chain.joints[ball].set_rotation((local * rotation).normalize());
-        // A cone that cut the turn short moved the effector: keep the solve's pose instead.
-        if chain.effector_position().distance(target) > error.max(tolerance) + 0.01 * tolerance {
-            chain.joints[ball] = before;
-            return false;
-        }
-        true
+        turn_holding(chain, ball, local * rotation, error, target, tolerance)
     }
+}
+
+/// Sets ball `ball`'s turn to `turn` (inside its limits), unless that moves the effector away
+/// from `target` (it was `error` off): a cone that cut a turn about the line through the
+/// effector short moved it, and the pose is put back. Returns whether the turn was kept.
+fn turn_holding(
+    chain: &mut Chain,
+    ball: usize,
+    turn: Quat,
+    error: f32,
+    target: Vec3,
+    tolerance: f32,
+) -> bool {
+    let before = chain.joints[ball];
+    chain.joints[ball].set_rotation(turn.normalize());
+    if chain.effector_position().distance(target) > error.max(tolerance) + 0.01 * tolerance {
+        chain.joints[ball] = before;
+        return false;
+    }
+    true
 }
 
 /// The side the rest pose's knee bends to (see [`bend_side`]), and the rest knee's frame: the
@@ -205,14 +218,8 @@ impl BendWork {
                 continue;
             }
             let error = effector.distance(target);
-            chain.joints[ball]
-                .set_rotation((Quat::from_axis_angle(axis, angle) * rotation).normalize());
-            if chain.effector_position().distance(target) > error.max(tolerance) + 0.01 * tolerance
-            {
-                chain.joints[ball] = joint;
-            } else {
-                turned = true;
-            }
+            let turn = Quat::from_axis_angle(axis, angle) * rotation;
+            turned |= turn_holding(chain, ball, turn, error, target, tolerance);
         }
         turned
     }

@@ -82,11 +82,8 @@ pub(super) fn solve(
     if (admissible - turn).length() > 1e-5 && (admissible + turn).length() > 1e-5 {
         return None;
     }
-    chain.joints[0] = chain.joints[0].with_rotation(if turn.dot(rotation) < 0.0 {
-        -turn
-    } else {
-        turn
-    });
+    // (Its sign kept nearest the last, as every solve keeps a ball's.)
+    chain.joints[0].set_rotation(turn);
     chain.joints[1].angle = angle;
     let effector = chain.effector_position();
     let error = effector.distance(target);
