@@ -7,16 +7,14 @@
 //! cargo run --example character -- --clip idle --screenshot character.png
 //! ```
 //!
-//! The left arm is rigged as a ball joint at the shoulder (the upper arm turns any way within a
-//! cone) and a hinge at the elbow about the model's vertical, with an effector a hand's length
-//! out along the hand bone. A pole (the small blue marker) sets where the elbow points, in the
-//! null space of the reach, so it never costs the hand the orb. The head looks at the orb: a
-//! ball at the neck turned by an orientation goal, the turn from looking ahead to looking at
-//! the orb. The feet stand on uneven ground: each leg is a ball
-//! at the hip and a knee, each foot's target is where the animation puts it raised or lowered
-//! by the ground's height there, and the hips are lowered as far as the deeper dip under the
-//! feet so that both legs can reach. The three limbs besides the arm keep their spare freedom
-//! near the animation with a pull toward rest in the null space.
+//! The whole body is rigged by one `IkHumanoid`, from the bones' names: each arm and leg a ball
+//! joint at the shoulder or hip and a hinge at the elbow or knee whose axis comes from the bind
+//! pose, the hand and foot bones the effectors. The left hand reaches for the orb, a pole (the
+//! small blue marker) setting where the elbow points. The head looks at the orb (`IkLookAt`:
+//! clamped, eased, a share of the turn in the neck and spine). The feet stand on uneven ground:
+//! each foot's target is where the animation puts it, raised or lowered by the ground's height
+//! there, and the hips are lowered as far as the deeper dip under the feet so that both legs can
+//! reach; the knees keep the side the walk bends them to.
 //!
 //! The panel sets the clip, each limb's IK blend weight over the animation (0: the animation
 //! alone), the pole, the method and the gizmos, and shows the hand's report. The orb circles on
@@ -103,7 +101,7 @@ fn weight(text: &str) -> Result<f32, String> {
 #[derive(Resource)]
 struct Demo {
     gltf: Handle<Gltf>,
-    rig_root: Entity,
+    root: Entity,
     clip: ClipArg,
     /// The clip the player is playing, once it is.
     playing: Option<ClipArg>,
@@ -125,15 +123,12 @@ struct Demo {
     body: Option<Body>,
 }
 
-/// The chains beyond the left arm: the head looking at the orb (a ball neck turned by an
-/// orientation goal), and both legs (a ball hip and a knee) with their feet on the ground.
+/// What the humanoid preset found: the hips, the head and its forward, and each foot's
+/// effector (the foot bone) with its target.
 struct Body {
-    root: Entity,
     hips: Entity,
-    neck: Entity,
-    /// The head's effector (a frame at the neck's pivot) and its target.
-    look: (Entity, Entity),
-    /// Each foot's effector (the foot bone) and its target.
+    head: Entity,
+    head_forward: Vec3,
     feet: [(Entity, Entity); 2],
 }
 
@@ -167,7 +162,6 @@ fn main() {
             Update,
             (
                 bind_hand,
-                rig_body.after(bind_hand),
                 play_clip,
                 move_orb,
                 apply_panel,
@@ -211,25 +205,8 @@ fn setup(
         Transform::from_xyz(1.6, 1.5 + BASE, 2.6)
             .looking_at(Vec3::new(0.15, 0.9 + BASE, 0.0), Vec3::Y),
     ));
-    let mut rig = IkRig::new(
-        [
-            RigJoint::ball("upper_arm.L").with_swing(2.2),
-            RigJoint::in_model_space("lower_arm.L", Vec3::Y).with_limits(-2.6, 0.0),
-        ],
-        "hand.L",
-    )
-    .with_effector_offset(Vec3::new(0.0, 0.17, 0.0))
-    .over_animation(start.weight);
-    rig.settings = IkSettings::from(start.method)
-        .with_tolerance(TOLERANCE)
-        .with_max_iterations(100);
-    let rig_root = commands
-        .spawn((
-            WorldAssetRoot(assets.load(GltfAssetLabel::Scene(0).from_asset("character.glb"))),
-            rig,
-            Transform::from_xyz(0.0, BASE, 0.0),
-        ))
-        .id();
+    // Each foot's target, placed every frame where the ground is under the animated foot.
+    let foot_targets = [0, 1].map(|_| commands.spawn(Transform::default()).id());
     // The uneven ground the feet stand on, above the stage everywhere.
     let mut terrain = Plane3d::default()
         .mesh()
@@ -253,7 +230,7 @@ fn setup(
             ..default()
         })),
     ));
-    let centre = Vec3::new(0.42, 1.22 + BASE, 0.42);
+    let centre = Vec3::new(0.36, 1.22 + BASE, 0.38);
     let orb = commands
         .spawn((
             Name::new("orb"),
@@ -279,9 +256,31 @@ fn setup(
             Transform::from_xyz(0.75, 1.0 + BASE, -0.1),
         ))
         .id();
+    // The whole body, from the bones' names: the left hand on the orb with its elbow toward the
+    // pole, the feet on their targets, the head looking at the orb.
+    let humanoid = IkHumanoid {
+        tolerance: TOLERANCE,
+        ..default()
+    }
+    .with_target(HumanLimb::LeftHand, orb)
+    .with_pole(HumanLimb::LeftHand, pole)
+    .with_weight(HumanLimb::LeftHand, start.weight)
+    .with_reach_past(HumanLimb::LeftHand, 0.09)
+    .with_target(HumanLimb::LeftFoot, foot_targets[0])
+    .with_weight(HumanLimb::LeftFoot, start.feet_weight)
+    .with_target(HumanLimb::RightFoot, foot_targets[1])
+    .with_weight(HumanLimb::RightFoot, start.feet_weight)
+    .looking_at(orb);
+    let root = commands
+        .spawn((
+            WorldAssetRoot(assets.load(GltfAssetLabel::Scene(0).from_asset("character.glb"))),
+            humanoid,
+            Transform::from_xyz(0.0, BASE, 0.0),
+        ))
+        .id();
     commands.insert_resource(Demo {
         gltf: assets.load("character.glb"),
-        rig_root,
+        root,
         clip: start.clip,
         playing: None,
         weight: start.weight,
@@ -297,29 +296,39 @@ fn setup(
     });
 }
 
-/// Once the rig is bound (again, if the model was spawned again), points the orb at its hand.
+/// Once the humanoid is bound (again, if the model was spawned again), keeps its hand, hips,
+/// head and feet for the other systems.
 fn bind_hand(
-    mut commands: Commands,
     mut demo: ResMut<Demo>,
-    rigs: Query<&IkRigStatus>,
+    humanoids: Query<(&IkHumanoid, &IkHumanoidStatus, &IkBodyStatus)>,
     mut headless: ResMut<Headless>,
 ) {
-    let Ok(status) = rigs.get(demo.rig_root) else {
+    let Ok((humanoid, status, body)) = humanoids.get(demo.root) else {
         return;
     };
     match status {
-        IkRigStatus::Bound { effector, .. } if demo.hand != Some(*effector) => {
-            let target = IkTarget::new(*effector);
-            let target = if demo.use_pole {
-                target.with_pole(demo.pole)
-            } else {
-                target
-            };
-            commands.entity(demo.orb).insert(target);
-            demo.hand = Some(*effector);
+        IkHumanoidStatus::Bound(bones) if body.bound() => {
+            let hand = body.effector(HumanLimb::LeftHand.name());
+            if demo.hand == hand {
+                return;
+            }
+            demo.hand = hand;
+            let feet = [HumanLimb::LeftFoot, HumanLimb::RightFoot].map(|limb| {
+                let foot = bones.limbs[limb as usize][2];
+                (
+                    foot,
+                    humanoid.limb(limb).target.unwrap_or(Entity::PLACEHOLDER),
+                )
+            });
+            demo.body = Some(Body {
+                hips: bones.hips,
+                head: bones.head,
+                head_forward: bones.head_forward,
+                feet,
+            });
             headless.ready = true;
         }
-        IkRigStatus::Failed(error) if demo.hand.is_none() => {
+        IkHumanoidStatus::Failed(error) if demo.hand.is_none() => {
             error!("the character's rig did not bind: {error}");
             demo.hand = Some(Entity::PLACEHOLDER);
         }
@@ -327,143 +336,9 @@ fn bind_hand(
     }
 }
 
-/// Once the arm's rig is bound, rigs the head and the legs on the same model (by hand: one
-/// [`IkRig`] makes one chain): joints on the bones, effectors, and their targets. Model-space
-/// hinge axes are turned into the bones' frames at the pose the model has now.
-fn rig_body(
-    mut commands: Commands,
-    mut demo: ResMut<Demo>,
-    names: Query<(Entity, &Name)>,
-    transforms: Query<&Transform>,
-    parents: Query<&ChildOf>,
-) {
-    let Some(hand) = demo.hand else { return };
-    if demo.body.as_ref().is_some_and(|b| names.contains(b.hips)) || hand == Entity::PLACEHOLDER {
-        return;
-    }
-    let find = |name: &str| {
-        names
-            .iter()
-            .find(|(_, n)| n.as_str() == name)
-            .map(|(e, _)| e)
-    };
-    let bones = [
-        "hips",
-        "neck",
-        "head",
-        "upper_leg.L",
-        "lower_leg.L",
-        "foot.L",
-        "upper_leg.R",
-        "lower_leg.R",
-        "foot.R",
-    ]
-    .map(find);
-    let Some(
-        [
-            hips,
-            neck,
-            head,
-            hip_l,
-            knee_l,
-            foot_l,
-            hip_r,
-            knee_r,
-            foot_r,
-        ],
-    ) = bones
-        .into_iter()
-        .collect::<Option<Vec<Entity>>>()
-        .and_then(|v| <[Entity; 9]>::try_from(v).ok())
-    else {
-        return;
-    };
-    // The bone's rotation in the model's frame, composed from the Transforms up to the model's
-    // root (its GlobalTransform may not be propagated yet, the model having just spawned).
-    let root = demo.rig_root;
-    let world_rotation = |bone: Entity| {
-        let mut rotation = Quat::IDENTITY;
-        let mut at = bone;
-        while at != root {
-            rotation = transforms.get(at).map_or(Quat::IDENTITY, |t| t.rotation) * rotation;
-            match parents.get(at) {
-                Ok(parent) => at = parent.parent(),
-                Err(_) => break,
-            }
-        }
-        rotation
-    };
-    let along = |child: Entity| transforms.get(child).map_or(Vec3::Y, |t| t.translation);
-    let hinge = |bone: Entity, axis: Vec3, min: f32, max: f32| {
-        Joint::new(world_rotation(bone).inverse() * axis).with_limits(min, max)
-    };
-    let settings = IkSettings::default()
-        .with_tolerance(TOLERANCE)
-        .with_max_iterations(30);
-    let reach = |commands: &mut Commands, effector: Entity, weight: f32| {
-        commands.entity(effector).insert((
-            IkEffector::default().with_max_joints(2),
-            IkLayer::new(weight),
-            settings,
-        ));
-        // The target's default kept bend: a ball hip and a knee hinge are solved in closed
-        // form, the knee on the side the walk bends it to, so it neither drifts nor swings.
-        let target = IkTarget::new(effector);
-        commands.spawn((Transform::default(), target)).id()
-    };
-    // Legs: a ball at the hip (twisting about the thigh), a knee about the model's left-right
-    // axis that bends the shin back.
-    for (hip, knee) in [(hip_l, knee_l), (hip_r, knee_r)] {
-        commands
-            .entity(hip)
-            .insert(Joint::ball(along(knee)).with_swing(2.0));
-        commands.entity(knee).insert(hinge(knee, Vec3::X, 0.0, 2.6));
-    }
-    let feet = [
-        (foot_l, reach(&mut commands, foot_l, demo.feet_weight)),
-        (foot_r, reach(&mut commands, foot_r, demo.feet_weight)),
-    ];
-    // The head: a ball at the neck, turned by an orientation goal. The effector is a frame on
-    // the head at the neck's pivot (so the turn does not move it) whose axes are the model's
-    // at rest: its target's rotation is the turn from looking ahead (+Z) to looking at the orb.
-    commands
-        .entity(neck)
-        .insert(Joint::ball(along(head)).with_swing(1.0));
-    let head_local = transforms.get(head).map_or(Quat::IDENTITY, |t| t.rotation);
-    let look = commands
-        .spawn((
-            Name::new("look"),
-            Transform::from_translation(head_local.inverse() * -along(head))
-                .with_rotation(world_rotation(head).inverse()),
-            ChildOf(head),
-        ))
-        .id();
-    commands.entity(look).insert((
-        IkEffector::default().with_max_joints(1),
-        IkLayer::new(demo.head_weight),
-        settings,
-    ));
-    let look_target = commands
-        .spawn((
-            Transform::default(),
-            IkTarget::new(look)
-                .with_rotation(1.0)
-                .with_angle_tolerance(0.01),
-        ))
-        .id();
-    demo.body = Some(Body {
-        root: demo.rig_root,
-        hips,
-        neck,
-        look: (look, look_target),
-        feet,
-    });
-}
-
 /// Each frame after the animation and before the IK: the feet's targets where the ground is
-/// under the animated feet (raised or lowered by its height there), the hips lowered as far as
-/// the lowest of those dips so that both legs can still reach, and the head's target turned to
-/// look at the orb from the neck.
+/// under the animated feet (raised or lowered by its height there), and the hips lowered as far
+/// as the lowest of those dips so that both legs can still reach.
 fn place_body_targets(
     demo: Res<Demo>,
     mut transforms: Query<&mut Transform>,
@@ -483,7 +358,7 @@ fn place_body_targets(
         }
         frame
     };
-    let Ok(root) = transforms.get(body.root).map(|t| t.translation) else {
+    let Ok(root) = transforms.get(demo.root).map(|t| t.translation) else {
         return;
     };
     let mut lowest = 0.0f32;
@@ -501,15 +376,6 @@ fn place_body_targets(
         if let Ok(mut t) = transforms.get_mut(target) {
             t.translation = *aim;
         }
-    }
-    let neck = world(&transforms, body.neck).translation;
-    let look = transforms
-        .get(demo.orb)
-        .map_or(neck + Vec3::Z, |t| t.translation);
-    let toward = (look - neck).normalize_or(Vec3::Z);
-    if let Ok(mut t) = transforms.get_mut(body.look.1) {
-        t.translation = neck;
-        t.rotation = Quat::from_rotation_arc(Vec3::Z, toward);
     }
 }
 
@@ -567,22 +433,31 @@ fn move_orb(
     }
 }
 
-/// The panel's weight, method and pole onto the hand's components.
+/// The panel's weights onto the humanoid, its method and pole onto the hand's components.
 fn apply_panel(
     demo: Res<Demo>,
-    mut hands: Query<(&mut IkLayer, &mut IkSettings)>,
+    mut humanoids: Query<&mut IkHumanoid>,
+    mut hands: Query<&mut IkSettings>,
     mut targets: Query<&mut IkTarget>,
 ) {
-    if let Some(body) = &demo.body {
-        let limbs = [(body.look.0, demo.head_weight)]
-            .into_iter()
-            .chain(body.feet.map(|(foot, _)| (foot, demo.feet_weight)));
-        for (effector, weight) in limbs {
-            if let Ok((mut layer, _)) = hands.get_mut(effector)
-                && layer.weight != weight
-            {
-                layer.weight = weight;
+    if let Ok(mut humanoid) = humanoids.get_mut(demo.root) {
+        let weights = [
+            (HumanLimb::LeftHand, demo.weight),
+            (HumanLimb::LeftFoot, demo.feet_weight),
+            (HumanLimb::RightFoot, demo.feet_weight),
+        ];
+        for (limb, weight) in weights {
+            if humanoid.limb(limb).weight != weight {
+                humanoid.limbs[limb as usize].weight = weight;
             }
+        }
+        if let Some(look) = humanoid.look_at
+            && look.weight != demo.head_weight
+        {
+            humanoid.look_at = Some(IkLookAt {
+                weight: demo.head_weight,
+                ..look
+            });
         }
     }
     let Some(hand) = demo.hand else { return };
@@ -592,13 +467,10 @@ fn apply_panel(
             target.pole = pole;
         }
     }
-    if let Ok((mut layer, mut settings)) = hands.get_mut(hand) {
-        if layer.weight != demo.weight {
-            layer.weight = demo.weight;
-        }
-        if settings.method != demo.method {
-            settings.method = demo.method;
-        }
+    if let Ok(mut settings) = hands.get_mut(hand)
+        && settings.method != demo.method
+    {
+        settings.method = demo.method;
     }
 }
 
@@ -606,20 +478,16 @@ fn panel(
     mut contexts: EguiContexts,
     mut demo: ResMut<Demo>,
     mut gizmos: ResMut<IkGizmos>,
-    reports: Query<&IkReport>,
+    bodies: Query<&IkBodyStatus>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
-    let report = demo.hand.and_then(|h| reports.get(h).ok()).copied();
-    let others: Vec<(&str, IkReport)> = demo.body.as_ref().map_or_else(Vec::new, |body| {
-        [
-            ("head", body.look.0),
-            ("left foot", body.feet[0].0),
-            ("right foot", body.feet[1].0),
-        ]
+    let body = bodies.get(demo.root).ok();
+    let report_of = |limb: HumanLimb| body.and_then(|b| b.limb(limb.name())?.report);
+    let report = report_of(HumanLimb::LeftHand);
+    let others: Vec<(&str, IkReport)> = [HumanLimb::LeftFoot, HumanLimb::RightFoot]
         .into_iter()
-        .filter_map(|(limb, e)| reports.get(e).ok().map(|r| (limb, *r)))
-        .collect()
-    });
+        .filter_map(|limb| report_of(limb).map(|r| (limb.name(), r)))
+        .collect();
     egui::Window::new("the humanoid")
         .default_pos([12.0, 12.0])
         .resizable(false)
@@ -699,27 +567,24 @@ fn print_readout_on_exit(
         report.error,
         demo.weight
     );
-    // The head's and the feet's chains the same way, for a person to read.
+    // The head's look and the feet the same way, for a person to read.
     if let Some(body) = &demo.body {
-        let limbs = [("head (look)", body.look)]
-            .into_iter()
-            .chain([("left foot", body.feet[0]), ("right foot", body.feet[1])]);
-        for (limb, (effector, target)) in limbs {
+        if let (Ok(head), Ok(orb)) = (transforms.get(body.head), transforms.get(demo.orb)) {
+            let forward = head.rotation() * body.head_forward;
+            println!(
+                "head: looking {:.3} rad away from the orb",
+                forward.angle_between(orb.translation() - head.translation())
+            );
+        }
+        let feet = [("left foot", body.feet[0]), ("right foot", body.feet[1])];
+        for (limb, (effector, target)) in feet {
             if let (Ok(at), Ok(aim), Ok(report)) = (
                 transforms.get(effector),
                 transforms.get(target),
                 reports.get(effector),
             ) {
-                let turned = if limb.starts_with("head") {
-                    format!(
-                        ", turned {:.2e} rad from it",
-                        at.rotation().angle_between(aim.rotation())
-                    )
-                } else {
-                    String::new()
-                };
                 println!(
-                    "{limb}: at {:.3}, drawn {:.2e} m from its target{turned}, report {}",
+                    "{limb}: at {:.3}, drawn {:.2e} m from its target, report {}",
                     at.translation(),
                     at.translation().distance(aim.translation()),
                     report.status

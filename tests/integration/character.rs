@@ -777,13 +777,20 @@ fn a_rig_bound_while_its_clip_plays_takes_its_axes_from_the_files_rest_pose() {
     world.insert_resource(PlayAtReady(graph, node));
     playing.add_observer(play_at_ready);
     spawn_character(&mut playing, Some(rig));
-    // The clip did play before the rig bound: the elbow is not at its rest rotation.
+    // The clip did play before the rig bound: the elbow's animated rotation is not its rest
+    // rotation; the joint's rest (what its limits are measured from) is the file's all the same.
     let elbow = bone_entities(&mut playing)[BONES.iter().position(|b| b.name == chain[1]).unwrap()];
     let rest = rest_locals()[BONES.iter().position(|b| b.name == chain[1]).unwrap()];
-    let now = playing.world().get::<Joint>(elbow).unwrap().rest;
+    let animated = playing.world().get::<JointLayer>(elbow).unwrap().base;
     assert!(
-        now.angle_between(rest.1) > 0.01,
+        animated.angle_between(rest.1) > 0.01,
         "the walk had not moved the elbow"
+    );
+    let joint_rest = playing.world().get::<Joint>(elbow).unwrap().rest;
+    assert!(
+        (joint_rest - rest.1).length() < 1e-6 || (joint_rest + rest.1).length() < 1e-6,
+        "the joint's rest {joint_rest} is not the file's {}",
+        rest.1
     );
     let bound = joints(&mut playing);
     for (k, (a, b)) in at_rest.iter().zip(&bound).enumerate() {

@@ -11,6 +11,7 @@ mod character;
 mod common;
 mod fixed_schedule;
 mod flags;
+mod humanoid;
 mod kept_chains;
 mod model;
 mod motion;

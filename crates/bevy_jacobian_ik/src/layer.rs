@@ -14,7 +14,8 @@ use crate::solve::pass::Layered;
 use crate::solve::{groups, prepare, solving, writeback};
 use crate::structure::{IkStructure, watch_joints};
 use crate::{
-    IkChain, IkLayer, IkReport, IkSettings, IkStatus, Joint, JointLayer, JointPose, StopReason,
+    AngleLimits, IkChain, IkLayer, IkReport, IkSettings, IkStatus, Joint, JointLayer, JointPose,
+    StopReason,
 };
 
 /// The layered pass: each frame, the chains with an [`IkLayer`] are prepared, solved over the
@@ -31,6 +32,12 @@ impl Plugin for IkLayerPlugin {
             .init_resource::<groups::IkGroups<Layered>>()
             .add_observer(on_layer_added)
             .add_observer(on_layer_removed)
+            .configure_sets(
+                PostUpdate,
+                IkSystems::Body
+                    .after(AnimationSystems)
+                    .before(IkSystems::Layered),
+            )
             .configure_sets(
                 PostUpdate,
                 IkSystems::Layered
@@ -91,10 +98,29 @@ pub(crate) fn take_animated_pose(
             }
             layer.active = true;
             solver_joint.rest = layer.base;
+            solver_joint.limits = limits_over(joint, layer.base);
         }
         // The effector moved with the animation: the solve starts from this frame's pose.
         state.bypass_change_detection().effector_local = None;
     }
+}
+
+/// A layered hinge's limits on the IK's turn over the animated rotation `base`: its limits are
+/// angles from its rest pose (the file's rest, for a rig), and the animation has already turned
+/// it by the twist of `rest⁻¹ · base` about its axis, so the turn's range is shifted back by
+/// that much. A knee limited to `0..2.6` from straight stays so whatever the walk bends it by.
+/// A ball's cone and twist range stay about its animated rotation.
+fn limits_over(joint: &Joint, base: Quat) -> Option<AngleLimits> {
+    let limits = joint.limits?;
+    if joint.is_ball() || joint.is_fixed() {
+        return Some(limits);
+    }
+    let axis = joint.axis.try_normalize()?;
+    let (_, animated) = jacobian_ik::swing_twist(joint.rest.inverse() * base, axis);
+    Some(AngleLimits::new(
+        limits.min - animated,
+        limits.max - animated,
+    ))
 }
 
 /// Hands each layered chain's blend weight to its joints, and, when it is a blend (weight

@@ -37,7 +37,11 @@ pub use layer::IkLayerPlugin;
 pub use plugin::{IkPlugin, IkPlugins};
 pub use registry::IkCorePlugin;
 #[cfg(feature = "gltf")]
-pub use rig::{AxisSpace, IkRig, IkRigPlugin, IkRigStatus, RigError, RigJoint, RigJointKind};
+pub use rig::{
+    AxisSpace, CONVENTIONS, HumanBone, HumanLimb, HumanoidBones, HumanoidError, IkBody,
+    IkBodyStatus, IkHumanoid, IkHumanoidStatus, IkLookAt, IkRig, IkRigPlugin, IkRigStatus,
+    LimbGoal, LimbStatus, RigError, RigJoint, RigJointKind, RigLimb,
+};
 pub use sets::IkSystems;
 #[cfg(feature = "gltf")]
 pub use skinning::{SkinningSummary, skinned_mesh_from_weights};
@@ -50,8 +54,11 @@ pub mod prelude {
         IkPlugin, IkPlugins, IkReport, IkSettings, IkStatus, IkSystems, IkTarget, Joint,
         JointLayer, JointPose, Method, SolverSettings, StopReason,
     };
+    #[cfg(feature = "gltf")]
+    pub use crate::{
+        HumanLimb, IkBody, IkBodyStatus, IkHumanoid, IkHumanoidStatus, IkLookAt, IkRig,
+        IkRigStatus, RigError, RigJoint, RigLimb,
+    };
     #[cfg(feature = "gizmos")]
     pub use crate::{IkGizmos, IkGizmosPlugin};
-    #[cfg(feature = "gltf")]
-    pub use crate::{IkRig, IkRigStatus, RigError, RigJoint};
 }

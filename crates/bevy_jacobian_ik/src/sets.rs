@@ -20,6 +20,11 @@ pub enum IkSystems {
     Writeback,
     /// Empty: a hook for systems that read the solved pose in the same schedule.
     Last,
+    /// The humanoid preset's work over the animated pose before the layered chains are solved
+    /// ([`IkLookAt`](crate::IkLookAt)'s turn of the head): in `PostUpdate`, after
+    /// [`AnimationSystems`](bevy::app::AnimationSystems), before [`Layered`](Self::Layered). A
+    /// system that places targets from the animated pose runs before it.
+    Body,
     /// The chains layered over an animation ([`IkLayer`](crate::IkLayer)), prepared, solved and written in one
     /// go each frame: in `PostUpdate`, after [`AnimationSystems`](bevy::app::AnimationSystems) (and after
     /// [`Last`](Self::Last) when the plugin's schedule is `PostUpdate` too), before

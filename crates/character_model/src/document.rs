@@ -44,9 +44,9 @@ impl Variant {
 
         // The bones, in skin order, each under its parent.
         let mut nodes = Vec::new();
-        for (bone, (translation, rotation)) in BONES.iter().zip(self.rest_locals()) {
+        for (i, (translation, rotation)) in self.rest_locals().into_iter().enumerate() {
             nodes.push(root.push(json::Node {
-                name: Some(bone.name.into()),
+                name: Some(self.naming.name(i)),
                 translation: Some(translation.to_array()),
                 rotation: Some(json::scene::UnitQuaternion(rotation.normalize().to_array())),
                 ..Default::default()

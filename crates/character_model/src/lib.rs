@@ -22,7 +22,7 @@ pub use glb_writer::{json, to_glb};
 use jacobian_ik::glam::{Mat4, Quat, Vec3};
 
 pub use geometry::{BLEND, CharacterMesh};
-pub use variant::Variant;
+pub use variant::{Naming, Variant};
 
 /// One bone of the skeleton.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -15,6 +15,138 @@ pub struct Variant {
     /// The uniform scale of an armature node above the hips (`1`: no such node). The bones'
     /// translations are divided by it, so the figure stands as tall as ever.
     pub scale: f32,
+    /// What the bones are called.
+    pub naming: Naming,
+}
+
+/// The bones' names as files from different tools have them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Naming {
+    /// The committed file's ([`Bone::name`](crate::Bone::name)): `lower_arm.L`.
+    Ours,
+    /// Mixamo's, with its namespace: `mixamorig:LeftForeArm`.
+    Mixamo,
+    /// Rigify's deform bones: `DEF-forearm.L`, the spine `DEF-spine.00N`.
+    Rigify,
+    /// VRM 1.0's humanoid bone names: `leftLowerArm`.
+    Vrm,
+    /// The Unreal mannequin's: `lowerarm_l`.
+    Unreal,
+}
+
+impl Naming {
+    /// Every naming.
+    pub const ALL: [Naming; 5] = [
+        Naming::Ours,
+        Naming::Mixamo,
+        Naming::Rigify,
+        Naming::Vrm,
+        Naming::Unreal,
+    ];
+
+    /// The name of bone `index` (of [`BONES`]).
+    #[must_use]
+    pub fn name(self, index: usize) -> String {
+        const MIXAMO: [&str; 21] = [
+            "Hips",
+            "Spine",
+            "Spine1",
+            "Neck",
+            "Head",
+            "LeftShoulder",
+            "LeftArm",
+            "LeftForeArm",
+            "LeftHand",
+            "RightShoulder",
+            "RightArm",
+            "RightForeArm",
+            "RightHand",
+            "LeftUpLeg",
+            "LeftLeg",
+            "LeftFoot",
+            "LeftToeBase",
+            "RightUpLeg",
+            "RightLeg",
+            "RightFoot",
+            "RightToeBase",
+        ];
+        const RIGIFY: [&str; 21] = [
+            "spine",
+            "spine.001",
+            "spine.003",
+            "spine.004",
+            "spine.006",
+            "shoulder.L",
+            "upper_arm.L",
+            "forearm.L",
+            "hand.L",
+            "shoulder.R",
+            "upper_arm.R",
+            "forearm.R",
+            "hand.R",
+            "thigh.L",
+            "shin.L",
+            "foot.L",
+            "toe.L",
+            "thigh.R",
+            "shin.R",
+            "foot.R",
+            "toe.R",
+        ];
+        const VRM: [&str; 21] = [
+            "hips",
+            "spine",
+            "chest",
+            "neck",
+            "head",
+            "leftShoulder",
+            "leftUpperArm",
+            "leftLowerArm",
+            "leftHand",
+            "rightShoulder",
+            "rightUpperArm",
+            "rightLowerArm",
+            "rightHand",
+            "leftUpperLeg",
+            "leftLowerLeg",
+            "leftFoot",
+            "leftToes",
+            "rightUpperLeg",
+            "rightLowerLeg",
+            "rightFoot",
+            "rightToes",
+        ];
+        const UNREAL: [&str; 21] = [
+            "pelvis",
+            "spine_01",
+            "spine_02",
+            "neck_01",
+            "head",
+            "clavicle_l",
+            "upperarm_l",
+            "lowerarm_l",
+            "hand_l",
+            "clavicle_r",
+            "upperarm_r",
+            "lowerarm_r",
+            "hand_r",
+            "thigh_l",
+            "calf_l",
+            "foot_l",
+            "ball_l",
+            "thigh_r",
+            "calf_r",
+            "foot_r",
+            "ball_r",
+        ];
+        match self {
+            Naming::Ours => BONES[index].name.to_owned(),
+            Naming::Mixamo => format!("mixamorig:{}", MIXAMO[index]),
+            Naming::Rigify => format!("DEF-{}", RIGIFY[index]),
+            Naming::Vrm => VRM[index].to_owned(),
+            Naming::Unreal => UNREAL[index].to_owned(),
+        }
+    }
 }
 
 impl Variant {
@@ -22,6 +154,7 @@ impl Variant {
     pub const NONE: Self = Self {
         rolls: [0.0; 21],
         scale: 1.0,
+        naming: Naming::Ours,
     };
 
     /// Every bone rolled by an angle in `[-π, π)` drawn from `seed` (deterministic), under an
@@ -39,7 +172,17 @@ impl Variant {
             let unit = (z >> 40) as f32 / (1u64 << 24) as f32;
             core::f32::consts::TAU * unit - core::f32::consts::PI
         });
-        Self { rolls, scale }
+        Self {
+            rolls,
+            scale,
+            naming: Naming::Ours,
+        }
+    }
+
+    /// This copy with its bones named as `naming` has them.
+    #[must_use]
+    pub fn named(self, naming: Naming) -> Self {
+        Self { naming, ..self }
     }
 
     /// Each bone's rotation in model space at rest: +Y along the bone, turned by its roll.

@@ -14,9 +14,9 @@ mod humanoid;
 
 const FRAME: Duration = Duration::from_nanos(16_666_667);
 /// A pop: an IK joint turning more than this in one frame (radians)...
-const POP_TURN: f32 = 0.3;
+pub(crate) const POP_TURN: f32 = 0.3;
 /// ...while its target moved less than this (metres).
-const POP_TARGET_MOVE: f32 = 0.01;
+pub(crate) const POP_TARGET_MOVE: f32 = 0.01;
 /// The limb's tolerance (metres).
 const TOLERANCE: f32 = 1e-4;
 

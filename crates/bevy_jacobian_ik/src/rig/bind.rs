@@ -1,63 +1,29 @@
-//! [`IkRigPlugin`]: binding each [`IkRig`] to its model's bones once the model has spawned.
+//! Binding each [`IkRig`] to its model's bones once the model has spawned.
 
 use bevy::asset::LoadState;
 use bevy::ecs::system::SystemParam;
 use bevy::gltf::{Gltf, GltfNode};
 use bevy::mesh::skinning::SkinnedMesh;
 use bevy::prelude::*;
-use bevy::world_serialization::{WorldAssetRoot, WorldInstanceReady};
+use bevy::world_serialization::WorldAssetRoot;
 
 use super::{
-    AxisSpace, IkRig, IkRigStatus, RigError, RigJoint, RigJointKind, nearest_names,
-    without_backtrace,
+    AxisSpace, IkRig, IkRigStatus, RigError, RigJointKind, nearest_names, without_backtrace,
 };
+
 use crate::{IkEffector, Joint};
-
-/// Binds [`IkRig`]s to the bones of their spawned models, each `PreUpdate`;
-/// [`IkPlugin`](crate::IkPlugin) adds it (with the `gltf` feature).
-pub struct IkRigPlugin;
-
-impl Plugin for IkRigPlugin {
-    fn build(&self, app: &mut App) {
-        app.register_type::<IkRig>()
-            .register_type::<IkRigStatus>()
-            .register_type::<RigJoint>()
-            .register_type::<AxisSpace>()
-            .add_observer(mark_spawned)
-            .add_systems(PreUpdate, bind_rigs);
-    }
-}
 
 /// Marks rigs whose model has finished spawning (so missing names are final).
 #[derive(Component)]
-struct RigSpawned;
-
-///
-/// A model spawned again (Bevy respawns a scene whose asset is modified, which a glTF whose parts
-/// were requested separately can be, bevyengine/bevy#12756) has new bone entities: a rig bound
-/// to the old ones binds again.
-fn mark_spawned(
-    ready: On<WorldInstanceReady>,
-    mut commands: Commands,
-    mut statuses: Query<&mut IkRigStatus>,
-) {
-    if let Ok(mut entity) = commands.get_entity(ready.entity) {
-        entity.try_insert(RigSpawned);
-    }
-    if let Ok(mut status) = statuses.get_mut(ready.entity)
-        && matches!(*status, IkRigStatus::Bound { .. })
-    {
-        *status = IkRigStatus::Waiting;
-    }
-}
+pub(super) struct RigSpawned;
 
 /// The parts of the spawned model that binding reads.
 #[derive(SystemParam)]
-struct ModelView<'w, 's> {
+pub(super) struct ModelView<'w, 's> {
     descendants: Query<'w, 's, &'static Children>,
     names: Query<'w, 's, &'static Name>,
-    parents: Query<'w, 's, &'static ChildOf>,
-    transforms: Query<'w, 's, &'static Transform>,
+    pub(super) parents: Query<'w, 's, &'static ChildOf>,
+    pub(super) transforms: Query<'w, 's, &'static Transform>,
     skins: Query<'w, 's, &'static SkinnedMesh>,
     /// Absent in apps without `AssetPlugin`; rigs then bind hierarchies spawned by hand.
     assets: Option<Res<'w, AssetServer>>,
@@ -70,14 +36,14 @@ struct ModelView<'w, 's> {
 /// transform in the model file (which an animation playing since the model spawned has not
 /// moved), found by the node's name; where there is no file (a hierarchy spawned by hand) or no
 /// node of that name, the `Transform` as it is.
-struct RestPose<'a, 'w, 's> {
+pub(super) struct RestPose<'a, 'w, 's> {
     file: Option<(&'a Gltf, &'a Assets<GltfNode>)>,
     names: &'a Query<'w, 's, &'static Name>,
     transforms: &'a Query<'w, 's, &'static Transform>,
 }
 
 impl RestPose<'_, '_, '_> {
-    fn of(&self, entity: Entity) -> Option<Transform> {
+    pub(super) fn of(&self, entity: Entity) -> Option<Transform> {
         let from_file = self.file.and_then(|(file, nodes)| {
             let name = self.names.get(entity).ok()?;
             nodes
@@ -88,7 +54,7 @@ impl RestPose<'_, '_, '_> {
     }
 }
 
-type Rigs<'w, 's> = Query<
+pub(super) type Rigs<'w, 's> = Query<
     'w,
     's,
     (
@@ -101,25 +67,43 @@ type Rigs<'w, 's> = Query<
 >;
 
 /// Binds every waiting rig whose bones exist; fails the ones that cannot be.
-fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
-    let ModelView {
-        descendants,
-        names,
-        parents,
-        transforms,
-        skins,
-        assets,
-        files,
-        nodes,
-    } = model;
+pub(super) fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
     for (rig_entity, rig, mut status, root, spawned) in &mut rigs {
         if !matches!(*status, IkRigStatus::Waiting) {
             continue;
         }
+        let bound = model.bind(&mut commands, rig_entity, rig, root, spawned);
+        if let IkRigStatus::Failed(error) = &bound {
+            warn!("IkRig on {rig_entity}: {error}; the app goes on without this rig");
+        }
+        *status = bound;
+    }
+}
+
+impl ModelView<'_, '_> {
+    /// Binds `rig` to the bones below `rig_entity` (the model spawned by `root`, if any; fully
+    /// spawned when `spawned`), inserting its joints and effector: what came of it (`Waiting`
+    /// while bones are still missing from a model that is spawning). Failures are not logged
+    /// here.
+    pub(super) fn bind(
+        &self,
+        commands: &mut Commands,
+        rig_entity: Entity,
+        rig: &IkRig,
+        root: Option<&WorldAssetRoot>,
+        spawned: bool,
+    ) -> IkRigStatus {
+        let ModelView {
+            descendants,
+            names,
+            parents,
+            skins,
+            assets,
+            ..
+        } = self;
         // The rig's own description first: it is wrong whatever the model holds.
         if rig.joints.is_empty() {
-            fail(&mut status, rig_entity, RigError::NoJoints);
-            continue;
+            return IkRigStatus::Failed(RigError::NoJoints);
         }
         if let Some((joint, reason)) = rig
             .joints
@@ -130,8 +114,7 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
                 name: joint.name.clone(),
                 reason: reason.to_owned(),
             };
-            fail(&mut status, rig_entity, error);
-            continue;
+            return IkRigStatus::Failed(error);
         }
         if let Some(repeated) = rig.joints.iter().enumerate().find_map(|(i, j)| {
             rig.joints[..i]
@@ -140,18 +123,14 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
                 .then_some(j)
         }) {
             let error = RigError::RepeatedBone(repeated.name.clone());
-            fail(&mut status, rig_entity, error);
-            continue;
+            return IkRigStatus::Failed(error);
         }
         if let (Some(root), Some(assets)) = (root, &assets)
             && let LoadState::Failed(error) = assets.load_state(root.id())
         {
-            fail(
-                &mut status,
-                rig_entity,
-                RigError::LoadFailed(without_backtrace(&error.to_string())),
-            );
-            continue;
+            return IkRigStatus::Failed(RigError::LoadFailed(without_backtrace(
+                &error.to_string(),
+            )));
         }
         let lookup = |name: &str| {
             descendants
@@ -186,13 +165,9 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
                     .filter_map(|e| names.get(e).ok())
                     .map(Name::as_str);
                 let closest = nearest_names(&name, here);
-                fail(
-                    &mut status,
-                    rig_entity,
-                    RigError::MissingBone { name, closest },
-                );
+                return IkRigStatus::Failed(RigError::MissingBone { name, closest });
             }
-            continue;
+            return IkRigStatus::Waiting;
         };
         // Parent before child, all the way to the effector (which may be the last joint's own
         // node, when the effector point is a child entity made below).
@@ -208,15 +183,10 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
             .windows(2)
             .find(|pair| !parents.iter_ancestors(pair[1].1).any(|a| a == pair[0].1))
         {
-            fail(
-                &mut status,
-                rig_entity,
-                RigError::NotAChain {
-                    parent: pair[0].0.to_owned(),
-                    child: pair[1].0.to_owned(),
-                },
-            );
-            continue;
+            return IkRigStatus::Failed(RigError::NotAChain {
+                parent: pair[0].0.to_owned(),
+                child: pair[1].0.to_owned(),
+            });
         }
         if root.is_some() {
             let skinned = descendants
@@ -224,8 +194,7 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
                 .filter_map(|e| skins.get(e).ok())
                 .any(|skin| skin.joints.iter().any(|j| joints.contains(j)));
             if !skinned {
-                fail(&mut status, rig_entity, RigError::NoSkin);
-                continue;
+                return IkRigStatus::Failed(RigError::NoSkin);
             }
         }
         if own_node && joints.last() != Some(&effector) {
@@ -236,27 +205,14 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
                     .map_or_else(String::new, |j| j.name.clone()),
                 child: rig.effector.clone(),
             };
-            fail(&mut status, rig_entity, error);
-            continue;
+            return IkRigStatus::Failed(error);
         }
-        // The file the model was spawned from, if it is one.
-        let file = root.zip(files.as_deref()).and_then(|(root, files)| {
-            let id = root.0.id();
-            files
-                .iter()
-                .find(|(_, file)| file.scenes.iter().any(|scene| scene.id() == id))
-                .map(|(_, file)| file)
-        });
-        let rest = RestPose {
-            file: file.zip(nodes.as_deref()),
-            names: &names,
-            transforms: &transforms,
-        };
+        let rest = self.rest_pose(root);
         for (i, (joint, &entity)) in rig.joints.iter().zip(&joints).enumerate() {
             let given = match joint.space {
                 AxisSpace::Bone => joint.axis,
                 AxisSpace::Model => {
-                    rotation_below(rig_entity, entity, &parents, &rest).inverse() * joint.axis
+                    rotation_below(rig_entity, entity, parents, &rest).inverse() * joint.axis
                 }
             };
             let mut component = match joint.kind {
@@ -279,7 +235,19 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
                 }
             };
             component.limits = joint.limits;
-            commands.entity(entity).insert(component);
+            // The joint's rest (what its limits are measured from) is the file's rest pose, not
+            // whatever frame of a clip the bone shows as the rig binds.
+            let rest_rotation = rest.of(entity).map(|t| t.rotation);
+            commands
+                .entity(entity)
+                .insert(component)
+                .queue(move |mut bone: EntityWorldMut| {
+                    if let (Some(rotation), Some(mut joint)) =
+                        (rest_rotation, bone.get_mut::<Joint>())
+                    {
+                        joint.rest = rotation;
+                    }
+                });
         }
         let effector = if own_node || rig.effector_offset != Vec3::ZERO {
             commands
@@ -299,8 +267,63 @@ fn bind_rigs(mut commands: Commands, mut rigs: Rigs, model: ModelView) {
         if let Some(layer) = rig.layer {
             commands.entity(effector).insert(layer);
         }
-        *status = IkRigStatus::Bound { joints, effector };
+        IkRigStatus::Bound { joints, effector }
     }
+}
+
+impl<'w, 's> ModelView<'w, 's> {
+    /// The rest pose of the model `root` spawned (or of a hierarchy spawned by hand).
+    pub(super) fn rest_pose(&self, root: Option<&WorldAssetRoot>) -> RestPose<'_, 'w, 's> {
+        // The file the model was spawned from, if it is one.
+        let file = root.zip(self.files.as_deref()).and_then(|(root, files)| {
+            let id = root.0.id();
+            files
+                .iter()
+                .find(|(_, file)| file.scenes.iter().any(|scene| scene.id() == id))
+                .map(|(_, file)| file)
+        });
+        RestPose {
+            file: file.zip(self.nodes.as_deref()),
+            names: &self.names,
+            transforms: &self.transforms,
+        }
+    }
+
+    /// The named entities below `root`, in hierarchy order.
+    pub(super) fn named_below(&self, root: Entity) -> impl Iterator<Item = (Entity, &str)> {
+        self.descendants
+            .iter_descendants(root)
+            .filter_map(|e| self.names.get(e).ok().map(|n| (e, n.as_str())))
+    }
+
+    /// Whether a skinned mesh below `root` is deformed by `bone`.
+    pub(super) fn skins_bone(&self, root: Entity, bone: Entity) -> bool {
+        self.descendants
+            .iter_descendants(root)
+            .filter_map(|e| self.skins.get(e).ok())
+            .any(|skin| skin.joints.contains(&bone))
+    }
+}
+
+/// `bone`'s frame in the frame of `root` (an ancestor) at the rest pose, scale included.
+pub(super) fn frame_below(
+    root: Entity,
+    bone: Entity,
+    parents: &Query<&ChildOf>,
+    rest: &RestPose,
+) -> Transform {
+    let mut frame = Transform::IDENTITY;
+    let mut node = bone;
+    while node != root {
+        if let Some(transform) = rest.of(node) {
+            frame = transform * frame;
+        }
+        match parents.get(node) {
+            Ok(parent) => node = parent.parent(),
+            Err(_) => break,
+        }
+    }
+    frame
 }
 
 /// The rotation of `bone`'s frame in the frame of `root` (an ancestor), at the rest pose:
@@ -318,9 +341,4 @@ fn rotation_below(root: Entity, bone: Entity, parents: &Query<&ChildOf>, rest: &
         }
     }
     rotation.normalize()
-}
-
-fn fail(status: &mut IkRigStatus, rig: Entity, error: RigError) {
-    warn!("IkRig on {rig}: {error}; the app goes on without this rig");
-    *status = IkRigStatus::Failed(error);
 }

@@ -5,8 +5,16 @@ use bevy::prelude::*;
 use crate::{AngleLimits, IkLayer, IkSettings};
 
 mod bind;
+mod body;
+mod humanoid;
+mod plugin;
 
-pub use bind::IkRigPlugin;
+pub use body::{IkBody, IkBodyStatus, LimbStatus, RigLimb};
+pub use humanoid::{
+    CONVENTIONS, HumanBone, HumanLimb, HumanoidBones, HumanoidError, IkHumanoid, IkHumanoidStatus,
+    IkLookAt, LimbGoal,
+};
+pub use plugin::IkRigPlugin;
 
 /// One bone of an [`IkRig`]: the name of its node in the model, and how it turns.
 #[derive(Reflect, Debug, Clone, PartialEq)]

@@ -14,7 +14,7 @@
 
 use glam::{Quat, Vec3};
 
-use crate::{Chain, Frame, JointKind};
+use crate::{Chain, Frame, Joint, JointKind};
 
 /// The most one solve turns the swing (radians): a bend that points far from the rest pose's
 /// (a cold start elsewhere, a limb straightened and bent again) comes back over a few frames,
@@ -152,20 +152,35 @@ fn bend_side(
     let out = (rest_knee.translation - pivot) - line * (rest_knee.translation - pivot).dot(line);
     let clear = CLEAR * rest_knee.translation.distance(pivot);
     let joint = &chain.joints[knee];
-    let hinge = match (joint.kind, joint.limits) {
-        (JointKind::Hinge, Some(limits)) if limits.min >= 0.0 || limits.max <= 0.0 => {
-            let sign = if limits.min >= 0.0 { 1.0 } else { -1.0 };
-            let axis = rest_knee.rotation * joint.axis;
-            (-sign * axis.cross(rest_effector - rest_knee.translation)).try_normalize()
-        }
-        _ => None,
-    };
+    let hinge = bend_sign(joint).and_then(|sign| {
+        let axis = rest_knee.rotation * joint.axis;
+        (-sign * axis.cross(rest_effector - rest_knee.translation)).try_normalize()
+    });
     let share = (out.length() / clear).min(1.0);
     match (out.try_normalize(), hinge) {
         (Some(out), Some(hinge)) => (out * share + hinge * (1.0 - share)).try_normalize(),
         // Fading out with the bend, so that the turn toward it does too.
         (Some(out), None) => Some(out * share),
         (None, hinge) => hinge,
+    }
+}
+
+/// The way a knee-like hinge bends, `1` or `-1` (the sign of the angles that bend it), where its
+/// limits say: all of their range on one side of its present zero, or at least twice as much on
+/// one side as on the other (a knee layered over an animation that has bent it a little: its
+/// limits from straight shifted by that bend). `None` for a ball, or a hinge free both ways.
+pub(super) fn bend_sign(joint: &Joint) -> Option<f32> {
+    let limits = match (joint.kind, joint.limits) {
+        (JointKind::Hinge, Some(limits)) => limits,
+        _ => return None,
+    };
+    let (below, above) = ((-limits.min).max(0.0), limits.max.max(0.0));
+    if above > 0.0 && above >= 2.0 * below {
+        Some(1.0)
+    } else if below > 0.0 && below >= 2.0 * above {
+        Some(-1.0)
+    } else {
+        None
     }
 }
 

@@ -65,7 +65,14 @@ pub(super) fn solve(
     let aim = Quat::from_rotation_arc(bent.try_normalize()?, line);
     let knee = aim * u;
     let off = |v: Vec3| v - line * v.dot(line);
-    let (bend, wanted) = (off(knee), off(side));
+    let (mut bend, wanted) = (off(knee), off(side));
+    if bend.length() <= EPSILON * reach
+        && let Some(sign) = super::bend::bend_sign(&hinge)
+    {
+        // Straight: the side the knee would go to as it bends (the roll keeps the hinge's
+        // axis where the side asks, so a stretched limb does not spin about its line).
+        bend = off(aim * (-sign * a.cross(Quat::from_axis_angle(a, angle) * w)));
+    }
     let parent = chain.root.rotation * ball.rest;
     let roll = if bend.length() > EPSILON * reach && wanted.length() > EPSILON {
         line.dot(bend.cross(wanted)).atan2(bend.dot(wanted))

@@ -1,0 +1,373 @@
+//! The humanoid preset on the in-repo humanoid renamed in each naming convention (Mixamo,
+//! Rigify, VRM 1.0, Unreal, ours), its bone frames rolled at random and its skeleton under a
+//! scaled armature: `IkHumanoid` alone binds both hands and both feet, which reach their targets
+//! on every frame of the walk with the knees bending the right way; a missing bone names the
+//! conventions tried and the nearest names; the look-at never turns the head past its clamp or
+//! faster than its speed bound, and with no easing points the head at its target.
+
+use std::path::PathBuf;
+
+use bevy::app::AnimationSystems;
+use bevy::prelude::*;
+use bevy::world_serialization::WorldAssetRoot;
+use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{HumanBone, HumanoidError, IkLookAt};
+use character_model::{BONES, Clip, Naming, Variant, index};
+
+use crate::character::play;
+use crate::common::rotation_angle;
+use crate::model::model_app;
+use crate::motion::POP_TURN;
+
+const FRAME: f32 = 1.0 / 64.0;
+const TOLERANCE: f32 = 1e-3;
+
+/// A folder holding `variant` as `character.glb`.
+fn model_dir(variant: Variant, tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "bevy_jacobian_ik-humanoid-{tag}-{}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("character.glb"), variant.glb()).unwrap();
+    dir
+}
+
+/// Spawns the model with `humanoid` and updates until it has spawned and the humanoid is no
+/// longer waiting: the file's handle and the model's root.
+fn spawn_humanoid(app: &mut App, humanoid: IkHumanoid) -> (Handle<Gltf>, Entity) {
+    let handle: Handle<Gltf> = app.world().resource::<AssetServer>().load("character.glb");
+    let mut root = None;
+    for _ in 0..3_000 {
+        app.update();
+        let world = app.world_mut();
+        let Some(scene) =
+            (world.resource::<Assets<Gltf>>().get(&handle)).map(|g| g.scenes[0].clone())
+        else {
+            std::thread::sleep(std::time::Duration::from_millis(2));
+            continue;
+        };
+        let root = *root
+            .get_or_insert_with(|| world.spawn((WorldAssetRoot(scene), humanoid.clone())).id());
+        let players = world.query::<&AnimationPlayer>().iter(world).count();
+        let settled = match world.get::<IkHumanoidStatus>(root) {
+            Some(IkHumanoidStatus::Bound(_)) => world.get::<IkBodyStatus>(root).is_some_and(|s| {
+                s.limbs
+                    .iter()
+                    .all(|l| !matches!(l.binding, IkRigStatus::Waiting))
+                    && !s.limbs.is_empty()
+            }),
+            Some(IkHumanoidStatus::Failed(_)) => true,
+            _ => false,
+        };
+        if players == 1 && settled {
+            return (handle, root);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    panic!("the humanoid neither loaded nor bound");
+}
+
+/// Where `limb`'s target is at `frame`: in front of the shoulder or below the hip (the figure
+/// stands at the origin facing +Z), on a 6 cm circle once every two seconds.
+fn target_at(limb: HumanLimb, frame: u32) -> Vec3 {
+    let (upper, lower, end, home) = match limb {
+        HumanLimb::LeftHand => (
+            index::UPPER_ARM_L,
+            index::LOWER_ARM_L,
+            index::HAND_L,
+            Vec3::new(0.2, -0.6, 0.6),
+        ),
+        HumanLimb::RightHand => (
+            index::UPPER_ARM_R,
+            index::LOWER_ARM_R,
+            index::HAND_R,
+            Vec3::new(-0.2, -0.6, 0.6),
+        ),
+        HumanLimb::LeftFoot => (
+            index::UPPER_LEG_L,
+            index::LOWER_LEG_L,
+            index::FOOT_L,
+            Vec3::new(0.0, -1.0, 0.25),
+        ),
+        HumanLimb::RightFoot => (
+            index::UPPER_LEG_R,
+            index::LOWER_LEG_R,
+            index::FOOT_R,
+            Vec3::new(0.0, -1.0, 0.25),
+        ),
+    };
+    let base = BONES[upper].head;
+    let reach = base.distance(BONES[lower].head) + BONES[lower].head.distance(BONES[end].head);
+    let phase = core::f32::consts::TAU * frame as f32 * FRAME / 2.0;
+    let (u, v) = home.normalize().any_orthonormal_pair();
+    base + 0.75 * reach * home.normalize() + 0.06 * (u * phase.cos() + v * phase.sin())
+}
+
+#[test]
+fn the_preset_binds_every_naming_and_every_limb_reaches() {
+    for (k, naming) in Naming::ALL.into_iter().enumerate() {
+        // Rolled frames for all; every other one under a centimetre armature.
+        let scale = if k % 2 == 0 { 0.01 } else { 1.0 };
+        let variant = Variant::random(20 + k as u64, scale).named(naming);
+        let mut app = model_app(&model_dir(variant, &format!("{naming:?}")), None);
+        let targets: Vec<Entity> = HumanLimb::ALL
+            .map(|limb| {
+                app.world_mut()
+                    .spawn(Transform::from_translation(target_at(limb, 0)))
+                    .id()
+            })
+            .into();
+        let mut humanoid = IkHumanoid::default();
+        for (limb, &target) in HumanLimb::ALL.iter().zip(&targets) {
+            humanoid = humanoid.with_target(*limb, target);
+        }
+        let (handle, root) = spawn_humanoid(&mut app, humanoid);
+        let world = app.world();
+        let bones = match world.get::<IkHumanoidStatus>(root).unwrap() {
+            IkHumanoidStatus::Bound(bones) => bones.clone(),
+            other => panic!("{naming:?}: {other:?}"),
+        };
+        // The axes found from the bind pose: the figure faces +Z with its left at +X.
+        assert!(
+            bones.forward.distance(Vec3::Z) < 1e-3,
+            "{naming:?}: forward {}",
+            bones.forward
+        );
+        assert!(
+            bones.left.distance(Vec3::X) < 1e-2,
+            "{naming:?}: left {}",
+            bones.left
+        );
+        let body = world.get::<IkBodyStatus>(root).unwrap().clone();
+        assert!(body.bound(), "{naming:?}: {body:?}");
+        let effectors: Vec<Entity> = HumanLimb::ALL
+            .map(|l| body.effector(l.name()).expect("bound"))
+            .into();
+        play(&mut app, &handle, Clip::Walk);
+        let mut last: Vec<Option<[Quat; 2]>> = vec![None; 4];
+        let (mut worst, mut misreported, mut pops, mut wrong_knees) = (0.0f32, 0, 0, 0);
+        for frame in 0..256 {
+            for (limb, &target) in HumanLimb::ALL.iter().zip(&targets) {
+                app.world_mut()
+                    .get_mut::<Transform>(target)
+                    .unwrap()
+                    .translation = target_at(*limb, frame);
+            }
+            app.update();
+            let world = app.world();
+            let at = |e: Entity| world.get::<GlobalTransform>(e).unwrap().translation();
+            for (k, limb) in HumanLimb::ALL.into_iter().enumerate() {
+                let [upper, lower, _] = bones.limbs[k];
+                let off = at(effectors[k]).distance(at(targets[k]));
+                let status = world.get::<IkBodyStatus>(root).unwrap();
+                let report = status.limb(limb.name()).unwrap().report.expect("reported");
+                let locals = [upper, lower].map(|b| world.get::<Transform>(b).unwrap().rotation);
+                if let Some(was) = last[k] {
+                    let turn =
+                        rotation_angle(was[0], locals[0]).max(rotation_angle(was[1], locals[1]));
+                    if frame > 2 && turn > POP_TURN {
+                        pops += 1;
+                        eprintln!("{naming:?} {limb:?}: a pop of {turn} rad at frame {frame}");
+                    }
+                }
+                last[k] = Some(locals);
+                if frame < 4 {
+                    continue;
+                }
+                worst = worst.max(off);
+                if report.converged() != (off <= TOLERANCE * 1.001) {
+                    misreported += 1;
+                }
+                // A knee bends the shin back: the knee lies ahead of the line from hip to ankle.
+                if matches!(limb, HumanLimb::LeftFoot | HumanLimb::RightFoot) {
+                    let (hip, knee, ankle) = (at(upper), at(lower), at(effectors[k]));
+                    let ahead = (knee - hip).reject_from(ankle - hip).dot(Vec3::Z);
+                    if ahead <= 0.0 {
+                        wrong_knees += 1;
+                    }
+                }
+            }
+        }
+        println!(
+            "{naming:?} (armature scale {scale}): worst {:.3} mm over 252 frames × 4 limbs, {pops} pops, {misreported} misreported, {wrong_knees} knees the wrong way",
+            worst * 1e3
+        );
+        assert!(
+            worst <= TOLERANCE * 1.001,
+            "{naming:?}: a limb {worst} m off its target"
+        );
+        assert_eq!((pops, misreported, wrong_knees), (0, 0, 0), "{naming:?}");
+    }
+}
+
+#[test]
+fn a_missing_bone_names_the_conventions_and_the_nearest_names() {
+    // Our file's names with the left forearm renamed out of every convention.
+    let variant = Variant::NONE.named(Naming::Vrm);
+    let mut bytes = variant.glb();
+    let from = b"leftLowerArm";
+    let to = b"leftLowerArX";
+    let at = bytes
+        .windows(from.len())
+        .position(|w| w == from)
+        .expect("the name is in the file");
+    bytes[at..at + from.len()].copy_from_slice(to);
+    let dir = model_dir(variant, "missing");
+    std::fs::write(dir.join("character.glb"), bytes).unwrap();
+    let mut app = model_app(&dir, None);
+    let (_, root) = spawn_humanoid(&mut app, IkHumanoid::default());
+    match app.world().get::<IkHumanoidStatus>(root).unwrap() {
+        IkHumanoidStatus::Failed(error @ HumanoidError::MissingBone { bone, closest, .. }) => {
+            assert_eq!(*bone, HumanBone::LeftLowerArm);
+            assert_eq!(
+                closest.first().map(String::as_str),
+                Some("leftLowerArX"),
+                "{error}"
+            );
+            let message = error.to_string();
+            for part in [
+                "mixamorig:LeftForeArm",
+                "forearm.L",
+                "leftLowerArm",
+                "lowerarm_l",
+                "leftLowerArX",
+            ] {
+                assert!(message.contains(part), "{message}");
+            }
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The head's world rotation as the animation left it this frame, before the look.
+#[derive(Resource, Default)]
+struct Animated(Option<Quat>);
+
+fn record_animated_head(
+    mut animated: ResMut<Animated>,
+    humanoids: Query<&IkHumanoidStatus>,
+    transforms: Query<&Transform>,
+    parents: Query<&ChildOf>,
+) {
+    let Some(bones) = humanoids.iter().find_map(IkHumanoidStatus::bones) else {
+        return;
+    };
+    let mut rotation = Quat::IDENTITY;
+    let mut at = Some(bones.head);
+    while let Some(e) = at {
+        rotation = transforms.get(e).map_or(Quat::IDENTITY, |t| t.rotation) * rotation;
+        at = parents.get(e).ok().map(ChildOf::parent);
+    }
+    animated.0 = Some(rotation);
+}
+
+/// Runs the idle with the head looking at a target that jumps between `spots` every second; returns, per frame, the look's turn (drawn head rotation against the animated one)
+/// and the angle from the drawn head's forward to the target.
+fn run_look(look: IkLookAt, spots: &[Vec3], frames: u32) -> Vec<(Quat, f32)> {
+    let mut app = model_app(&model_dir(Variant::random(5, 0.01), "look"), None);
+    app.init_resource::<Animated>().add_systems(
+        PostUpdate,
+        record_animated_head
+            .after(AnimationSystems)
+            .before(IkSystems::Body),
+    );
+    let target = app
+        .world_mut()
+        .spawn(Transform::from_translation(spots[0]))
+        .id();
+    let humanoid = IkHumanoid {
+        look_at: Some(IkLookAt { target, ..look }),
+        ..default()
+    };
+    let (handle, root) = spawn_humanoid(&mut app, humanoid);
+    play(&mut app, &handle, Clip::Idle);
+    let bones = app
+        .world()
+        .get::<IkHumanoidStatus>(root)
+        .unwrap()
+        .bones()
+        .unwrap()
+        .clone();
+    let mut out = Vec::new();
+    for frame in 0..frames {
+        let spot = spots[(frame as usize / 64) % spots.len()];
+        app.world_mut()
+            .get_mut::<Transform>(target)
+            .unwrap()
+            .translation = spot;
+        app.update();
+        let world = app.world();
+        let head = world
+            .get::<GlobalTransform>(bones.head)
+            .unwrap()
+            .compute_transform();
+        let animated = world.resource::<Animated>().0.expect("recorded");
+        let turn = head.rotation * animated.inverse();
+        let forward = head.rotation * bones.head_forward;
+        out.push((turn, forward.angle_between(spot - head.translation)));
+    }
+    out
+}
+
+#[test]
+fn the_look_stays_in_its_clamp_and_under_its_speed() {
+    let max_angle = 0.8;
+    let max_speed = 3.0;
+    // Ahead, behind (beyond the clamp), far to the left, up, and ahead again.
+    let spots = [
+        Vec3::new(0.3, 1.6, 1.5),
+        Vec3::new(-0.5, 1.6, -2.0),
+        Vec3::new(2.0, 1.7, 0.3),
+        Vec3::new(0.0, 3.5, 0.8),
+        Vec3::new(-0.4, 1.4, 1.2),
+    ];
+    let look = IkLookAt::new(Entity::PLACEHOLDER)
+        .with_max_angle(max_angle)
+        .with_easing(0.15, max_speed);
+    let frames = run_look(look, &spots, 5 * 64);
+    let (mut widest, mut fastest, mut behind) = (0.0f32, 0.0f32, 0.0f32);
+    for (frame, pair) in frames.windows(2).enumerate() {
+        let (was, now) = (pair[0].0, pair[1].0);
+        widest = widest.max(rotation_angle(Quat::IDENTITY, now));
+        fastest = fastest.max(rotation_angle(was, now));
+        // The spot behind, settled: the head turned as far as the clamp lets it.
+        if frame + 1 == 2 * 64 - 1 {
+            behind = behind.max(rotation_angle(Quat::IDENTITY, now));
+        }
+    }
+    println!(
+        "look: widest turn {widest:.4} rad (clamp {max_angle}), fastest {:.3} rad/s (bound {max_speed}), behind {behind:.3} rad",
+        fastest / FRAME
+    );
+    assert!(
+        widest <= max_angle + 2e-3,
+        "the head turned {widest} rad past its clamp {max_angle}"
+    );
+    assert!(
+        fastest <= max_speed * FRAME + 2e-3,
+        "{fastest} rad in a frame"
+    );
+    assert!(
+        behind >= max_angle - 0.02,
+        "a target behind turns the head to its clamp: {behind}"
+    );
+}
+
+#[test]
+fn without_easing_the_head_looks_at_its_target() {
+    let spots = [
+        Vec3::new(0.4, 1.5, 1.2),
+        Vec3::new(-0.6, 1.9, 1.0),
+        Vec3::new(0.6, 1.3, 0.9),
+    ];
+    let look = IkLookAt {
+        neck_share: 0.0,
+        spine_share: 0.0,
+        ..IkLookAt::new(Entity::PLACEHOLDER).with_easing(0.0, 1e3)
+    };
+    let frames = run_look(look, &spots, 3 * 64);
+    let worst = frames[1..].iter().map(|(_, off)| *off).fold(0.0, f32::max);
+    println!("look without easing: the head's forward at most {worst:.2e} rad off the target");
+    assert!(worst < 2e-3, "{worst} rad off");
+}
