@@ -371,3 +371,95 @@ fn without_easing_the_head_looks_at_its_target() {
     println!("look without easing: the head's forward at most {worst:.2e} rad off the target");
     assert!(worst < 2e-3, "{worst} rad off");
 }
+
+#[test]
+fn a_body_binds_the_limbs_it_can_and_reports_the_others() {
+    let mut app = model_app(&crate::model::assets_dir(), None);
+    let orb = app
+        .world_mut()
+        .spawn(Transform::from_xyz(0.3, 1.2, 0.4))
+        .id();
+    let arm = |upper: &str, lower: &str, hand: &str| {
+        IkRig::new(
+            [
+                RigJoint::ball(upper).with_swing(2.2),
+                RigJoint::in_model_space(lower, Vec3::Y).with_limits(-2.6, 0.0),
+            ],
+            hand,
+        )
+        .over_animation(1.0)
+    };
+    let body = IkBody::new([
+        RigLimb::new("left hand", arm("upper_arm.L", "lower_arm.L", "hand.L")).with_target(orb),
+        RigLimb::new("right hand", arm("upper_arm.R", "forearm.R", "hand.R")),
+    ]);
+    let handle: Handle<Gltf> = app.world().resource::<AssetServer>().load("character.glb");
+    let mut root = None;
+    for _ in 0..3_000 {
+        app.update();
+        let world = app.world_mut();
+        if let Some(scene) = world
+            .resource::<Assets<Gltf>>()
+            .get(&handle)
+            .map(|g| g.scenes[0].clone())
+        {
+            root.get_or_insert_with(|| world.spawn((WorldAssetRoot(scene), body.clone())).id());
+        }
+        let done = root
+            .and_then(|r| world.get::<IkBodyStatus>(r))
+            .is_some_and(|s| {
+                !s.limbs.is_empty()
+                    && s.limbs
+                        .iter()
+                        .all(|l| !matches!(l.binding, IkRigStatus::Waiting))
+            });
+        if done {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    for _ in 0..8 {
+        app.update();
+    }
+    let root = root.expect("spawned");
+    let status = app.world().get::<IkBodyStatus>(root).unwrap().clone();
+    let left = status.limb("left hand").unwrap();
+    let report = left.report.expect("the bound limb reports");
+    assert!(report.converged(), "{report:?}");
+    let hand = left.binding.effector().unwrap();
+    assert_eq!(
+        app.world().get::<IkTarget>(orb).map(|t| t.effector),
+        Some(hand)
+    );
+    let drawn = app
+        .world()
+        .get::<GlobalTransform>(hand)
+        .unwrap()
+        .translation();
+    assert!(drawn.distance(Vec3::new(0.3, 1.2, 0.4)) < 1e-3, "{drawn}");
+    match &status.limb("right hand").unwrap().binding {
+        IkRigStatus::Failed(RigError::MissingBone { name, closest }) => {
+            assert_eq!(name, "forearm.R");
+            assert!(closest.iter().any(|n| n == "lower_arm.R"), "{closest:?}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(!status.bound());
+}
+
+#[test]
+fn changing_a_limbs_weight_reaches_its_layer() {
+    let mut app = model_app(&crate::model::assets_dir(), None);
+    let (_, root) = spawn_humanoid(&mut app, IkHumanoid::default());
+    let foot = app
+        .world()
+        .get::<IkBodyStatus>(root)
+        .unwrap()
+        .effector("left foot")
+        .unwrap();
+    assert_eq!(app.world().get::<IkLayer>(foot).unwrap().weight, 1.0);
+    app.world_mut().get_mut::<IkHumanoid>(root).unwrap().limbs[HumanLimb::LeftFoot as usize]
+        .weight = 0.25;
+    app.update();
+    assert_eq!(app.world().get::<IkLayer>(foot).unwrap().weight, 0.25);
+}

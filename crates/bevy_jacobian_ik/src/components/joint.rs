@@ -31,7 +31,8 @@ use bevy::prelude::*;
 /// | accessor | what it is on a layered joint |
 /// |---|---|
 /// | [`angle`](jacobian_ik::Joint::angle), a ball's rotation ([`turn`](jacobian_ik::Joint::turn)) | the IK's own turn on top of the animated pose, as solved (before the blend weight) |
-/// | [`rest`](jacobian_ik::Joint::rest) | the rotation the bone had when the joint was added (or the rig bound), not this frame's animated pose |
+/// | [`rest`](jacobian_ik::Joint::rest) | the rotation the bone had when the joint was added (a rig's: the file's rest pose), not this frame's animated pose |
+/// | [`limits`](jacobian_ik::Joint::limits) | a hinge's: angles from `rest`, whatever the animation has turned the bone by (the solve's range for the IK's turn is shifted by the animated rotation's twist about the axis) |
 /// | [`JointLayer::base`] | this frame's animated rotation, under the IK's turn |
 /// | [`Joint::rotation`] | `rest · turn`: not what is drawn |
 /// | [`JointLayer::rotation`] | what is drawn: `base · turn` with the turn scaled by the blend weight; the `Transform` holds it after the layered pass |
