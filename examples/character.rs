@@ -11,10 +11,11 @@
 //! joint at the shoulder or hip and a hinge at the elbow or knee whose axis comes from the bind
 //! pose, the hand and foot bones the effectors. The left hand reaches for the orb, a pole (the
 //! small blue marker) setting where the elbow points. The head looks at the orb (`IkLookAt`:
-//! clamped, eased, a share of the turn in the neck and spine). The feet stand on uneven ground:
-//! each foot's target is where the animation puts it, raised or lowered by the ground's height
-//! there, and the hips are lowered as far as the deeper dip under the feet so that both legs can
-//! reach; the knees keep the side the walk bends them to.
+//! clamped, eased, a share of the turn in the neck and spine). The feet stand on uneven ground
+//! (`FootPlanting` with an `IkGround` the example fills from its terrain function): each foot's
+//! target is where the animation puts it, raised or lowered by the ground's height there, and
+//! the hips are lowered as far as both legs need to reach; the knees keep the side the walk
+//! bends them to.
 //!
 //! The panel sets the clip, each limb's IK blend weight over the animation (0: the animation
 //! alone), the pole, the method and the gizmos, and shows the hand's report. The orb circles on
@@ -123,10 +124,9 @@ struct Demo {
     body: Option<Body>,
 }
 
-/// What the humanoid preset found: the hips, the head and its forward, and each foot's
-/// effector (the foot bone) with its target.
+/// What the humanoid preset found: the head and its forward, and each foot's effector (the
+/// foot bone) with its target.
 struct Body {
-    hips: Entity,
     head: Entity,
     head_forward: Vec3,
     feet: [(Entity, Entity); 2],
@@ -168,12 +168,6 @@ fn main() {
                 support::screenshot_and_exit,
             ),
         )
-        .add_systems(
-            PostUpdate,
-            place_body_targets
-                .after(bevy::app::AnimationSystems)
-                .before(IkSystems::Layered),
-        )
         .add_systems(EguiPrimaryContextPass, panel)
         .add_systems(Last, print_readout_on_exit)
         .run();
@@ -205,8 +199,6 @@ fn setup(
         Transform::from_xyz(1.6, 1.5 + BASE, 2.6)
             .looking_at(Vec3::new(0.15, 0.9 + BASE, 0.0), Vec3::Y),
     ));
-    // Each foot's target, placed every frame where the ground is under the animated foot.
-    let foot_targets = [0, 1].map(|_| commands.spawn(Transform::default()).id());
     // The uneven ground the feet stand on, above the stage everywhere.
     let mut terrain = Plane3d::default()
         .mesh()
@@ -266,15 +258,18 @@ fn setup(
     .with_pole(HumanLimb::LeftHand, pole)
     .with_weight(HumanLimb::LeftHand, start.weight)
     .with_reach_past(HumanLimb::LeftHand, 0.09)
-    .with_target(HumanLimb::LeftFoot, foot_targets[0])
     .with_weight(HumanLimb::LeftFoot, start.feet_weight)
-    .with_target(HumanLimb::RightFoot, foot_targets[1])
     .with_weight(HumanLimb::RightFoot, start.feet_weight)
+    // The walk is in place: the feet stand on the ground, the hips lowered so both reach,
+    // but never lock (a stance foot slides at walking speed).
+    .with_foot_planting(FootPlanting::grounding_only())
     .looking_at(orb);
     let root = commands
         .spawn((
             WorldAssetRoot(assets.load(GltfAssetLabel::Scene(0).from_asset("character.glb"))),
             humanoid,
+            // The ground's world height under a point, as a game's ray cast would report it.
+            IkGround::new(|p: Vec3| BASE + ground(p.x, p.z)),
             Transform::from_xyz(0.0, BASE, 0.0),
         ))
         .id();
@@ -296,14 +291,14 @@ fn setup(
     });
 }
 
-/// Once the humanoid is bound (again, if the model was spawned again), keeps its hand, hips,
-/// head and feet for the other systems.
+/// Once the humanoid is bound (again, if the model was spawned again), keeps its hand, head
+/// and feet for the other systems.
 fn bind_hand(
     mut demo: ResMut<Demo>,
-    humanoids: Query<(&IkHumanoid, &IkHumanoidStatus, &IkBodyStatus)>,
+    humanoids: Query<(&IkHumanoidStatus, &IkBodyStatus, &IkFeet)>,
     mut headless: ResMut<Headless>,
 ) {
-    let Ok((humanoid, status, body)) = humanoids.get(demo.root) else {
+    let Ok((status, body, placed)) = humanoids.get(demo.root) else {
         return;
     };
     match status {
@@ -313,15 +308,8 @@ fn bind_hand(
                 return;
             }
             demo.hand = hand;
-            let feet = [HumanLimb::LeftFoot, HumanLimb::RightFoot].map(|limb| {
-                let foot = bones.limbs[limb as usize][2];
-                (
-                    foot,
-                    humanoid.limb(limb).target.unwrap_or(Entity::PLACEHOLDER),
-                )
-            });
+            let feet = [0, 1].map(|k| (bones.limbs[2 + k][2], placed.targets[k]));
             demo.body = Some(Body {
-                hips: bones.hips,
                 head: bones.head,
                 head_forward: bones.head_forward,
                 feet,
@@ -333,49 +321,6 @@ fn bind_hand(
             demo.hand = Some(Entity::PLACEHOLDER);
         }
         _ => {}
-    }
-}
-
-/// Each frame after the animation and before the IK: the feet's targets where the ground is
-/// under the animated feet (raised or lowered by its height there), and the hips lowered as far
-/// as the lowest of those dips so that both legs can still reach.
-fn place_body_targets(
-    demo: Res<Demo>,
-    mut transforms: Query<&mut Transform>,
-    parents: Query<&ChildOf>,
-) {
-    let Some(body) = &demo.body else { return };
-    // The animated pose's world frame of `entity`, composed from the Transforms the animation
-    // has just written (GlobalTransforms are last frame's until propagation).
-    let world = |transforms: &Query<&mut Transform>, entity: Entity| {
-        let mut frame = Transform::IDENTITY;
-        let mut at = Some(entity);
-        while let Some(e) = at {
-            if let Ok(t) = transforms.get(e) {
-                frame = *t * frame;
-            }
-            at = parents.get(e).ok().map(ChildOf::parent);
-        }
-        frame
-    };
-    let Ok(root) = transforms.get(demo.root).map(|t| t.translation) else {
-        return;
-    };
-    let mut lowest = 0.0f32;
-    let mut aims = [Vec3::ZERO; 2];
-    for (aim, (foot, _)) in aims.iter_mut().zip(body.feet) {
-        let at = world(&transforms, foot).translation;
-        let height = ground(at.x - root.x, at.z - root.z);
-        lowest = lowest.min(height);
-        *aim = at + Vec3::Y * height;
-    }
-    if let Ok(mut hips) = transforms.get_mut(body.hips) {
-        hips.translation.y += lowest;
-    }
-    for (aim, (_, target)) in aims.iter().zip(body.feet) {
-        if let Ok(mut t) = transforms.get_mut(target) {
-            t.translation = *aim;
-        }
     }
 }
 

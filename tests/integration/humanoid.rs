@@ -118,7 +118,8 @@ fn the_preset_binds_every_naming_and_every_limb_reaches() {
                     .id()
             })
             .into();
-        let mut humanoid = IkHumanoid::default();
+        // As the README's recipe has it: the head looks at the left hand's target.
+        let mut humanoid = IkHumanoid::default().looking_at(targets[0]);
         for (limb, &target) in HumanLimb::ALL.iter().zip(&targets) {
             humanoid = humanoid.with_target(*limb, target);
         }
@@ -189,6 +190,19 @@ fn the_preset_binds_every_naming_and_every_limb_reaches() {
                 }
             }
         }
+        let world = app.world();
+        let head = world.get::<GlobalTransform>(bones.head).unwrap();
+        let look = world
+            .get::<GlobalTransform>(targets[0])
+            .unwrap()
+            .translation();
+        let looking =
+            (head.rotation() * bones.head_forward).angle_between(look - head.translation());
+        println!("{naming:?}: the head looks {looking:.3} rad from the hand's target");
+        assert!(
+            looking < 0.1,
+            "{naming:?}: the head looks {looking} rad away"
+        );
         println!(
             "{naming:?} (armature scale {scale}): worst {:.3} mm over 252 frames × 4 limbs, {pops} pops, {misreported} misreported, {wrong_knees} knees the wrong way",
             worst * 1e3
@@ -336,6 +350,11 @@ fn the_look_stays_in_its_clamp_and_under_its_speed() {
             behind = behind.max(rotation_angle(Quat::IDENTITY, now));
         }
     }
+    // The first spot, still and within the clamp, settled: looked at steadily while the idle
+    // moves the head (what is left is the parallax of the neck's and spine's shares).
+    let steady = frames[40..64].iter().map(|f| f.1).fold(0.0, f32::max);
+    println!("look: a still target ahead, settled, at most {steady:.4} rad off");
+    assert!(steady < 0.02, "a still target looked at {steady} rad off");
     println!(
         "look: widest turn {widest:.4} rad (clamp {max_angle}), fastest {:.3} rad/s (bound {max_speed}), behind {behind:.3} rad",
         fastest / FRAME
@@ -462,4 +481,201 @@ fn changing_a_limbs_weight_reaches_its_layer() {
         .weight = 0.25;
     app.update();
     assert_eq!(app.world().get::<IkLayer>(foot).unwrap().weight, 0.25);
+}
+
+/// Moves the humanoid's root along +Z at `speed` every frame.
+#[derive(Resource)]
+struct Walking {
+    root: Entity,
+    speed: f32,
+}
+
+fn walk_forward(walking: Res<Walking>, time: Res<Time>, mut transforms: Query<&mut Transform>) {
+    if let Ok(mut t) = transforms.get_mut(walking.root) {
+        t.translation.z += walking.speed * time.delta_secs();
+    }
+}
+
+#[test]
+fn planted_feet_hold_through_the_stance_and_release_without_a_pop() {
+    // The walk in place, its root carried forward at about the stance foot's mean speed: the
+    // animation still slides each planted foot back and forth by centimetres.
+    let speed = 1.35;
+    let variant = Variant::random(9, 0.01).named(Naming::Mixamo);
+    let mut app = model_app(&model_dir(variant, "feet"), None);
+    let humanoid = IkHumanoid::default().with_foot_planting(FootPlanting::default());
+    let (handle, root) = spawn_humanoid(&mut app, humanoid);
+    app.insert_resource(Walking { root, speed })
+        .add_systems(Update, walk_forward);
+    play(&mut app, &handle, Clip::Walk);
+    let bones = (app
+        .world()
+        .get::<IkHumanoidStatus>(root)
+        .unwrap()
+        .bones()
+        .unwrap())
+    .clone();
+    let feet = *app.world().get::<IkFeet>(root).expect("planting feet");
+    assert_eq!(feet.placed, [true, true]);
+    let mut stance: [Option<(Vec3, u32, f32)>; 2] = [None; 2];
+    let (mut stances, mut worst, mut slide, mut pops, mut jumps) = (0, 0.0f32, 0.0f32, 0, 0.0f32);
+    let mut last_turns: Option<Vec<Quat>> = None;
+    let mut last_drop = 0.0f32;
+    for frame in 0..(4.0 / FRAME) as u32 {
+        app.update();
+        let world = app.world();
+        let state = world.get::<IkFeet>(root).unwrap();
+        let root_at = world.get::<GlobalTransform>(root).unwrap().translation();
+        let animated = variant_model_positions(variant, Clip::Walk, (frame + 1) as f32 * FRAME);
+        for k in 0..2 {
+            let ankle = world
+                .get::<GlobalTransform>(bones.limbs[2 + k][2])
+                .unwrap()
+                .translation();
+            match (state.locks[k], stance[k]) {
+                (Some(lock), Some((held, frames, slid))) if lock == held => {
+                    worst = worst.max(ankle.distance(lock));
+                    let foot = [index::FOOT_L, index::FOOT_R][k];
+                    let animated_at = root_at + animated[foot];
+                    stance[k] = Some((held, frames + 1, slid.max(animated_at.distance(lock))));
+                }
+                (Some(lock), _) => stance[k] = Some((lock, 0, 0.0)),
+                (None, Some((_, frames, slid))) => {
+                    if frames >= 8 {
+                        stances += 1;
+                        slide = slide.max(slid);
+                    }
+                    stance[k] = None;
+                }
+                (None, None) => {}
+            }
+        }
+        let turns: Vec<Quat> = (bones.limbs[2..].iter())
+            .flat_map(|l| [l[0], l[1]])
+            .map(|b| world.get::<Transform>(b).unwrap().rotation)
+            .collect();
+        if let Some(was) = &last_turns
+            && frame > 2
+        {
+            let turn = was
+                .iter()
+                .zip(&turns)
+                .map(|(a, b)| rotation_angle(*a, *b))
+                .fold(0.0, f32::max);
+            if turn > POP_TURN {
+                pops += 1;
+                eprintln!("a pop of {turn} rad at frame {frame}");
+            }
+        }
+        last_turns = Some(turns);
+        if frame > 2 {
+            jumps = jumps.max((state.pelvis_drop - last_drop).abs());
+        }
+        last_drop = state.pelvis_drop;
+    }
+    println!(
+        "feet: {stances} stances of 8 frames or more, drawn ankle at most {:.3} mm from its lock while the animation slid it up to {:.1} cm; {pops} pops; the pelvis drop changed at most {:.1} mm a frame",
+        worst * 1e3,
+        slide * 1e2,
+        jumps * 1e3
+    );
+    assert!(stances >= 6, "{stances} stances in 4 s of walking");
+    assert!(
+        slide > 0.03,
+        "the animation slid a planted foot only {slide} m"
+    );
+    assert!(
+        worst <= TOLERANCE * 1.001,
+        "a planted ankle {worst} m from its lock"
+    );
+    assert_eq!(pops, 0);
+    assert!(jumps < 0.01, "the pelvis jumped {jumps} m in a frame");
+}
+
+/// Every bone's position in the model's frame (world units, the figure unscaled) at time `t`
+/// of the clip as the file holds it and Bevy plays it: its keys, interpolated linearly.
+fn variant_model_positions(variant: Variant, clip: Clip, t: f32) -> [Vec3; 21] {
+    let times = clip.key_times();
+    let t = t.rem_euclid(clip.duration());
+    let k = (times.windows(2).position(|w| t < w[1])).unwrap_or(times.len() - 2);
+    let u = (t - times[k]) / (times[k + 1] - times[k]);
+    let (a, b) = (
+        variant.local_pose(clip, times[k]),
+        variant.local_pose(clip, times[k + 1]),
+    );
+    let pose: [(Vec3, Quat); 21] =
+        core::array::from_fn(|i| (a[i].0.lerp(b[i].0, u), a[i].1.slerp(b[i].1, u)));
+    let mut frames = [(Vec3::ZERO, Quat::IDENTITY); 21];
+    for (i, bone) in BONES.iter().enumerate() {
+        let (translation, rotation) = pose[i];
+        frames[i] = match bone.parent {
+            None => (translation, rotation),
+            Some(p) => (
+                frames[p].0 + frames[p].1 * translation,
+                frames[p].1 * rotation,
+            ),
+        };
+    }
+    frames.map(|(t, _)| t * variant.scale)
+}
+
+#[test]
+fn grounded_feet_follow_the_ground_and_the_hips_drop_for_them() {
+    // The ground 4 cm below the character's floor: the walk's nearly straight stance leg can
+    // only reach it with the hips lowered.
+    let variant = Variant::random(13, 1.0).named(Naming::Unreal);
+    let mut app = model_app(&model_dir(variant, "ground"), None);
+    let humanoid = IkHumanoid::default().with_foot_planting(FootPlanting::grounding_only());
+    let (handle, root) = spawn_humanoid(&mut app, humanoid);
+    app.world_mut()
+        .entity_mut(root)
+        .insert(IkGround::flat(-0.04));
+    play(&mut app, &handle, Clip::Walk);
+    let bones = (app
+        .world()
+        .get::<IkHumanoidStatus>(root)
+        .unwrap()
+        .bones()
+        .unwrap())
+    .clone();
+    let (mut off_ground, mut off_target, mut deepest) = (0.0f32, 0.0f32, 0.0f32);
+    for frame in 0..128u32 {
+        app.update();
+        if frame < 2 {
+            continue;
+        }
+        let world = app.world();
+        let feet = world.get::<IkFeet>(root).unwrap();
+        deepest = deepest.max(feet.pelvis_drop);
+        let animated = variant_model_positions(variant, Clip::Walk, (frame + 1) as f32 * FRAME);
+        for k in 0..2 {
+            let ankle = world
+                .get::<GlobalTransform>(bones.limbs[2 + k][2])
+                .unwrap()
+                .translation();
+            let target = world
+                .get::<GlobalTransform>(feet.targets[k])
+                .unwrap()
+                .translation();
+            off_target = off_target.max(ankle.distance(target));
+            let expected = animated[[index::FOOT_L, index::FOOT_R][k]] - 0.04 * Vec3::Y;
+            off_ground = off_ground.max(target.distance(expected));
+            assert!(feet.locks[k].is_none(), "grounding only never locks");
+        }
+    }
+    println!(
+        "grounded: targets within {:.2} mm of the animated feet 4 cm down, the drawn ankles within {:.3} mm of them, the hips lowered up to {:.1} cm",
+        off_ground * 1e3,
+        off_target * 1e3,
+        deepest * 1e2
+    );
+    assert!(
+        off_target <= TOLERANCE * 1.001,
+        "an ankle {off_target} m off its target"
+    );
+    assert!(
+        off_ground < 3e-3,
+        "a foot's target {off_ground} m from the ground under it"
+    );
+    assert!(deepest > 0.02, "the hips dropped only {deepest} m");
 }

@@ -38,9 +38,9 @@ pub use plugin::{IkPlugin, IkPlugins};
 pub use registry::IkCorePlugin;
 #[cfg(feature = "gltf")]
 pub use rig::{
-    AxisSpace, CONVENTIONS, HumanBone, HumanLimb, HumanoidBones, HumanoidError, IkBody,
-    IkBodyStatus, IkHumanoid, IkHumanoidStatus, IkLookAt, IkRig, IkRigPlugin, IkRigStatus,
-    LimbGoal, LimbStatus, RigError, RigJoint, RigJointKind, RigLimb,
+    AxisSpace, CONVENTIONS, FootPlanting, HumanBone, HumanLimb, HumanoidBones, HumanoidError,
+    IkBody, IkBodyStatus, IkFeet, IkGround, IkHumanoid, IkHumanoidStatus, IkLookAt, IkRig,
+    IkRigPlugin, IkRigStatus, LimbGoal, LimbStatus, RigError, RigJoint, RigJointKind, RigLimb,
 };
 pub use sets::IkSystems;
 #[cfg(feature = "gltf")]
@@ -56,8 +56,8 @@ pub mod prelude {
     };
     #[cfg(feature = "gltf")]
     pub use crate::{
-        HumanLimb, IkBody, IkBodyStatus, IkHumanoid, IkHumanoidStatus, IkLookAt, IkRig,
-        IkRigStatus, RigError, RigJoint, RigLimb,
+        FootPlanting, HumanLimb, IkBody, IkBodyStatus, IkFeet, IkGround, IkHumanoid,
+        IkHumanoidStatus, IkLookAt, IkRig, IkRigStatus, RigError, RigJoint, RigLimb,
     };
     #[cfg(feature = "gizmos")]
     pub use crate::{IkGizmos, IkGizmosPlugin};

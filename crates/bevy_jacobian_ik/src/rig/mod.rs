@@ -11,8 +11,8 @@ mod plugin;
 
 pub use body::{IkBody, IkBodyStatus, LimbStatus, RigLimb};
 pub use humanoid::{
-    CONVENTIONS, HumanBone, HumanLimb, HumanoidBones, HumanoidError, IkHumanoid, IkHumanoidStatus,
-    IkLookAt, LimbGoal,
+    CONVENTIONS, FootPlanting, HumanBone, HumanLimb, HumanoidBones, HumanoidError, IkFeet,
+    IkGround, IkHumanoid, IkHumanoidStatus, IkLookAt, LimbGoal,
 };
 pub use plugin::IkRigPlugin;
 

@@ -27,6 +27,7 @@ impl Plugin for IkRigPlugin {
             .add_observer(mark_spawned)
             .register_type::<IkHumanoid>()
             .register_type::<IkHumanoidStatus>()
+            .register_type::<humanoid::IkFeet>()
             .add_systems(
                 PreUpdate,
                 (
@@ -40,7 +41,9 @@ impl Plugin for IkRigPlugin {
             .add_systems(
                 PostUpdate,
                 (
-                    humanoid::look_at.in_set(IkSystems::Body),
+                    (humanoid::plant_feet, humanoid::look_at)
+                        .chain()
+                        .in_set(IkSystems::Body),
                     body::report_bodies
                         .after(IkSystems::Layered)
                         .before(TransformSystems::Propagate),
@@ -59,6 +62,7 @@ fn mark_spawned(
     mut commands: Commands,
     mut statuses: Query<&mut IkRigStatus>,
     mut bodies: Query<&mut IkBodyStatus>,
+    mut humanoids: Query<&mut IkHumanoidStatus>,
 ) {
     if let Ok(mut entity) = commands.get_entity(ready.entity) {
         entity.try_insert(RigSpawned);
@@ -70,5 +74,10 @@ fn mark_spawned(
     }
     if let Ok(mut status) = bodies.get_mut(ready.entity) {
         body::rebind_limbs(&mut status);
+    }
+    if let Ok(mut status) = humanoids.get_mut(ready.entity)
+        && matches!(*status, IkHumanoidStatus::Bound(_))
+    {
+        *status = IkHumanoidStatus::Waiting;
     }
 }

@@ -6,12 +6,15 @@ use bevy::prelude::*;
 
 use super::{IkHumanoid, IkHumanoidStatus};
 
-/// An [`IkHumanoid`]'s head turning toward a target, each frame after the animation: the turn
-/// from the animated head's forward to the target, at most [`max_angle`](Self::max_angle),
-/// approached with a time constant of [`ease`](Self::ease) seconds and never faster than
-/// [`max_speed`](Self::max_speed), shared between the spine, the neck and the head. The turn is
-/// closed form (the shortest arc), not a solve; the hands' chains, solved after it, reach from
-/// the turned spine.
+/// An [`IkHumanoid`]'s head turning toward a target, each frame after the animation. The
+/// direction it looks in follows the direction to the target with a time constant of
+/// [`ease`](Self::ease) seconds, never faster than [`max_speed`](Self::max_speed); the head is
+/// turned from where the animation points it onto that direction by the shortest arc, at most
+/// [`max_angle`](Self::max_angle), the turn itself changing no faster than `max_speed` either,
+/// shared between the spine, the neck and the head. So a still
+/// target is looked at steadily whatever the animation does with the head, and a target that
+/// jumps is turned to smoothly. The turn is closed form, not a solve; the hands' chains, solved
+/// after it, reach from the turned spine.
 #[derive(Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Debug, PartialEq)]
 pub struct IkLookAt {
@@ -34,7 +37,7 @@ pub struct IkLookAt {
 
 impl IkLookAt {
     /// Looking at `target`: at most 1.2 rad from the animation, eased over 0.2 s, at most 4
-    /// rad/s, a third of the turn in the neck and a tenth in the spine.
+    /// rad/s, three tenths of the turn in the neck and a tenth in the spine.
     #[must_use]
     pub fn new(target: Entity) -> Self {
         Self {
@@ -63,30 +66,45 @@ impl IkLookAt {
         self
     }
 
-    /// The turn drawn this frame: from `was` (the last frame's) toward the shortest arc from
-    /// `forward` to `toward`, clamped, weighted, eased and speed-bounded over `seconds`.
+    /// The direction looked in this frame (a unit vector): from `was`, the last frame's, toward
+    /// `toward` (the direction to the target), eased and speed-bounded over `seconds`.
     #[must_use]
-    pub fn next_turn(&self, was: Quat, forward: Vec3, toward: Vec3, seconds: f32) -> Quat {
-        let wanted = match (forward.try_normalize(), toward.try_normalize()) {
-            (Some(f), Some(t)) => Quat::from_rotation_arc(f, t),
-            _ => Quat::IDENTITY,
+    pub fn next_aim(&self, was: Vec3, toward: Vec3, seconds: f32) -> Vec3 {
+        let Some(toward) = toward.try_normalize() else {
+            return was;
         };
-        let wanted = scaled(wanted, self.weight.clamp(0.0, 1.0));
-        let wanted = clamped(wanted, self.max_angle.max(0.0));
-        let eased = if self.ease > 0.0 {
-            was.slerp(wanted, 1.0 - (-seconds / self.ease).exp())
+        let arc = Quat::from_rotation_arc(was, toward);
+        let share = if self.ease > 0.0 {
+            1.0 - (-seconds / self.ease).exp()
+        } else {
+            1.0
+        };
+        let (axis, angle) = canonical(arc).to_axis_angle();
+        let step = (angle * share).min(self.max_speed.max(0.0) * seconds);
+        (Quat::from_axis_angle(axis, step) * was).normalize()
+    }
+
+    /// The turn drawn this frame: the one that points `forward` (the animated head's) along
+    /// `aim` (the shortest arc, scaled by the weight and clamped), approached from `was` (last
+    /// frame's) at most at the speed bound, so that a clamped look whose target passes behind
+    /// the head swings over rather than flipping from one side to the other.
+    #[must_use]
+    pub fn next_turn(&self, was: Quat, forward: Vec3, aim: Vec3, seconds: f32) -> Quat {
+        let arc = match forward.try_normalize() {
+            Some(forward) => Quat::from_rotation_arc(forward, aim),
+            None => Quat::IDENTITY,
+        };
+        let max = self.max_angle.max(0.0);
+        let wanted = clamped(scaled(arc, self.weight.clamp(0.0, 1.0)), max);
+        let step = canonical(was.inverse() * wanted).to_axis_angle().1;
+        let most = self.max_speed.max(0.0) * seconds;
+        let next = if step > most {
+            was.slerp(wanted, most / step)
         } else {
             wanted
         };
-        let step = was.angle_between(eased);
-        let most = self.max_speed.max(0.0) * seconds;
-        let next = if step > most && step > 0.0 {
-            was.slerp(eased, most / step)
-        } else {
-            eased
-        };
-        // A turn the clamp allows, whatever the easing's rounding.
-        clamped(next, self.max_angle.max(0.0)).normalize()
+        // A turn the clamp allows, whatever the slerp's rounding.
+        clamped(next, max).normalize()
     }
 }
 
@@ -110,11 +128,11 @@ fn canonical(turn: Quat) -> Quat {
     if turn.w < 0.0 { -turn } else { turn }
 }
 
-/// Each humanoid's look: the turn it drew last frame, and the bones' rotations it drew over
-/// and under them (to tell a bone the animation wrote this frame from one it left).
+/// Each humanoid's look: the direction it looked in last frame, and the bones' rotations it
+/// drew over and under them (to tell a bone the animation wrote this frame from one it left).
 #[derive(Default)]
 pub(in crate::rig) struct Looks {
-    turns: HashMap<Entity, Quat>,
+    aims: HashMap<Entity, (Vec3, Quat)>,
     /// bone → (the rotation under the look, the rotation drawn).
     drawn: HashMap<Entity, (Quat, Quat)>,
 }
@@ -129,10 +147,10 @@ pub(in crate::rig) fn look_at(
     mut looks: Local<Looks>,
 ) {
     let seconds = time.delta_secs();
-    let Looks { turns, drawn } = &mut *looks;
+    let Looks { aims, drawn } = &mut *looks;
     for (entity, humanoid, status) in &humanoids {
         let (Some(look), Some(bones)) = (humanoid.look_at, status.bones()) else {
-            turns.remove(&entity);
+            aims.remove(&entity);
             continue;
         };
         // The bones under the look, as the animation left them (or as they were before the
@@ -168,10 +186,12 @@ pub(in crate::rig) fn look_at(
         };
         let head = world(&transforms, bones.head);
         let target = world(&transforms, look.target).translation;
-        let forward = head.rotation * bones.head_forward;
-        let was = turns.get(&entity).copied().unwrap_or(Quat::IDENTITY);
-        let turn = look.next_turn(was, forward, target - head.translation, seconds);
-        turns.insert(entity, turn);
+        let forward = (head.rotation * bones.head_forward).normalize_or(Vec3::Z);
+        // A new look starts from where the animation points the head.
+        let (was, turned) = (aims.get(&entity).copied()).unwrap_or((forward, Quat::IDENTITY));
+        let aim = look.next_aim(was, target - head.translation, seconds);
+        let turn = look.next_turn(turned, forward, aim, seconds);
+        aims.insert(entity, (aim, turn));
         // Each bone turned by its share about the same world axis: ancestors first, so the
         // shares add up to the whole turn at the head. A bone's new local rotation is its
         // animated one times its animated world rotation's view of the share.

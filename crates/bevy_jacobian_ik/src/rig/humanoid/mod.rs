@@ -10,10 +10,13 @@ use super::bind::{ModelView, RigSpawned, frame_below};
 use super::{IkBody, IkRig, RigJoint, RigLimb};
 use crate::{IkBodyStatus, IkLayer, IkSettings};
 
+mod feet;
 mod look;
+pub(in crate::rig) use feet::plant_feet;
 pub(in crate::rig) use look::look_at;
 mod names;
 
+pub use feet::{FootPlanting, IkFeet, IkGround};
 pub use look::IkLookAt;
 pub use names::{CONVENTIONS, HumanBone, normalized};
 
@@ -141,6 +144,9 @@ pub struct IkHumanoid {
     pub limbs: [LimbGoal; 4],
     /// The head's look, if it looks at something.
     pub look_at: Option<IkLookAt>,
+    /// How the feet plant, if they do: the humanoid then places the targets of the feet the
+    /// game gives none (see [`IkFeet`]).
+    pub feet: Option<FootPlanting>,
     /// How near a hand or foot must come to its target (world units, whatever the scale of the
     /// model's armature).
     pub tolerance: f32,
@@ -151,6 +157,7 @@ impl Default for IkHumanoid {
         Self {
             limbs: [LimbGoal::default(); 4],
             look_at: None,
+            feet: None,
             tolerance: 1e-3,
         }
     }
@@ -190,6 +197,14 @@ impl IkHumanoid {
     #[must_use]
     pub fn looking_at(mut self, target: Entity) -> Self {
         self.look_at = Some(IkLookAt::new(target));
+        self
+    }
+
+    /// This humanoid's feet planting as `planting` says, on the ground an [`IkGround`] beside it
+    /// reports.
+    #[must_use]
+    pub fn with_foot_planting(mut self, planting: FootPlanting) -> Self {
+        self.feet = Some(planting);
         self
     }
 
@@ -247,6 +262,11 @@ pub struct HumanoidBones {
     pub left: Vec3,
     /// The head's forward in the head bone's own frame.
     pub head_forward: Vec3,
+    /// Each leg's length, hip to ankle, and each ankle's height above the model's origin along
+    /// [`up`](Self::up), at rest, left then right (in the model's units).
+    pub leg_lengths: [f32; 2],
+    #[allow(missing_docs)]
+    pub ankle_heights: [f32; 2],
 }
 
 /// Why an [`IkHumanoid`] could not be rigged.
@@ -280,6 +300,7 @@ type Humanoids<'w, 's> = Query<
         &'static mut IkHumanoidStatus,
         Option<&'static WorldAssetRoot>,
         Has<RigSpawned>,
+        Option<&'static IkFeet>,
     ),
 >;
 
@@ -291,13 +312,52 @@ pub(in crate::rig) fn resolve_humanoids(
     model: ModelView,
     roots: Query<&GlobalTransform>,
 ) {
-    for (entity, humanoid, mut status, root, spawned) in &mut humanoids {
+    for (entity, humanoid, mut status, root, spawned, placed) in &mut humanoids {
         if !matches!(*status, IkHumanoidStatus::Waiting) {
             continue;
         }
         let scale = roots.get(entity).map_or(1.0, |t| t.scale().x.abs());
         match find_bones(&model, entity, root, humanoid, scale) {
-            Ok((bones, body)) => {
+            Ok((bones, mut body)) => {
+                if humanoid.feet.is_some() {
+                    // The feet the game gives no target: targets the planting places.
+                    let mut feet = IkFeet {
+                        targets: [Entity::PLACEHOLDER; 2],
+                        placed: [false; 2],
+                        locks: [None; 2],
+                        pelvis_drop: 0.0,
+                    };
+                    for (k, limb) in [HumanLimb::LeftFoot, HumanLimb::RightFoot]
+                        .into_iter()
+                        .enumerate()
+                    {
+                        let rig_limb = &mut body.limbs[limb as usize];
+                        let target = match rig_limb.target {
+                            Some(target) => target,
+                            None => {
+                                feet.placed[k] = true;
+                                // A child of the humanoid, so that it goes with it; the one it
+                                // had, when the model was spawned again.
+                                let spawned = placed.filter(|p| p.placed[k]).map_or_else(
+                                    || {
+                                        let name = Name::new(format!("{} target", limb.name()));
+                                        (commands.spawn((
+                                            name,
+                                            Transform::default(),
+                                            ChildOf(entity),
+                                        )))
+                                        .id()
+                                    },
+                                    |p| p.targets[k],
+                                );
+                                rig_limb.target = Some(spawned);
+                                spawned
+                            }
+                        };
+                        feet.targets[k] = target;
+                    }
+                    commands.entity(entity).insert(feet);
+                }
                 commands.entity(entity).insert(body);
                 *status = IkHumanoidStatus::Bound(bones);
             }
@@ -444,6 +504,10 @@ fn find_bones(
         limb_rig.pole = goal.pole;
         body.push(limb_rig);
     }
+    let legs = [HumanLimb::LeftFoot, HumanLimb::RightFoot].map(|limb| {
+        let [upper, lower, end] = limbs[limb as usize].map(at);
+        (upper.distance(lower) + lower.distance(end), (end).dot(up))
+    });
     let bones = HumanoidBones {
         hips,
         spine,
@@ -454,6 +518,8 @@ fn find_bones(
         up,
         left,
         head_forward: head_rest.inverse() * forward,
+        leg_lengths: legs.map(|(length, _)| length),
+        ankle_heights: legs.map(|(_, height)| height),
     };
     Ok((bones, IkBody::new(body)))
 }
