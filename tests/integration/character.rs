@@ -245,11 +245,29 @@ fn sampled(clip: Clip, t: f32) -> Vec<(Vec3, Quat)> {
 /// Spawns the character's scene (with `rig`, if any) and updates until the file is loaded and
 /// the scene has its animation player (and the rig is bound): the file's handle.
 pub(crate) fn spawn_character(app: &mut App, rig: Option<IkRig>) -> Handle<Gltf> {
+    let bound = |world: &World, root: Entity| {
+        (world.get::<IkRigStatus>(root)).is_none_or(|s| !matches!(s, IkRigStatus::Waiting))
+    };
+    match rig {
+        Some(rig) => spawn_scene(app, rig, bound).0,
+        None => spawn_scene(app, (), bound).0,
+    }
+}
+
+/// Spawns the character's scene with `extra` on its root and updates until the file is loaded,
+/// the scene has its animation player and `ready` says so of the root: the file's handle and
+/// the root.
+pub(crate) fn spawn_scene(
+    app: &mut App,
+    extra: impl Bundle,
+    ready: impl Fn(&World, Entity) -> bool,
+) -> (Handle<Gltf>, Entity) {
     // The scene is taken from the loaded file rather than requested by its label: two requests
     // for parts of one glTF can deliver the scene twice, and a second delivery more than a few
     // frames after the first respawns it, with a new AnimationPlayer (Bevy's scene debounce,
     // bevyengine/bevy#12756; seen under load as a player with nothing playing).
     let handle: Handle<Gltf> = app.world().resource::<AssetServer>().load("character.glb");
+    let mut extra = Some(extra);
     let mut root = None;
     for _ in 0..3_000 {
         app.update();
@@ -261,18 +279,12 @@ pub(crate) fn spawn_character(app: &mut App, rig: Option<IkRig>) -> Handle<Gltf>
             continue;
         };
         let root = *root.get_or_insert_with(|| {
-            let root = world.spawn(WorldAssetRoot(scene)).id();
-            if let Some(rig) = rig.clone() {
-                world.entity_mut(root).insert(rig);
-            }
-            root
+            let extra = extra.take().expect("spawned once");
+            world.spawn((WorldAssetRoot(scene), extra)).id()
         });
         let players = world.query::<&AnimationPlayer>().iter(world).count();
-        let bound = world
-            .get::<IkRigStatus>(root)
-            .is_none_or(|s| !matches!(s, IkRigStatus::Waiting));
-        if players == 1 && bound {
-            return handle;
+        if players == 1 && ready(world, root) {
+            return (handle, root);
         }
         std::thread::sleep(std::time::Duration::from_millis(2));
     }

@@ -9,12 +9,11 @@ use std::path::PathBuf;
 
 use bevy::app::AnimationSystems;
 use bevy::prelude::*;
-use bevy::world_serialization::WorldAssetRoot;
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{HumanBone, HumanoidError, IkLookAt};
 use character_model::{BONES, Clip, Naming, Variant, index};
 
-use crate::character::play;
+use crate::character::{play, spawn_scene};
 use crate::common::rotation_angle;
 use crate::model::model_app;
 use crate::motion::POP_TURN;
@@ -36,36 +35,21 @@ fn model_dir(variant: Variant, tag: &str) -> PathBuf {
 /// Spawns the model with `humanoid` and updates until it has spawned and the humanoid is no
 /// longer waiting: the file's handle and the model's root.
 fn spawn_humanoid(app: &mut App, humanoid: IkHumanoid) -> (Handle<Gltf>, Entity) {
-    let handle: Handle<Gltf> = app.world().resource::<AssetServer>().load("character.glb");
-    let mut root = None;
-    for _ in 0..3_000 {
-        app.update();
-        let world = app.world_mut();
-        let Some(scene) =
-            (world.resource::<Assets<Gltf>>().get(&handle)).map(|g| g.scenes[0].clone())
-        else {
-            std::thread::sleep(std::time::Duration::from_millis(2));
-            continue;
-        };
-        let root = *root
-            .get_or_insert_with(|| world.spawn((WorldAssetRoot(scene), humanoid.clone())).id());
-        let players = world.query::<&AnimationPlayer>().iter(world).count();
-        let settled = match world.get::<IkHumanoidStatus>(root) {
-            Some(IkHumanoidStatus::Bound(_)) => world.get::<IkBodyStatus>(root).is_some_and(|s| {
-                s.limbs
-                    .iter()
-                    .all(|l| !matches!(l.binding, IkRigStatus::Waiting))
-                    && !s.limbs.is_empty()
-            }),
+    spawn_scene(app, humanoid, |world, root| {
+        match world.get::<IkHumanoidStatus>(root) {
+            Some(IkHumanoidStatus::Bound(_)) => {
+                (world.get::<IkBodyStatus>(root)).is_some_and(settled)
+            }
             Some(IkHumanoidStatus::Failed(_)) => true,
             _ => false,
-        };
-        if players == 1 && settled {
-            return (handle, root);
         }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    panic!("the humanoid neither loaded nor bound");
+    })
+}
+
+/// Whether every limb of a body is bound or failed.
+fn settled(body: &IkBodyStatus) -> bool {
+    !body.limbs.is_empty()
+        && (body.limbs.iter()).all(|l| !matches!(l.binding, IkRigStatus::Waiting))
 }
 
 /// Where `limb`'s target is at `frame`: in front of the shoulder or below the hip (the figure
@@ -412,35 +396,12 @@ fn a_body_binds_the_limbs_it_can_and_reports_the_others() {
         RigLimb::new("left hand", arm("upper_arm.L", "lower_arm.L", "hand.L")).with_target(orb),
         RigLimb::new("right hand", arm("upper_arm.R", "forearm.R", "hand.R")),
     ]);
-    let handle: Handle<Gltf> = app.world().resource::<AssetServer>().load("character.glb");
-    let mut root = None;
-    for _ in 0..3_000 {
-        app.update();
-        let world = app.world_mut();
-        if let Some(scene) = world
-            .resource::<Assets<Gltf>>()
-            .get(&handle)
-            .map(|g| g.scenes[0].clone())
-        {
-            root.get_or_insert_with(|| world.spawn((WorldAssetRoot(scene), body.clone())).id());
-        }
-        let done = root
-            .and_then(|r| world.get::<IkBodyStatus>(r))
-            .is_some_and(|s| {
-                !s.limbs.is_empty()
-                    && s.limbs
-                        .iter()
-                        .all(|l| !matches!(l.binding, IkRigStatus::Waiting))
-            });
-        if done {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
+    let (_, root) = spawn_scene(&mut app, body, |world, root| {
+        (world.get::<IkBodyStatus>(root)).is_some_and(settled)
+    });
     for _ in 0..8 {
         app.update();
     }
-    let root = root.expect("spawned");
     let status = app.world().get::<IkBodyStatus>(root).unwrap().clone();
     let left = status.limb("left hand").unwrap();
     let report = left.report.expect("the bound limb reports");

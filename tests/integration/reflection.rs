@@ -175,6 +175,11 @@ fn every_public_component_and_resource_shows_all_its_fields_in_reflection() {
         "bevy_jacobian_ik::IkInterpolation",
         "bevy_jacobian_ik::IkRig",
         "bevy_jacobian_ik::IkRigStatus",
+        "bevy_jacobian_ik::IkBody",
+        "bevy_jacobian_ik::IkBodyStatus",
+        "bevy_jacobian_ik::IkHumanoid",
+        "bevy_jacobian_ik::IkHumanoidStatus",
+        "bevy_jacobian_ik::IkFeet",
     ] {
         assert!(
             components.iter().any(|c| c == expected),

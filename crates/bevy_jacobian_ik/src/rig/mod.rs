@@ -304,9 +304,15 @@ fn closest_names(closest: &[String]) -> String {
 /// The (at most three) names nearest to `name` among `names`, by edit distance ignoring case.
 fn nearest_names<'a>(name: &str, names: impl Iterator<Item = &'a str>) -> Vec<String> {
     let wanted = name.to_lowercase();
-    let mut scored: Vec<(usize, &str)> = names
-        .map(|n| (strsim::levenshtein(&wanted, &n.to_lowercase()), n))
-        .collect();
+    fewest_edits(names, |n| strsim::levenshtein(&wanted, &n.to_lowercase()))
+}
+
+/// The (at most three) of `names` with the fewest `edits`, best first.
+fn fewest_edits<'a>(
+    names: impl Iterator<Item = &'a str>,
+    edits: impl Fn(&str) -> usize,
+) -> Vec<String> {
+    let mut scored: Vec<(usize, &str)> = names.map(|n| (edits(n), n)).collect();
     scored.sort_unstable();
     scored.dedup_by(|a, b| a.1 == b.1);
     scored

@@ -92,7 +92,7 @@ impl std::fmt::Debug for IkGround {
 /// What an [`IkHumanoid`]'s feet are doing, each frame (beside a humanoid with
 /// [`FootPlanting`], once bound).
 #[derive(Component, Reflect, Debug, Clone, Copy, PartialEq)]
-#[reflect(Component, Debug, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq)]
 pub struct IkFeet {
     /// Each foot's target entity, left then right (the game's, or one the humanoid spawned as
     /// its child).
@@ -103,6 +103,17 @@ pub struct IkFeet {
     pub locks: [Option<Vec3>; 2],
     /// How far the hips were lowered this frame (world units).
     pub pelvis_drop: f32,
+}
+
+impl Default for IkFeet {
+    fn default() -> Self {
+        Self {
+            targets: [Entity::PLACEHOLDER; 2],
+            placed: [false; 2],
+            locks: [None; 2],
+            pelvis_drop: 0.0,
+        }
+    }
 }
 
 /// Each humanoid's feet between frames.
@@ -153,15 +164,7 @@ pub(in crate::rig) fn plant_feet(
             transform.bypass_change_detection().translation = under;
         }
         let world = |transforms: &Query<&mut Transform>, bone: Entity| {
-            let mut frame = Transform::IDENTITY;
-            let mut at = Some(bone);
-            while let Some(e) = at {
-                if let Ok(t) = transforms.get(e) {
-                    frame = *t * frame;
-                }
-                at = parents.get(e).ok().map(ChildOf::parent);
-            }
-            frame
+            super::world_frame(transforms, &parents, bone)
         };
         let root = world(&transforms, entity);
         let scale = root.scale.x.abs();

@@ -174,15 +174,7 @@ pub(in crate::rig) fn look_at(
             }
         }
         let world = |transforms: &Query<&mut Transform>, bone: Entity| {
-            let mut frame = Transform::IDENTITY;
-            let mut at = Some(bone);
-            while let Some(e) = at {
-                if let Ok(t) = transforms.get(e) {
-                    frame = *t * frame;
-                }
-                at = parents.get(e).ok().map(ChildOf::parent);
-            }
-            frame
+            super::world_frame(transforms, &parents, bone)
         };
         let head = world(&transforms, bones.head);
         let target = world(&transforms, look.target).translation;
