@@ -13,6 +13,10 @@
 //! in `Last`, outside the timed spans): pops, frames on target, reports against the drawing and
 //! the fastest IK joint turn, as MOTION.md measures them.
 //!
+//! Then the limbs alone (the four ball-and-hinge chains, no head) solved by ours and by
+//! `bevy_skeleton_modifiers`' `TwoBoneIk` (Godot's TwoBoneIK3D ported to Bevy 0.19, running in
+//! its `SkeletonModifierSystems` after the animation), side by side over the same walk.
+//!
 //! `cargo bench -p ik_bench --bench characters [-- FRAMES [THREADS]]`
 
 use std::collections::HashMap;
@@ -29,6 +33,7 @@ use bevy::math::curve::UnevenSampleAutoCurve;
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::prelude::*;
+use bevy_skeleton_modifiers::{SkeletonModifierSystems, SkeletonModifiersPlugin, TwoBoneIk};
 use character_model::{BONES, Clip, index, rest_locals};
 use ik_bench::{median, pretty};
 
@@ -71,6 +76,25 @@ fn path(i: usize, names: &[Name]) -> Vec<Name> {
     chain
 }
 
+/// Who solves the characters' chains.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Solver {
+    /// Ours: the four limbs and the head.
+    Ours,
+    /// Ours: the four limbs only.
+    OursLimbs,
+    /// The peer's `TwoBoneIk`: the four limbs only.
+    Peer,
+}
+
+/// A limb the peer solves, for the motion readout: its two joints, its tip and its target.
+#[derive(Component)]
+struct PeerLimb {
+    joints: [Entity; 2],
+    tip: Entity,
+    target: Entity,
+}
+
 /// Moves a target round a small loop about its centre, relative to the character's root.
 #[derive(Component)]
 struct Mover {
@@ -101,6 +125,42 @@ struct MotionReadout {
     on_target: usize,
     misreported: usize,
     fastest: f32,
+}
+
+/// The peer's limbs' drawn motion, as [`read_motion`] reads ours (the peer has no report).
+fn read_peer_motion(
+    mut readout: ResMut<MotionReadout>,
+    limbs: Query<&PeerLimb>,
+    globals: Query<&GlobalTransform>,
+    joints: Query<&Transform>,
+) {
+    let readout = &mut *readout;
+    for limb in &limbs {
+        let (Ok(drawn), Ok(target)) = (globals.get(limb.tip), globals.get(limb.target)) else {
+            continue;
+        };
+        let target = target.translation();
+        let moved = (readout.targets.insert(limb.tip, target))
+            .map_or(f32::INFINITY, |was| was.distance(target));
+        let mut turned = 0.0f32;
+        for &joint in &limb.joints {
+            if let Ok(transform) = joints.get(joint)
+                && let Some(was) = readout.rotations.insert(joint, transform.rotation)
+            {
+                turned = turned.max(was.angle_between(transform.rotation));
+            }
+        }
+        if !readout.measuring {
+            continue;
+        }
+        let off = drawn.translation().distance(target);
+        readout.chain_frames += 1;
+        readout.on_target += usize::from(off <= TOLERANCE * 1.001);
+        if moved < 0.01 {
+            readout.fastest = readout.fastest.max(turned);
+            readout.pops += usize::from(turned > 0.3);
+        }
+    }
 }
 
 fn read_motion(
@@ -179,6 +239,7 @@ fn spawn_character(
         bevy::animation::graph::AnimationNodeIndex,
     ),
     phase: f32,
+    solver: Solver,
 ) {
     let locals = rest_locals();
     let mut player = AnimationPlayer::default();
@@ -264,10 +325,6 @@ fn spawn_character(
         ));
     };
     for (k, (upper, lower, axis, (min, max), tip)) in limbs.into_iter().enumerate() {
-        world.entity_mut(bones[upper]).insert(ball);
-        world
-            .entity_mut(bones[lower])
-            .insert(hinge(lower, axis, min, max));
         // Hands a little forward and down of where they hang; feet lifted a little, forward.
         let rest = BONES[tip].head;
         let centre = if tip == index::HAND_L || tip == index::HAND_R {
@@ -275,7 +332,47 @@ fn spawn_character(
         } else {
             rest + Vec3::new(0.0, 0.08, 0.1)
         };
+        if solver == Solver::Peer {
+            let target = world
+                .spawn((
+                    Transform::from_translation(origin + centre),
+                    Mover {
+                        centre: origin + centre,
+                        phase: phase + k as f32,
+                    },
+                ))
+                .id();
+            // Its bend plane from a pole that moves with the body, where ours keeps the
+            // animated bend on its own: ahead of the knee, behind and outside the elbow.
+            let (carrier, point) = if tip == index::HAND_L || tip == index::HAND_R {
+                (index::CHEST, BONES[lower].head + Vec3::new(0.0, -0.1, -0.5))
+            } else {
+                (index::HIPS, BONES[lower].head + Vec3::new(0.0, 0.0, 0.5))
+            };
+            let local = rest_world[carrier].inverse() * (point - BONES[carrier].head);
+            let pole = world
+                .spawn((Transform::from_translation(local), ChildOf(bones[carrier])))
+                .id();
+            let mut ik = TwoBoneIk::new(bones[upper], bones[lower], bones[tip], target);
+            ik.pole = Some(pole);
+            world.spawn((
+                ik,
+                PeerLimb {
+                    joints: [bones[upper], bones[lower]],
+                    tip: bones[tip],
+                    target,
+                },
+            ));
+            continue;
+        }
+        world.entity_mut(bones[upper]).insert(ball);
+        world
+            .entity_mut(bones[lower])
+            .insert(hinge(lower, axis, min, max));
         reach(world, bones[tip], 2, centre, k as f32);
+    }
+    if solver != Solver::Ours {
+        return;
     }
     // The head: the neck a ball in a cone, the head nodding; the effector a point 30 cm in
     // front of the face, its target moving in front of the character at that distance from
@@ -311,7 +408,7 @@ struct Row {
     fastest: f32,
 }
 
-fn measure(characters: usize, frames: usize, threads: usize) -> Row {
+fn measure(characters: usize, frames: usize, threads: usize, solver: Solver) -> Row {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins
@@ -322,7 +419,6 @@ fn measure(characters: usize, frames: usize, threads: usize) -> Row {
         TransformPlugin,
         AssetPlugin::default(),
         bevy::animation::AnimationPlugin,
-        IkPlugin::default(),
     ))
     .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
         1.0 / 60.0,
@@ -330,19 +426,28 @@ fn measure(characters: usize, frames: usize, threads: usize) -> Row {
     .init_resource::<Spans>()
     .init_resource::<MotionReadout>()
     .add_systems(Update, move_targets)
-    .add_systems(Last, read_motion)
     .add_systems(
         PostUpdate,
         (
             start_span.before(AnimationSystems),
             end_animation
                 .after(AnimationSystems)
-                .before(IkSystems::Layered),
+                .before(IkSystems::Layered)
+                .before(SkeletonModifierSystems),
             end_ik
                 .after(IkSystems::Layered)
+                .after(SkeletonModifierSystems)
                 .before(TransformSystems::Propagate),
         ),
     );
+    // Each app has one solver's plugin only, so that the other's systems cost nothing.
+    if solver == Solver::Peer {
+        app.add_plugins(SkeletonModifiersPlugin)
+            .add_systems(Last, read_peer_motion);
+    } else {
+        app.add_plugins(IkPlugin::default())
+            .add_systems(Last, read_motion);
+    }
     app.edit_schedule(PostUpdate, |s| {
         s.set_executor(SingleThreadedExecutor::new());
     });
@@ -363,7 +468,14 @@ fn measure(characters: usize, frames: usize, threads: usize) -> Row {
     let side = (characters as f32).sqrt().ceil() as usize;
     for i in 0..characters {
         let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
-        spawn_character(app.world_mut(), origin, &names, &graph, i as f32 * 0.137);
+        spawn_character(
+            app.world_mut(),
+            origin,
+            &names,
+            &graph,
+            i as f32 * 0.137,
+            solver,
+        );
     }
     // The first frames bind and settle; the rest are measured.
     let skip = frames / 5;
@@ -376,7 +488,12 @@ fn measure(characters: usize, frames: usize, threads: usize) -> Row {
     let (converged, chains) = reports.iter(world).fold((0usize, 0usize), |(c, n), r| {
         (c + usize::from(r.converged()), n + 1)
     });
-    assert_eq!(chains, 5 * characters, "every chain has a report");
+    let expected = match solver {
+        Solver::Ours => 5 * characters,
+        Solver::OursLimbs => 4 * characters,
+        Solver::Peer => 0,
+    };
+    assert_eq!(chains, expected, "every chain has a report");
     // Per limb, on stderr: how many converged in the last frame, and their iterations.
     let mut limbs = std::collections::BTreeMap::<String, (usize, usize, u64)>::new();
     let mut named = world.query::<(Option<&Name>, &IkReport)>();
@@ -433,7 +550,7 @@ fn main() {
     println!("|---:|---:|---:|---:|---:|---:|");
     let mut rows = Vec::new();
     for characters in [100, 1_000] {
-        let row = measure(characters, frames, threads);
+        let row = measure(characters, frames, threads, Solver::Ours);
         println!(
             "| {} | {} | {} | {} | {:.2} | {:.1} % |",
             row.characters,
@@ -460,6 +577,31 @@ fn main() {
             100.0 * row.on_target as f64 / row.chain_frames.max(1) as f64,
             row.misreported,
             row.fastest
+        );
+    }
+    println!();
+    println!(
+        "the limbs alone (4 ball-and-hinge chains a character, no head), ours and bevy_skeleton_modifiers' TwoBoneIk, over the same walk"
+    );
+    println!(
+        "| characters | limbs | animation | ours | TwoBoneIk | TwoBoneIk / ours | ours drawn within 1 mm | TwoBoneIk drawn within 1 mm | pops (ours, TwoBoneIk) |"
+    );
+    println!("|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for characters in [100, 1_000] {
+        let ours = measure(characters, frames, threads, Solver::OursLimbs);
+        let peer = measure(characters, frames, threads, Solver::Peer);
+        let share = |row: &Row| 100.0 * row.on_target as f64 / row.chain_frames.max(1) as f64;
+        println!(
+            "| {characters} | {} | {} | {} | {} | {:.2} | {:.1} % | {:.1} % | {}, {} |",
+            4 * characters,
+            pretty(ours.animation),
+            pretty(ours.ik),
+            pretty(peer.ik),
+            peer.ik.as_secs_f64() / ours.ik.as_secs_f64(),
+            share(&ours),
+            share(&peer),
+            ours.pops,
+            peer.pops,
         );
     }
 }
