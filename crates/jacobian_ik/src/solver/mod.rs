@@ -144,6 +144,19 @@ impl Solver {
         self.settings.validate()
     }
 
+    /// The same checks as [`check`](Self::check), without keeping the chain's shape: for a
+    /// solve that needs nothing worked out from it (the closed-form limb), whose chains over an
+    /// animation have new rest rotations every frame, so that a kept shape would be compared,
+    /// missed and copied anew each time.
+    #[inline]
+    pub(crate) fn check_once(&self, chain: &Chain, target: Vec3) -> Result<(), IkError> {
+        if !target.is_finite() || target.abs().max_element() > MAX_COORDINATE {
+            return Err(IkError::NonFiniteTarget);
+        }
+        chain.validate()?;
+        self.settings.validate()
+    }
+
     /// [`check`](Self::check) but for the settings (which [`solve_many`](Self::solve_many)
     /// checks once for all its pairs).
     #[inline]

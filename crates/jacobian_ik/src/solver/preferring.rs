@@ -120,7 +120,7 @@ impl Solver {
         {
             return Ok(None);
         }
-        self.check(chain, target)?;
+        self.check_once(chain, target)?;
         let base = chain.root.transform_point(chain.joints[0].offset);
         let side = match preference.pole {
             Some(pole) => Some(pole - base),

@@ -6,7 +6,7 @@
 use glam::{Quat, Vec3};
 
 use super::report::{SolveReport, StopReason};
-use crate::{Chain, JointKind};
+use crate::{Chain, Joint, JointKind};
 
 /// Below this, a length or an offset from a line counts as zero (in the chain's units, relative
 /// to its reach).
@@ -19,6 +19,29 @@ pub(super) fn fits(chain: &Chain) -> bool {
         return false;
     };
     ball.is_ball() && !hinge.is_ball() && ball.weight == 1.0 && hinge.weight == 1.0
+}
+
+/// Whether a ball's limits leave `turn` as it is. A swing cone alone is a test of the turned
+/// axis against the cone's cosine; a twist range goes through the projection, compared by
+/// components (`angle_between` is all rounding this close to 0).
+fn within_limits(ball: &Joint, turn: Quat) -> bool {
+    match (ball.kind, ball.limits) {
+        (JointKind::Ball { swing: None, .. }, None) => true,
+        (
+            JointKind::Ball {
+                swing: Some(cone), ..
+            },
+            None,
+        ) => {
+            // (The projection's own tolerance: a turn past the cone by rounding is inside.)
+            cone >= core::f32::consts::PI
+                || (turn * ball.axis).dot(ball.axis) >= (cone + 1e-5).cos()
+        }
+        _ => {
+            let admissible = ball.admissible_rotation(turn);
+            (admissible - turn).length() <= 1e-5 || (admissible + turn).length() <= 1e-5
+        }
+    }
 }
 
 /// Solves a limb that [`fits`] toward `target`, its knee toward the side `side` points to (a
@@ -84,9 +107,7 @@ pub(super) fn solve(
     let world = Quat::from_axis_angle(line, roll) * aim;
     let turn = (parent.inverse() * world).normalize();
     // A ball with limits that would cut this turn: the iterative solve handles it.
-    let admissible = chain.joints[0].admissible_rotation(turn);
-    // (Compared by components: `angle_between` is all rounding this close to 0.)
-    if (admissible - turn).length() > 1e-5 && (admissible + turn).length() > 1e-5 {
+    if !within_limits(&chain.joints[0], turn) {
         return None;
     }
     // (Its sign kept nearest the last, as every solve keeps a ball's.)
