@@ -125,6 +125,8 @@ struct MotionReadout {
     on_target: usize,
     misreported: usize,
     fastest: f32,
+    /// Every measured chain-frame's distance from the drawn effector to its target.
+    errors: Vec<f32>,
 }
 
 /// The peer's limbs' drawn motion, as [`read_motion`] reads ours (the peer has no report).
@@ -154,6 +156,7 @@ fn read_peer_motion(
             continue;
         }
         let off = drawn.translation().distance(target);
+        readout.errors.push(off);
         readout.chain_frames += 1;
         readout.on_target += usize::from(off <= TOLERANCE * 1.001);
         if moved < 0.01 {
@@ -188,6 +191,7 @@ fn read_motion(
             continue;
         }
         let off = drawn.translation().distance(target);
+        readout.errors.push(off);
         let on = off <= TOLERANCE * 1.001;
         readout.chain_frames += 1;
         readout.on_target += usize::from(on);
@@ -406,6 +410,8 @@ struct Row {
     on_target: usize,
     misreported: usize,
     fastest: f32,
+    /// The median distance from a drawn effector to its target over the measured chain-frames.
+    median_error: f32,
 }
 
 fn measure(characters: usize, frames: usize, threads: usize, solver: Solver) -> Row {
@@ -511,7 +517,13 @@ fn measure(characters: usize, frames: usize, threads: usize, solver: Solver) -> 
             iterations as f64 / n as f64
         );
     }
-    let motion = world.resource::<MotionReadout>();
+    let mut motion = world.resource_mut::<MotionReadout>();
+    motion.errors.sort_unstable_by(f32::total_cmp);
+    let median_error = motion
+        .errors
+        .get(motion.errors.len() / 2)
+        .copied()
+        .unwrap_or(f32::NAN);
     let (pops, chain_frames, on_target, misreported, fastest) = (
         motion.pops,
         motion.chain_frames,
@@ -530,6 +542,7 @@ fn measure(characters: usize, frames: usize, threads: usize, solver: Solver) -> 
         on_target,
         misreported,
         fastest,
+        median_error,
     }
 }
 
@@ -565,16 +578,17 @@ fn main() {
     println!();
     println!("the drawn motion over the measured frames (MOTION.md's measures)");
     println!(
-        "| characters | chain-frames | pops | drawn within 1 mm | reports disagreeing with the drawing | fastest IK joint turn in a frame |"
+        "| characters | chain-frames | pops | drawn within 1 mm | median drawn error | reports disagreeing with the drawing | fastest IK joint turn in a frame |"
     );
-    println!("|---:|---:|---:|---:|---:|---:|");
+    println!("|---:|---:|---:|---:|---:|---:|---:|");
     for row in rows {
         println!(
-            "| {} | {} | {} | {:.1} % | {} | {:.3} rad |",
+            "| {} | {} | {} | {:.1} % | {:.1e} m | {} | {:.3} rad |",
             row.characters,
             row.chain_frames,
             row.pops,
             100.0 * row.on_target as f64 / row.chain_frames.max(1) as f64,
+            row.median_error,
             row.misreported,
             row.fastest
         );

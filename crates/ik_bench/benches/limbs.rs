@@ -91,9 +91,11 @@ fn read_errors(
 
 /// Spawns limb `i` for `solver`: the shoulder at a grid point, the target ahead of it, the pole
 /// above.
-fn spawn_limb(world: &mut World, solver: Solver, i: usize, side: usize) {
+fn spawn_limb(world: &mut World, solver: Solver, i: usize, side: usize, reachable: bool) {
     let origin = Vec3::new((i % side) as f32, 0.0, (i / side) as f32);
-    let centre = origin + Vec3::new(0.3, -0.25, 0.2);
+    // Reachable: 0.43 m from the shoulder (the reach is 0.6 m, the circle 0.1 m); or 0.85 m.
+    let ahead = Vec3::new(0.3, -0.25, 0.2);
+    let centre = origin + if reachable { ahead } else { 2.0 * ahead };
     let pole = world
         .spawn(Transform::from_translation(
             origin + Vec3::new(0.2, 0.4, -0.3),
@@ -163,7 +165,7 @@ struct Row {
     worst_error: f32,
 }
 
-fn measure(solver: Solver, limbs: usize, frames: usize) -> Row {
+fn measure(solver: Solver, limbs: usize, frames: usize, reachable: bool) -> Row {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins
@@ -215,7 +217,7 @@ fn measure(solver: Solver, limbs: usize, frames: usize) -> Row {
     app.cleanup();
     let side = (limbs as f32).sqrt().ceil() as usize;
     for i in 0..limbs {
-        spawn_limb(app.world_mut(), solver, i, side);
+        spawn_limb(app.world_mut(), solver, i, side, reachable);
     }
     // The first frames bind and settle; the rest are measured.
     let skip = frames / 5;
@@ -252,8 +254,8 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|");
     for limbs in [100, 1_000, 5_000] {
-        let ours = measure(Solver::Ours, limbs, frames);
-        let peer = measure(Solver::Peer, limbs, frames);
+        let ours = measure(Solver::Ours, limbs, frames, true);
+        let peer = measure(Solver::Peer, limbs, frames, true);
         let ratio = peer.per_limb.as_secs_f64() / ours.per_limb.as_secs_f64();
         println!(
             "| {} | {} | {} | {ratio:.2} | {:.4} / {:.4} mm | {:.4} / {:.4} mm |",
@@ -264,6 +266,34 @@ fn main() {
             ours.worst_error * 1e3,
             peer.median_error * 1e3,
             peer.worst_error * 1e3,
+        );
+    }
+    println!();
+    println!(
+        "Targets out of reach (0.85 m from the shoulder, the limb 0.6 m): the cost of a limb that stretches toward its target, against one that reaches it, side by side."
+    );
+    println!();
+    println!(
+        "| limbs | ours, reachable | ours, out of reach | ratio | TwoBoneIk, reachable | TwoBoneIk, out of reach | ratio |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for limbs in [1_000, 5_000] {
+        let [ours_in, ours_out, peer_in, peer_out] = [
+            (Solver::Ours, true),
+            (Solver::Ours, false),
+            (Solver::Peer, true),
+            (Solver::Peer, false),
+        ]
+        .map(|(solver, reachable)| measure(solver, limbs, frames, reachable).per_limb);
+        let ratio = |a: Duration, b: Duration| b.as_secs_f64() / a.as_secs_f64();
+        println!(
+            "| {limbs} | {} | {} | {:.2} | {} | {} | {:.2} |",
+            pretty(ours_in),
+            pretty(ours_out),
+            ratio(ours_in, ours_out),
+            pretty(peer_in),
+            pretty(peer_out),
+            ratio(peer_in, peer_out),
         );
     }
 }
