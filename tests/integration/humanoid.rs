@@ -639,4 +639,14 @@ fn grounded_feet_follow_the_ground_and_the_hips_drop_for_them() {
         "a foot's target {off_ground} m from the ground under it"
     );
     assert!(deepest > 0.02, "the hips dropped only {deepest} m");
+    // With the feet's IK weighted out, the hips are the animation's again.
+    let mut humanoid = app.world_mut().get_mut::<IkHumanoid>(root).unwrap();
+    for limb in [HumanLimb::LeftFoot, HumanLimb::RightFoot] {
+        humanoid.limbs[limb as usize].weight = 0.0;
+    }
+    for _ in 0..4 {
+        app.update();
+    }
+    let drop = app.world().get::<IkFeet>(root).unwrap().pelvis_drop;
+    assert_eq!(drop, 0.0, "the hips still dropped {drop} m at weight 0");
 }

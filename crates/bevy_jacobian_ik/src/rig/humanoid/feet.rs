@@ -7,7 +7,7 @@ use std::sync::Arc;
 use bevy::platform::collections::HashMap;
 use bevy::prelude::*;
 
-use super::{IkHumanoid, IkHumanoidStatus};
+use super::{HumanLimb, IkHumanoid, IkHumanoidStatus};
 
 /// How an [`IkHumanoid`]'s feet plant ([`IkHumanoid::feet`]). Each frame, after the animation:
 /// a foot whose animated ankle is within [`plant_height`](Self::plant_height) of its rest
@@ -18,7 +18,8 @@ use super::{IkHumanoid, IkHumanoidStatus};
 /// back to the animated foot over [`blend`](Self::blend) seconds. A foot not locked stands on
 /// the ground: the animated ankle raised or lowered by the [`IkGround`]'s height under it
 /// above the character's floor. The hips drop as far as needed for both feet's targets to lie
-/// within [`reach`](Self::reach) of each leg's length.
+/// within [`reach`](Self::reach) of each leg's length, scaled by the larger of the feet's blend
+/// weights ([`LimbGoal::weight`](super::LimbGoal::weight)).
 ///
 /// Feet the game gives targets to are its own: they are not planted, but the hips still drop
 /// for them.
@@ -244,6 +245,13 @@ pub(in crate::rig) fn plant_feet(
                 drop = drop.max(needed.clamp(0.0, 0.5 * length));
             }
         }
+        // Only as far as the legs' IK is drawn: at weight 0 the feet are the animation's, and so
+        // are the hips.
+        let weight = [HumanLimb::LeftFoot, HumanLimb::RightFoot]
+            .map(|limb| humanoid.limb(limb).weight.clamp(0.0, 1.0))
+            .into_iter()
+            .fold(0.0, f32::max);
+        let drop = drop * weight;
         state.pelvis_drop = drop;
         let parent = parents
             .get(bones.hips)
