@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use bevy::app::AnimationSystems;
 use bevy::prelude::*;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{HumanBone, HumanoidError, IkLookAt};
+use bevy_jacobian_ik::{HumanBone, HumanoidBones, HumanoidError, IkLookAt};
 use character_model::{BONES, Clip, Naming, Variant, index};
 
 use crate::character::{play, spawn_scene};
@@ -44,6 +44,14 @@ fn spawn_humanoid(app: &mut App, humanoid: IkHumanoid) -> (Handle<Gltf>, Entity)
             _ => false,
         }
     })
+}
+
+/// The bones the humanoid at `root` found (it must be bound).
+fn bones_of(app: &App, root: Entity) -> HumanoidBones {
+    match app.world().get::<IkHumanoidStatus>(root) {
+        Some(IkHumanoidStatus::Bound(bones)) => bones.clone(),
+        other => panic!("the humanoid is not bound: {other:?}"),
+    }
 }
 
 /// Whether every limb of a body is bound or failed.
@@ -108,11 +116,8 @@ fn the_preset_binds_every_naming_and_every_limb_reaches() {
             humanoid = humanoid.with_target(*limb, target);
         }
         let (handle, root) = spawn_humanoid(&mut app, humanoid);
+        let bones = bones_of(&app, root);
         let world = app.world();
-        let bones = match world.get::<IkHumanoidStatus>(root).unwrap() {
-            IkHumanoidStatus::Bound(bones) => bones.clone(),
-            other => panic!("{naming:?}: {other:?}"),
-        };
         // The axes found from the bind pose: the figure faces +Z with its left at +X.
         assert!(
             bones.forward.distance(Vec3::Z) < 1e-3,
@@ -280,13 +285,7 @@ fn run_look(look: IkLookAt, spots: &[Vec3], frames: u32) -> Vec<(Quat, f32)> {
     };
     let (handle, root) = spawn_humanoid(&mut app, humanoid);
     play(&mut app, &handle, Clip::Idle);
-    let bones = app
-        .world()
-        .get::<IkHumanoidStatus>(root)
-        .unwrap()
-        .bones()
-        .unwrap()
-        .clone();
+    let bones = bones_of(&app, root);
     let mut out = Vec::new();
     for frame in 0..frames {
         let spot = spots[(frame as usize / 64) % spots.len()];
@@ -469,13 +468,7 @@ fn planted_feet_hold_through_the_stance_and_release_without_a_pop() {
     app.insert_resource(Walking { root, speed })
         .add_systems(Update, walk_forward);
     play(&mut app, &handle, Clip::Walk);
-    let bones = (app
-        .world()
-        .get::<IkHumanoidStatus>(root)
-        .unwrap()
-        .bones()
-        .unwrap())
-    .clone();
+    let bones = bones_of(&app, root);
     let feet = *app.world().get::<IkFeet>(root).expect("planting feet");
     assert_eq!(feet.placed, [true, true]);
     let mut stance: [Option<(Vec3, u32, f32)>; 2] = [None; 2];
@@ -592,13 +585,7 @@ fn grounded_feet_follow_the_ground_and_the_hips_drop_for_them() {
         .entity_mut(root)
         .insert(IkGround::flat(-0.04));
     play(&mut app, &handle, Clip::Walk);
-    let bones = (app
-        .world()
-        .get::<IkHumanoidStatus>(root)
-        .unwrap()
-        .bones()
-        .unwrap())
-    .clone();
+    let bones = bones_of(&app, root);
     let (mut off_ground, mut off_target, mut deepest) = (0.0f32, 0.0f32, 0.0f32);
     for frame in 0..128u32 {
         app.update();

@@ -216,14 +216,25 @@ fn aim(
     }
 }
 
-/// Copies each bound limb's report into its body's status, after the frame's solves.
+/// Copies each bound limb's report into its body's status, after the frame's solves (marking
+/// the status changed only when a report did).
 pub(super) fn report_bodies(mut bodies: Query<&mut IkBodyStatus>, reports: Query<&IkReport>) {
     for mut status in &mut bodies {
+        let mut changed = false;
         for limb in &mut status.bypass_change_detection().limbs {
-            let report = limb.binding.effector().and_then(|e| reports.get(e).ok());
-            limb.report = report.copied();
+            let report = limb
+                .binding
+                .effector()
+                .and_then(|e| reports.get(e).ok())
+                .copied();
+            if limb.report != report {
+                limb.report = report;
+                changed = true;
+            }
         }
-        status.set_changed();
+        if changed {
+            status.set_changed();
+        }
     }
 }
 
