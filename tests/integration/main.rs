@@ -13,6 +13,7 @@ mod fixed_schedule;
 mod flags;
 mod humanoid;
 mod kept_chains;
+mod lod;
 mod model;
 mod motion;
 mod reaching;

@@ -80,6 +80,15 @@ pub(crate) struct ChainState {
     pub(crate) lanes: bool,
     /// Left by `prepare_chains` for the grouping this step (see `solving::Deferred`).
     pub(crate) deferred: bool,
+    /// Frames in a row the level of detail left this layered chain out of the solve (see
+    /// `lod::ration_chains`).
+    pub(crate) waited: u32,
+    /// This frame's rank under the level of detail's budget (see `lod::ration_chains`).
+    pub(crate) rank: f32,
+    /// The chain resumed after the level of detail skipped it and has not caught up with its
+    /// solve yet: each solve turns its joints toward the solved pose at a bounded speed (see
+    /// `solving::RESUME_TURN`).
+    pub(crate) easing: bool,
     /// As last prepared, the chain was a plain one: enabled, in the fixed pass, sharing no
     /// joint, with no problem, reaching for the position (no rotation, no pole, no rest pull)
     /// of one target, `plain_target`. While it is also kept and the targets are as they were,

@@ -8,6 +8,7 @@ use bevy::transform::TransformSystems;
 
 use crate::IkSystems;
 use crate::chain_state::ChainState;
+use crate::lod::ration_chains;
 use crate::registry::ensure_core;
 use crate::slots::JointValues;
 use crate::solve::pass::Layered;
@@ -53,6 +54,7 @@ impl Plugin for IkLayerPlugin {
                     prepare::prepare_chains::<Layered>,
                     take_animated_pose,
                     groups::group_chains::<Layered>,
+                    ration_chains,
                     solving::solve_chains::<Layered>,
                     groups::solve_groups::<Layered>,
                     draw_layers,
@@ -135,9 +137,10 @@ pub(crate) fn draw_layers(
         // No target, disabled: the animation alone. A chain that could not be solved keeps
         // its last good turn over the animation.
         let weight = match report.status {
-            IkStatus::Stopped(_) | IkStatus::SpeedLimited | IkStatus::Invalid => {
-                layer.drawn_weight()
-            }
+            IkStatus::Stopped(_)
+            | IkStatus::SpeedLimited
+            | IkStatus::Invalid
+            | IkStatus::Skipped => layer.drawn_weight(),
             IkStatus::NoTarget | IkStatus::Disabled | IkStatus::Blended => 0.0,
         };
         for &entity in &chain.joints {
@@ -155,7 +158,10 @@ pub(crate) fn draw_layers(
         if weight < 1.0
             && matches!(
                 report.status,
-                IkStatus::Stopped(_) | IkStatus::SpeedLimited | IkStatus::Disabled
+                IkStatus::Stopped(_)
+                    | IkStatus::SpeedLimited
+                    | IkStatus::Disabled
+                    | IkStatus::Skipped
             )
             && let Some(target) = chain.target
         {

@@ -9,6 +9,7 @@ mod execution;
 mod gizmos;
 mod interpolation;
 mod layer;
+mod lod;
 mod plugin;
 mod registry;
 #[cfg(feature = "gltf")]
@@ -34,6 +35,7 @@ pub use jacobian_ik;
 /// The solver core's types that the components hold, under their one name.
 pub use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
 pub use layer::IkLayerPlugin;
+pub use lod::{IkLevelOfDetail, IkPriority};
 pub use plugin::{IkPlugin, IkPlugins};
 pub use registry::IkCorePlugin;
 #[cfg(feature = "gltf")]
@@ -51,8 +53,8 @@ pub use solve::IkSolvePlugin;
 pub mod prelude {
     pub use crate::{
         AngleLimits, IkChain, IkEffector, IkInterpolation, IkInterpolationPlugin, IkLayer,
-        IkPlugin, IkPlugins, IkReport, IkSettings, IkStatus, IkSystems, IkTarget, Joint,
-        JointLayer, JointPose, Method, SolverSettings, StopReason,
+        IkLevelOfDetail, IkPlugin, IkPlugins, IkPriority, IkReport, IkSettings, IkStatus,
+        IkSystems, IkTarget, Joint, JointLayer, JointPose, Method, SolverSettings, StopReason,
     };
     #[cfg(feature = "gltf")]
     pub use crate::{

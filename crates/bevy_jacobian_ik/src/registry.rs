@@ -5,6 +5,7 @@ use jacobian_ik::{AngleLimits, Method, SolverSettings, StopReason};
 
 use crate::chain_state::{ChainCold, ChainState};
 use crate::execution::IkExecution;
+use crate::lod::{IkLevelOfDetail, IkPriority};
 use crate::slots::{JointSeen, JointSlots};
 use crate::structure::{self, IkStructure};
 use crate::{
@@ -38,6 +39,8 @@ impl Plugin for IkCorePlugin {
             .register_type::<IkFade>()
             .register_type::<JointLayer>()
             .register_type::<IkExecution>()
+            .register_type::<IkLevelOfDetail>()
+            .register_type::<IkPriority>()
             // The plugin's own bookkeeping, reflected for inspectors to read (an edit from
             // outside is undone; see each type).
             .register_type::<ChainState>()

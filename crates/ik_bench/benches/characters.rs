@@ -198,7 +198,13 @@ fn read_motion(
         // Within 10 µm of the tolerance either answer is rounding (the crowd stands up to 64 m
         // from the origin, where an f32 position holds about 4 µm).
         let clear = (off - TOLERANCE).abs() > 1e-5;
-        readout.misreported += usize::from(clear && report.converged() != on);
+        readout.misreported += usize::from(if report.status == IkStatus::Skipped {
+            // Left out by the level of detail: its error is the drawing's (worked out in the
+            // chain's space and scaled, up to 64 m from the origin: a few ulps apart).
+            (report.error - off).abs() > 5e-5
+        } else {
+            clear && report.converged() != on
+        });
         if moved < 0.01 {
             readout.fastest = readout.fastest.max(turned);
             readout.pops += usize::from(turned > 0.3);
@@ -410,11 +416,25 @@ struct Row {
     on_target: usize,
     misreported: usize,
     fastest: f32,
-    /// The median distance from a drawn effector to its target over the measured chain-frames.
+    /// The median and the 95th percentile of the distance from a drawn effector to its target
+    /// over the measured chain-frames.
     median_error: f32,
+    p95_error: f32,
 }
 
 fn measure(characters: usize, frames: usize, threads: usize, solver: Solver) -> Row {
+    measure_within(characters, frames, threads, solver, None)
+}
+
+/// [`measure`], with at most `budget` chains solved a frame ([`IkLevelOfDetail`]), ranked by the
+/// distance from a camera at one corner of the crowd.
+fn measure_within(
+    characters: usize,
+    frames: usize,
+    threads: usize,
+    solver: Solver,
+    budget: Option<u32>,
+) -> Row {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins
@@ -471,6 +491,13 @@ fn measure(characters: usize, frames: usize, threads: usize, solver: Solver) -> 
             .add(graph),
         node,
     );
+    if let Some(budget) = budget {
+        let camera = app
+            .world_mut()
+            .spawn(Transform::from_xyz(-4.0, 1.7, -4.0))
+            .id();
+        app.insert_resource(IkLevelOfDetail::new(budget).with_focus(camera));
+    }
     let side = (characters as f32).sqrt().ceil() as usize;
     for i in 0..characters {
         let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
@@ -519,11 +546,11 @@ fn measure(characters: usize, frames: usize, threads: usize, solver: Solver) -> 
     }
     let mut motion = world.resource_mut::<MotionReadout>();
     motion.errors.sort_unstable_by(f32::total_cmp);
-    let median_error = motion
-        .errors
-        .get(motion.errors.len() / 2)
-        .copied()
-        .unwrap_or(f32::NAN);
+    let quantile = |q: f64| {
+        let at = ((motion.errors.len() as f64 * q) as usize).min(motion.errors.len() - 1);
+        motion.errors.get(at).copied().unwrap_or(f32::NAN)
+    };
+    let (median_error, p95_error) = (quantile(0.5), quantile(0.95));
     let (pops, chain_frames, on_target, misreported, fastest) = (
         motion.pops,
         motion.chain_frames,
@@ -543,6 +570,7 @@ fn measure(characters: usize, frames: usize, threads: usize, solver: Solver) -> 
         misreported,
         fastest,
         median_error,
+        p95_error,
     }
 }
 
@@ -591,6 +619,28 @@ fn main() {
             row.median_error,
             row.misreported,
             row.fastest
+        );
+    }
+    println!();
+    println!(
+        "the level of detail (IkLevelOfDetail): at most so many of the 5,000 chains solved a frame, nearest a camera at one corner first"
+    );
+    println!(
+        "| characters | chains solved a frame | IK (layered pass) | IK / animation | median drawn error | 95th percentile | pops | reports disagreeing with the drawing |"
+    );
+    println!("|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for budget in [None, Some(2_500), Some(1_000), Some(500)] {
+        let row = measure_within(1_000, frames, threads, Solver::Ours, budget);
+        println!(
+            "| {} | {} | {} | {:.2} | {:.1e} m | {:.1e} m | {} | {} |",
+            row.characters,
+            budget.map_or("all".to_owned(), |b| b.to_string()),
+            pretty(row.ik),
+            row.ik.as_secs_f64() / row.animation.as_secs_f64(),
+            row.median_error,
+            row.p95_error,
+            row.pops,
+            row.misreported
         );
     }
     println!();

@@ -162,8 +162,14 @@ struct Metrics {
     /// target jumped (radians), and the fastest the animation alone turns the same bones.
     fastest: f32,
     animation_fastest: f32,
-    /// Frames whose report disagrees with the drawn effector (converged or not).
+    /// Frames whose report disagrees with the drawn effector (converged or not; for a chain the
+    /// level of detail skipped, its error against the drawn one).
     misreported: usize,
+    /// Frames the level of detail skipped the chain, and the most in a row.
+    skipped: usize,
+    longest_wait: usize,
+    /// The drawn effector's distance from its target on every frame after the first cycle.
+    errors: Vec<f32>,
     /// The largest angle (degrees, after the first cycle, a hand or a foot on a reachable
     /// target) between the side the drawn elbow or knee lies on and the side the animation's
     /// lies on, both seen across the drawn line from the shoulder or hip to the effector.
@@ -249,7 +255,21 @@ fn rig(app: &mut App, model: Model, limb: Limb, path: Path, period: u32) -> Rigg
 /// Runs `clip` on `model` for `cycles` of it with all three limbs reaching along `path`; returns
 /// each limb's metrics.
 fn run(model: Model, clip: Clip, path: Path, cycles: u32) -> Vec<(Limb, Metrics)> {
+    run_within(model, clip, path, cycles, None)
+}
+
+/// [`run`], with at most `budget` chains solved a frame ([`IkLevelOfDetail`]).
+fn run_within(
+    model: Model,
+    clip: Clip,
+    path: Path,
+    cycles: u32,
+    budget: Option<u32>,
+) -> Vec<(Limb, Metrics)> {
     let mut app = model_app(&model.dir(), None);
+    if let Some(budget) = budget {
+        app.insert_resource(IkLevelOfDetail::new(budget));
+    }
     let handle = spawn_character(&mut app, None);
     let period = (clip.duration() / FRAME).round() as u32;
     let rigs: Vec<Rigged> = Limb::ALL
@@ -262,6 +282,7 @@ fn run(model: Model, clip: Clip, path: Path, cycles: u32) -> Vec<(Limb, Metrics)
     let mut last: Vec<Option<([Quat; 2], Vec3)>> = vec![None; rigs.len()];
     let mut at_cycle: Vec<Vec<[Quat; 2]>> = vec![Vec::new(); rigs.len()];
     let mut started = vec![false; rigs.len()];
+    let mut waiting = vec![0; rigs.len()];
     for frame in 0..frames {
         for rig in &rigs {
             let mut t = app.world_mut().get_mut::<Transform>(rig.target).unwrap();
@@ -290,7 +311,12 @@ fn run(model: Model, clip: Clip, path: Path, cycles: u32) -> Vec<(Limb, Metrics)
             // From the first pose the solve settled (a cold start from the T-pose may take a
             // few frames' budgets), once the clip has started (the first frame draws the rest
             // pose; the second, the clip's first, lowers the arms by 1.25 rad).
-            let settled = frame >= 1 && report.solve_status() != StopReason::IterationBudget.into();
+            // (A chain the level of detail skipped has not settled yet.)
+            let settled = frame >= 1
+                && !matches!(
+                    report.solve_status(),
+                    IkStatus::Stopped(StopReason::IterationBudget) | IkStatus::Skipped
+                );
             if let Some((was, target_was)) = last[k].filter(|_| started[k]) {
                 let turns = [0, 1].map(|i| rotation_angle(was[i], locals[i]));
                 let turn = turns[0].max(turns[1]);
@@ -311,10 +337,19 @@ fn run(model: Model, clip: Clip, path: Path, cycles: u32) -> Vec<(Limb, Metrics)
             last[k] = Some((locals, target));
             started[k] |= settled;
             let off = hand.distance(target);
-            if report.converged() != (off <= TOLERANCE * 1.001) {
-                m.misreported += 1;
+            if report.status == IkStatus::Skipped {
+                // The kept turn over this frame's animation, measured as drawn (to the
+                // rounding of positions up to a few metres from the origin).
+                m.misreported += usize::from((report.error - off).abs() > 2e-6);
+                m.skipped += 1;
+                waiting[k] += 1;
+                m.longest_wait = m.longest_wait.max(waiting[k]);
+            } else {
+                m.misreported += usize::from(report.converged() != (off <= TOLERANCE * 1.001));
+                waiting[k] = 0;
             }
             if frame >= period {
+                m.errors.push(off);
                 m.on_target.1 += 1;
                 m.on_target.0 += usize::from(off <= TOLERANCE * 1.001);
                 m.worst = m.worst.max(off);
@@ -442,5 +477,44 @@ fn the_humanoid_walking_out_of_reach_and_across_the_boundary() {
 fn the_humanoid_walking_jumping_target() {
     for model in [Model::Ours, Model::Rolled] {
         check(model, Clip::Walk, Path::Jumping, 10);
+    }
+}
+
+/// The median of a run's drawn errors (metres).
+fn median(errors: &[f32]) -> f32 {
+    let mut errors = errors.to_vec();
+    errors.sort_unstable_by(f32::total_cmp);
+    errors[errors.len() / 2]
+}
+
+/// The level of detail: one chain of the three solved a frame. The skipped chains keep their
+/// turn over the walk and resume without a pop; every report says what is drawn.
+#[test]
+fn a_budget_of_one_chain_a_frame_takes_turns_without_pops() {
+    for model in [Model::Ours, Model::Rolled] {
+        let all = run(model, Clip::Walk, Path::Circling, 4);
+        let rationed = run_within(model, Clip::Walk, Path::Circling, 4, Some(1));
+        for ((limb, m), (_, full)) in rationed.iter().zip(&all) {
+            println!(
+                "| {model:?} | {limb:?} | {} | {} | {:.2} mm ({:.3} mm) | {:.1} mm ({:.3} mm) | {} |",
+                m.skipped,
+                m.longest_wait,
+                median(&m.errors) * 1e3,
+                median(&full.errors) * 1e3,
+                m.worst * 1e3,
+                full.worst * 1e3,
+                m.pops
+            );
+        }
+        for (limb, m) in &rationed {
+            let case = format!("{model:?} {limb:?}");
+            assert_eq!(m.pops, 0, "{case}: {m:?}");
+            assert_eq!(m.misreported, 0, "{case}: {m:?}");
+            // Three chains, one solved a frame, equal rank: each waits two frames.
+            assert_eq!(m.longest_wait, 2, "{case}: {m:?}");
+            // Two frames of the walk and the target's motion behind, at most (a foot swings
+            // at up to 1.6 m/s).
+            assert!(median(&m.errors) < 0.02 && m.worst < 0.1, "{case}: {m:?}");
+        }
     }
 }

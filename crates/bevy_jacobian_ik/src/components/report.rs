@@ -90,7 +90,13 @@ pub enum IkStatus {
     /// The chain's speed limit ([`IkSettings::max_speed`](crate::IkSettings::max_speed)) held its joints back this step: the
     /// pose written is on its way to the solve's, farther than the tolerance from the target
     /// ([`IkReport::error`] says how far); the solve's own outcome is [`IkReport::solved`].
+    /// Also a layered chain catching up after the level of detail skipped it (it turns back
+    /// toward its solve at a bounded speed; see [`IkLevelOfDetail`](crate::IkLevelOfDetail)).
     SpeedLimited,
+    /// The level of detail ([`IkLevelOfDetail`](crate::IkLevelOfDetail)) left this layered
+    /// chain out of this frame's solves: it is drawn with its last turn over this frame's
+    /// animated pose, and [`IkReport::error`] is that drawing's distance from the target.
+    Skipped,
 }
 
 impl IkStatus {
@@ -114,6 +120,7 @@ impl core::fmt::Display for IkStatus {
             IkStatus::Invalid => f.write_str("invalid (see the log)"),
             IkStatus::Blended => f.write_str("blended"),
             IkStatus::SpeedLimited => f.write_str("speed limited"),
+            IkStatus::Skipped => f.write_str("skipped (level of detail)"),
         }
     }
 }

@@ -20,8 +20,15 @@ pub(crate) struct IkGroups<P: Pass> {
     groups: Vec<Group>,
     /// Union-find over the chains with targets: each one's representative.
     leaders: Vec<usize>,
-    members: Vec<Entity>,
-    owner: EntityHashMap<usize>,
+    /// The chains that may be grouped: each effector, the range of its joints' slots in
+    /// `joints`, and whether it reaches for a rotation.
+    members: Vec<(Entity, u32, u32, bool)>,
+    joints: Vec<u32>,
+    /// Per joint slot (see `slots::JointSlots`): the step it was last seen in (`stamp`) and the
+    /// member that saw it first then. A joint's slot is its own while it lives, so slots stand
+    /// for the joint entities without hashing them.
+    owner: Vec<(u32, u32)>,
+    stamp: u32,
     /// Per set leader, the index of its group this step.
     slots: Vec<usize>,
     pass: core::marker::PhantomData<P>,
@@ -33,7 +40,9 @@ impl<P: Pass> Default for IkGroups<P> {
             groups: Vec::new(),
             leaders: Vec::new(),
             members: Vec::new(),
-            owner: EntityHashMap::default(),
+            joints: Vec::new(),
+            owner: Vec::new(),
+            stamp: 0,
             slots: Vec::new(),
             pass: core::marker::PhantomData,
         }
@@ -96,35 +105,44 @@ pub(crate) fn group_chains<P: Pass>(
         groups,
         leaders,
         members,
+        joints,
         owner,
+        stamp,
         slots,
         ..
     } = &mut *groups;
     members.clear();
-    owner.clear();
+    joints.clear();
     leaders.clear();
     // Only chains that could share joints (or reach for a rotation) are looked at: a chain whose
     // path has no branching entity and no other effector on it shares no joint with any other.
     for (entity, _, _, state, _) in &chains {
         if state.target_local.is_some() && state.groupable() {
-            members.push(entity);
+            let (start, len) = (joints.len() as u32, state.slots.len() as u32);
+            members.push((entity, start, len, state.rotation_goal));
+            joints.extend_from_slice(&state.slots);
         }
     }
     members.sort_unstable();
     leaders.extend(0..members.len());
-    for (i, &entity) in members.iter().enumerate() {
-        let Ok((_, _, chain, ..)) = chains.get(entity) else {
-            continue;
-        };
-        for joint in &chain.joints {
-            match owner.get(joint) {
-                Some(&other) => {
-                    let (a, b) = (find(leaders, i), find(leaders, other));
+    *stamp = stamp.wrapping_add(1);
+    if *stamp == 0 {
+        owner.clear();
+        *stamp = 1;
+    }
+    let step = *stamp;
+    for (i, &(_, start, len, _)) in members.iter().enumerate() {
+        for &slot in &joints[start as usize..(start + len) as usize] {
+            let slot = slot as usize;
+            if owner.len() <= slot {
+                owner.resize(slot + 1, (0, 0));
+            }
+            match owner[slot] {
+                (seen, other) if seen == step => {
+                    let (a, b) = (find(leaders, i), find(leaders, other as usize));
                     leaders[a.max(b)] = a.min(b);
                 }
-                None => {
-                    owner.insert(*joint, i);
-                }
+                _ => owner[slot] = (step, i as u32),
             }
         }
     }
@@ -132,7 +150,7 @@ pub(crate) fn group_chains<P: Pass>(
     slots.clear();
     slots.resize(members.len(), usize::MAX);
     let mut used = 0;
-    for (i, &member) in members.iter().enumerate() {
+    for (i, &(member, _, _, rotation)) in members.iter().enumerate() {
         let leader = find(leaders, i);
         if slots[leader] == usize::MAX {
             if groups.len() <= used {
@@ -145,9 +163,7 @@ pub(crate) fn group_chains<P: Pass>(
         }
         let group = &mut groups[slots[leader]];
         group.effectors.push(member);
-        group.rotation |= chains
-            .get(member)
-            .is_ok_and(|(_, _, _, state, _)| state.rotation_goal);
+        group.rotation |= rotation;
     }
     // A group is a set of chains that share joints, or a chain with a rotation goal; a lone
     // position-only chain goes back to the single-chain solver.

@@ -14,6 +14,13 @@ use crate::execution::IkExecution;
 use crate::slots::JointValues;
 use crate::{IkChain, IkReport, IkSettings, IkStatus};
 
+/// The most each joint of a layered chain that resumes after the level of detail
+/// ([`IkLevelOfDetail`](crate::IkLevelOfDetail)) skipped it turns per solve from its
+/// kept pose toward the solved one (radians), until it has caught up: what the target and the
+/// animation did meanwhile is made up over a few solves, not in a pop (a pop, in the motion
+/// tests, is 0.3 rad in a frame).
+pub(crate) const RESUME_TURN: f32 = 0.2;
+
 /// Ends a kept chain's step whose target is within tolerance of where its last solve left the
 /// effector: a solve would stop at once, converged, having changed nothing.
 pub(crate) fn settle(
@@ -165,7 +172,14 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         let Some(target) = state.target_local.filter(|_| !*settled) else {
             continue;
         };
-        let limit = settings.max_speed;
+        // The most a joint turns in this solve: the speed limit's share of the step, and, for
+        // a layered chain resuming after the level of detail skipped it, a bounded catch-up.
+        let speed_turn = settings.max_speed.map(|speed| speed * seconds);
+        let limit = match (speed_turn, P::LAYERED && state.easing) {
+            (Some(turn), true) => Some(turn.min(RESUME_TURN)),
+            (None, true) => Some(RESUME_TURN),
+            (turn, false) => turn,
+        };
         if defer == Defer::All
             || (defer == Defer::Groupable && (state.groupable() || limit.is_some()))
         {
@@ -213,17 +227,12 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
                 }
             }
         }
-        if let Some(speed) = limit
+        if let Some(max_turn) = limit
             && report.status != IkStatus::Invalid
         {
-            hold_back(
-                chain,
-                state,
-                report,
-                before,
-                speed * seconds,
-                settings.tolerance,
-            );
+            let held = hold_back(chain, state, report, before, max_turn, settings.tolerance);
+            // Caught up: the solve is drawn as it is.
+            state.easing &= held;
         }
         if state.solved {
             chain.stage_shared(state, values, balls);
@@ -307,7 +316,7 @@ fn free_hinge(joint: &jacobian_ik::Joint) -> bool {
 }
 
 /// Holds a speed-limited chain back: each joint turned from where it was `before` the solve
-/// toward the solved pose by at most `max_turn` radians. The report then describes the pose
+/// toward the solved pose by at most `max_turn` radians; returns whether that held any back. The report then describes the pose
 /// written: [`IkStatus::SpeedLimited`], with the solve's outcome in `solved`, while it is
 /// farther than `tolerance` from the target.
 fn hold_back(
@@ -317,7 +326,7 @@ fn hold_back(
     before: &[jacobian_ik::Joint],
     max_turn: f32,
     tolerance: f32,
-) {
+) -> bool {
     let mut held = false;
     for (joint, from) in chain.chain.joints.iter_mut().zip(before) {
         let toward = from.turned_toward(joint, max_turn);
@@ -325,7 +334,7 @@ fn hold_back(
         *joint = toward;
     }
     if !held {
-        return;
+        return false;
     }
     let effector = chain.chain.effector_position();
     state.effector_local = Some(effector);
@@ -338,6 +347,7 @@ fn hold_back(
         report.solved = Some(report.status);
         report.status = IkStatus::SpeedLimited;
     }
+    true
 }
 
 /// A solve's error (chain parent space) in world units: the chain's parent may be scaled
