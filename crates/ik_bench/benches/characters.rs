@@ -17,7 +17,8 @@
 //! `bevy_skeleton_modifiers`' `TwoBoneIk` (Godot's TwoBoneIK3D ported to Bevy 0.19, running in
 //! its `SkeletonModifierSystems` after the animation), side by side over the same walk.
 //!
-//! `cargo bench -p ik_bench --bench characters [-- FRAMES [THREADS]]`
+//! `cargo bench -p ik_bench --bench characters [-- FRAMES [THREADS [TABLES]]]` (`TABLES` 1: the
+//! first table only, for a profiler).
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -581,6 +582,7 @@ fn main() {
         .filter_map(|a| a.parse::<usize>().ok());
     let frames = args.next().unwrap_or(120);
     let threads = args.next().unwrap_or(2);
+    let tables = args.next().unwrap_or(usize::MAX);
     println!(
         "walking humanoids, 5 IK chains each (a ball and a hinge per limb, a ball neck and a nodding head), \
          {frames} frames, {threads} compute threads; medians per frame"
@@ -602,6 +604,9 @@ fn main() {
             100.0 * row.converged
         );
         rows.push(row);
+    }
+    if tables <= 1 {
+        return;
     }
     println!();
     println!("the drawn motion over the measured frames (MOTION.md's measures)");

@@ -171,6 +171,22 @@ impl Chain {
         Ok(())
     }
 
+    /// Whether the chain is two hinges about parallel axes, both free to move (weight 1): the
+    /// second's axis, in the first's frame, along the first's own (either way round), whatever
+    /// the first's angle. Such a limb moves in one plane, and
+    /// [`Preference::keep_bend`](crate::Preference::keep_bend) or a pole solves it in closed
+    /// form.
+    #[must_use]
+    pub fn is_hinge_pair(&self) -> bool {
+        let [first, second] = self.joints.as_slice() else {
+            return false;
+        };
+        let hinge = |j: &Joint| !j.is_ball() && !j.is_fixed() && j.weight == 1.0;
+        hinge(first)
+            && hinge(second)
+            && (second.rest * second.axis).cross(first.axis).length() <= 1e-5
+    }
+
     /// Longest distance the effector can be from [`base`](Self::base), the first moving joint's
     /// pivot: the sum of the rigid links after it, a link running from one moving joint's pivot
     /// to the next one's (or to the effector) through any fixed or frozen joints between, at

@@ -569,16 +569,23 @@ fn a_target_passing_the_shoulder_is_followed_without_pops() {
 
 /// A limb of hinges layered over a still pose: a yaw without limits at the shoulder, a pitch
 /// under it, an elbow.
-fn hinge_limb_app(weight: f32) -> (App, Limb) {
+/// An app whose target follows `path` and whose "animation" (of the [`Bones`] resource's
+/// two bones) is `animation`, both each frame before the layered pass.
+fn animated_app(path: fn(u32) -> Vec3, animation: fn(u32) -> [Quat; 2]) -> App {
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, TransformPlugin, IkPlugin::default()))
         .insert_resource(TimeUpdateStrategy::ManualDuration(FRAME))
-        .insert_resource(TargetPath(round_the_shoulder))
-        .insert_resource(Animation(still))
+        .insert_resource(TargetPath(path))
+        .insert_resource(Animation(animation))
         .init_resource::<Frame>()
         .add_systems(Update, (move_target, animate).chain());
     app.finish();
     app.cleanup();
+    app
+}
+
+fn hinge_limb_app(weight: f32) -> (App, Limb) {
+    let mut app = animated_app(round_the_shoulder, still);
     let world = app.world_mut();
     let root = world.spawn(Transform::default()).id();
     let yaw = world
@@ -647,4 +654,92 @@ fn a_blended_hinge_passing_pi_does_not_flip() {
         let yaw = app.world().get::<Joint>(limb.shoulder).unwrap().angle;
         assert!(yaw.abs() > 5.0, "weight {weight}: the yaw ended at {yaw}");
     }
+}
+
+/// A planar limb's "animation": both hinges about +Z swing once a cycle, the knee bent.
+fn planar_swing(frame: u32) -> [Quat; 2] {
+    let phase = core::f32::consts::TAU * frame as f32 / CYCLE as f32;
+    [
+        Quat::from_rotation_z(0.3 * phase.sin()),
+        Quat::from_rotation_z(ANIMATED_ELBOW + 0.3 * phase.cos()),
+    ]
+}
+
+/// Round a point in the limb's plane, 8 cm, once a cycle, and 2 cm off the plane.
+fn circling_in_plane(frame: u32) -> Vec3 {
+    let phase = core::f32::consts::TAU * frame as f32 / CYCLE as f32;
+    Vec3::new(0.38, 0.2, 0.02) + 0.08 * Vec3::new(phase.cos(), phase.sin(), 0.0)
+}
+
+/// Two hinges about parallel axes layered over an animation that swings both: solved in closed
+/// form every frame (one pass, on the target's projection into the plane, to rounding), the
+/// knee on the animation's side, no pops, every report as drawn.
+#[test]
+fn a_planar_limb_over_an_animation_is_solved_in_closed_form_without_pops() {
+    let mut app = animated_app(circling_in_plane, planar_swing);
+    let world = app.world_mut();
+    let root = world.spawn(Transform::default()).id();
+    let hip = world
+        .spawn((Transform::default(), ChildOf(root), Joint::new(Vec3::Z)))
+        .id();
+    let knee = world
+        .spawn((
+            Transform::from_xyz(0.3, 0.0, 0.0).with_rotation(Quat::from_rotation_z(ANIMATED_ELBOW)),
+            ChildOf(hip),
+            Joint::new(Vec3::Z),
+        ))
+        .id();
+    let foot = world
+        .spawn((
+            Transform::from_xyz(0.28, 0.0, 0.0),
+            ChildOf(knee),
+            IkLayer::new(1.0),
+            IkSettings::default().with_tolerance(TOLERANCE),
+        ))
+        .id();
+    let target = world
+        .spawn((
+            Transform::from_translation(circling_in_plane(0)),
+            IkTarget::new(foot),
+        ))
+        .id();
+    world.insert_resource(Bones([hip, knee]));
+    // The report is judged against the tolerance, which the 2 cm off the plane exceeds: the
+    // drawn foot is measured against the target's projection instead, below.
+    let mut worst = 0.0f32;
+    let mut pops = Vec::new();
+    let mut last: Option<[Quat; 2]> = None;
+    for frame in 0..(3 * CYCLE as u32) {
+        app.update();
+        let world = app.world();
+        let report = *world.get::<IkReport>(foot).unwrap();
+        assert_eq!(report.iterations, 1, "frame {frame}: {report:?}");
+        let drawn = world.get::<GlobalTransform>(foot).unwrap().translation();
+        let goal = world.get::<GlobalTransform>(target).unwrap().translation();
+        let in_plane = drawn.distance(goal.with_z(0.0));
+        worst = worst.max(in_plane);
+        assert!(
+            (report.error - drawn.distance(goal)).abs() < 1e-6,
+            "frame {frame}"
+        );
+        // The knee bends the animation's way: the knee hinge's drawn angle stays positive.
+        let local = world.get::<Transform>(knee).unwrap().rotation;
+        let (axis, angle) = local.to_axis_angle();
+        assert!(
+            axis.z * angle > 0.05,
+            "frame {frame}: the knee at {}",
+            axis.z * angle
+        );
+        let locals = [hip, knee].map(|e| world.get::<Transform>(e).unwrap().rotation);
+        if let Some(was) = last {
+            let turn = rotation_angle(was[0], locals[0]).max(rotation_angle(was[1], locals[1]));
+            if turn > POP_TURN {
+                pops.push((frame, turn));
+            }
+        }
+        last = Some(locals);
+    }
+    assert!(pops.is_empty(), "{pops:?}");
+    // Measured: 1.1e-7 m from the target's projection at worst.
+    assert!(worst < 1e-5, "{worst}");
 }

@@ -319,8 +319,10 @@ pub struct IkTarget {
     /// step, the effector left where the solve put it; a chain of two balls or more takes a rest
     /// pull in the null space. Layered over an animation, the rest pose is the animated pose:
     /// the limb keeps the bend the animation gives it. A fixed chain keeps the bend of the pose
-    /// its joints were spawned in. `true` by default; chains of hinges only are not affected
-    /// (give them a pole or a rest pull).
+    /// its joints were spawned in. A limb of exactly two hinges about parallel axes (a planar
+    /// limb, a finger) is solved in closed form too, onto the target's projection into its
+    /// plane, bending to the rest pose's side. `true` by default; other chains of hinges only
+    /// are not affected (give them a pole or a rest pull).
     pub keep_bend: bool,
 }
 

@@ -16,6 +16,7 @@ mod seeds;
 mod settings;
 mod solve_loop;
 mod two_bone;
+mod two_hinge;
 pub(crate) mod update;
 mod yaw_pitch;
 

@@ -67,7 +67,12 @@ pub struct Preference {
     ///   of 0.2, holding the effector on the target, or where the stretch toward a target out of
     ///   reach left it; a solve that ends short otherwise takes the twist of each ball about the
     ///   line to the effector out, in closed form.
-    /// - A chain of hinges is left as the solve leaves it.
+    /// - A limb of exactly two hinges about parallel axes (a planar limb): solved in closed form,
+    ///   in one pass, its effector on the target's projection into the limb's plane, the knee
+    ///   on the side the rest pose bends to (or the [`pole`](Self::pole)'s): a reachable target
+    ///   in that plane is met to rounding. Where the first hinge's limits would cut the turn,
+    ///   the iterative solve runs instead.
+    /// - Another chain of hinges is left as the solve leaves it.
     pub keep_bend: bool,
 }
 

@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 
-use super::{Preference, SolveReport, Solver, StopReason, bend, two_bone};
+use super::{Preference, SolveReport, Solver, StopReason, bend, two_bone, two_hinge};
 use crate::{Chain, IkError};
 
 /// The rest pull [`Preference::keep_bend`] asks of a chain with two balls or more.
@@ -102,8 +102,9 @@ impl Solver {
         Ok(report)
     }
 
-    /// A limb of a ball and a hinge with a pole or a kept bend and nothing else asked: solved in
-    /// closed form ([`two_bone`]), its knee toward the pole or the rest pose's side. `None`
+    /// A limb of a ball and a hinge, or of two hinges about parallel axes, with a pole or a
+    /// kept bend and nothing else asked: solved in closed form ([`two_bone`], [`two_hinge`]),
+    /// its knee toward the pole or the rest pose's side. `None`
     /// where the closed form does not apply (another shape, a ball's limits in the way, no side
     /// to bend to): the iterative solve then runs.
     fn two_bone(
@@ -113,15 +114,24 @@ impl Solver {
         preference: &Preference,
     ) -> Result<Option<SolveReport>, IkError> {
         let asks = preference.pole.is_some() || preference.keep_bend;
-        if !two_bone::fits(chain)
-            || !asks
-            || preference.rest_pull != 0.0
-            || preference.pole_joint.is_some_and(|j| j != 1)
-        {
+        if !asks || preference.rest_pull != 0.0 || preference.pole_joint.is_some_and(|j| j != 1) {
+            return Ok(None);
+        }
+        let base = chain.root.transform_point(chain.joints[0].offset);
+        if chain.is_hinge_pair() {
+            self.check_once(chain, target)?;
+            let side = preference.pole.map(|pole| pole - base);
+            return Ok(two_hinge::solve(
+                chain,
+                target,
+                side,
+                self.settings.tolerance,
+            ));
+        }
+        if !two_bone::fits(chain) {
             return Ok(None);
         }
         self.check_once(chain, target)?;
-        let base = chain.root.transform_point(chain.joints[0].offset);
         let side = match preference.pole {
             Some(pole) => Some(pole - base),
             None => bend::rest_side(chain, &[], 0, 1).map(|(side, _)| side),

@@ -113,6 +113,20 @@ pub(super) fn solve(
     // (Its sign kept nearest the last, as every solve keeps a ball's.)
     chain.joints[0].set_rotation(turn);
     chain.joints[1].angle = angle;
+    Some(one_pass(chain, target, distance, initial_error, tolerance))
+}
+
+/// The report of a closed-form solve that left `chain` posed for `target` (`distance` from the
+/// chain's base), in one pass: converged within `tolerance`, else unreachable where the target
+/// lies beyond the reach or inside the inner reach, else stalled (a limit on the knee keeps it
+/// from the length the target needs, or the chain cannot leave its plane).
+pub(super) fn one_pass(
+    chain: &Chain,
+    target: Vec3,
+    distance: f32,
+    initial_error: f32,
+    tolerance: f32,
+) -> SolveReport {
     let effector = chain.effector_position();
     let error = effector.distance(target);
     let stop = if error <= tolerance {
@@ -120,23 +134,28 @@ pub(super) fn solve(
     } else if distance > chain.reach() || distance < chain.inner_reach() {
         StopReason::Unreachable
     } else {
-        // A limit on the elbow keeps it from the length the target needs.
         StopReason::Stalled
     };
-    Some(SolveReport {
+    SolveReport {
         iterations: 1,
         initial_error,
         error,
         stop,
         effector,
         rotation_error: f32::NAN,
-    })
+    }
 }
 
 /// The elbow angle whose limb length, `√(c + swing·cos(θ − phase))`, is nearest `distance`,
 /// within the hinge's limits: of the two exact solutions the one inside the limits (nearest the
 /// present angle when both are), else the admissible angle whose length comes nearest.
-fn elbow_angle(hinge: &crate::Joint, distance: f32, c: f32, swing: f32, phase: f32) -> f32 {
+pub(super) fn elbow_angle(
+    hinge: &crate::Joint,
+    distance: f32,
+    c: f32,
+    swing: f32,
+    phase: f32,
+) -> f32 {
     let now = hinge.angle;
     // An angle as the hinge holds it: inside its limits' turn (then clamped), or, without
     // limits, the turn nearest the present angle (so that it stays continuous past ±π).

@@ -227,3 +227,151 @@ fn degenerate_limbs_and_targets_are_handled() {
         );
     }
 }
+
+/// Two hinges about parallel axes, with random frames: the first's rest and the second's are
+/// random, the second's axis the first's as its frame sees it (either way round); bones with a
+/// part along the axis, as real files have them; limits on the second or none.
+fn random_hinge_pair(rng: &mut Rng) -> Chain {
+    let axis = rng.direction();
+    let second_rest = random_rotation(rng);
+    let sign = if rng.range(0.0, 1.0) < 0.5 { 1.0 } else { -1.0 };
+    let upper = rng.direction().reject_from(axis).normalize() * rng.range(0.2, 0.5)
+        + axis * rng.range(-0.1, 0.1);
+    let lower = rng.direction() * rng.range(0.15, 0.5);
+    let second =
+        Joint::revolute(upper, second_rest.inverse() * (sign * axis)).with_rest(second_rest);
+    let second = if rng.range(0.0, 1.0) < 0.5 {
+        second.with_limits(0.0, 3.0)
+    } else {
+        second
+    };
+    Chain::new(
+        vec![
+            Joint::revolute(Vec3::ZERO, axis).with_rest(random_rotation(rng)),
+            second,
+        ],
+        lower,
+    )
+    .with_root(Frame::new(rng.direction(), random_rotation(rng)))
+}
+
+/// The knee's side of the line from the pivot to the effector, about the first hinge's world
+/// axis (+1 or −1).
+fn hinge_knee_side(chain: &Chain) -> f32 {
+    let mut frames = vec![Frame::IDENTITY; chain.len()];
+    let effector = chain.joint_frames(&mut frames);
+    let axis = frames[0].rotation * chain.joints[0].axis;
+    let pivot = frames[0].translation;
+    axis.dot((effector - pivot).cross(frames[1].translation - pivot))
+        .signum()
+}
+
+#[test]
+fn two_parallel_hinges_meet_a_target_in_their_plane_in_one_pass_bending_as_asked() {
+    let mut rng = Rng::new(31);
+    let mut solver = Solver::new(SolverSettings {
+        tolerance: 1e-5,
+        ..SolverSettings::default()
+    });
+    let (mut worst, mut sides) = (0.0f32, 0);
+    for case in 0..2_000 {
+        let mut chain = random_hinge_pair(&mut rng);
+        // A target some pose reaches, and that pose's own knee side.
+        let mut posed = chain.clone();
+        posed.joints[0].angle = rng.angle();
+        posed.joints[1].angle = posed.joints[1].admissible_angle(rng.angle());
+        let target = posed.effector_position();
+        // The pole on the posed knee's side (half the cases), or the rest pose's side kept.
+        let with_pole = case % 2 == 0;
+        let preference = if with_pole {
+            let mut frames = vec![Frame::IDENTITY; 2];
+            posed.joint_frames(&mut frames);
+            let pivot = frames[0].translation;
+            let off = (frames[1].translation - pivot).reject_from((target - pivot).normalize());
+            Preference::pole(pivot + off * 3.0)
+        } else {
+            Preference::keeping_bend()
+        };
+        let wanted = if with_pole {
+            hinge_knee_side(&posed)
+        } else {
+            let mut rest = chain.clone();
+            rest.joints[1].angle = 0.0;
+            hinge_knee_side(&rest)
+        };
+        let report = solver
+            .solve_preferring(&mut chain, target, &preference)
+            .unwrap();
+        assert_eq!(report.iterations, 1, "case {case}: closed form, one pass");
+        let error = chain.effector_position().distance(target);
+        worst = worst.max(error / chain.reach());
+        assert!(report.converged(), "case {case}: {report:?}");
+        assert_eq!(
+            chain.joints[1].admissible_angle(chain.joints[1].angle),
+            chain.joints[1].angle,
+            "case {case}: within its limits"
+        );
+        // The asked side wherever the limits allow it (a limited knee bends one way only).
+        if chain.joints[1].limits.is_none() && hinge_knee_side(&chain) == wanted {
+            sides += 1;
+        } else if chain.joints[1].limits.is_none() {
+            panic!("case {case}: the knee on the other side");
+        }
+    }
+    // Measured: 1.2e-6 of the reach at worst, 1,021 unlimited knees on the asked side.
+    assert!(worst < 1e-5, "worst error {worst} of the reach");
+    assert!(sides > 800, "{sides}");
+}
+
+/// Off the limbs' plane, or out of reach: the closed form lands at least as near the target as
+/// the iterative solve does given every iteration it wants.
+#[test]
+fn two_parallel_hinges_off_their_plane_or_out_of_reach_get_the_nearest_pose() {
+    let mut rng = Rng::new(32);
+    let mut closed_solver = Solver::new(SolverSettings::default());
+    let mut iterative = Solver::new(SolverSettings {
+        max_iterations: 500,
+        tolerance: 1e-7,
+        ..SolverSettings::default()
+    });
+    for case in 0..1_000 {
+        let mut chain = random_hinge_pair(&mut rng);
+        let base = chain.base();
+        let target = base + rng.direction() * chain.reach() * rng.range(0.2, 2.5);
+        let mut other = chain.clone();
+        let report = closed_solver
+            .solve_preferring(&mut chain, target, &Preference::keeping_bend())
+            .unwrap();
+        assert_eq!(report.iterations, 1, "case {case}");
+        let best = iterative.solve(&mut other, target).unwrap();
+        assert!(
+            report.error <= best.error + 1e-4,
+            "case {case}: {} against the iterative {}",
+            report.error,
+            best.error
+        );
+        assert!(
+            !report.converged() || report.error <= 1e-3,
+            "case {case}: {report:?}"
+        );
+    }
+}
+
+/// A first hinge whose limits would cut the turn: the iterative solve runs, inside the limits.
+#[test]
+fn a_limited_first_hinge_falls_back_to_the_iterative_solve() {
+    let mut rng = Rng::new(33);
+    let mut solver = Solver::new(SolverSettings::default());
+    let mut fell_back = 0;
+    for case in 0..500 {
+        let mut chain = random_hinge_pair(&mut rng);
+        chain.joints[0] = chain.joints[0].with_limits(-0.3, 0.3);
+        let target = chain.base() + rng.direction() * chain.reach() * 0.7;
+        let report = solver
+            .solve_preferring(&mut chain, target, &Preference::keeping_bend())
+            .unwrap();
+        assert!((-0.3..=0.3).contains(&chain.joints[0].angle), "case {case}");
+        fell_back += usize::from(report.iterations != 1);
+    }
+    assert!(fell_back > 100, "{fell_back}");
+}
