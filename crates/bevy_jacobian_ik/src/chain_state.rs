@@ -80,6 +80,9 @@ pub(crate) struct ChainState {
     pub(crate) lanes: bool,
     /// Left by `prepare_chains` for the grouping this step (see `solving::Deferred`).
     pub(crate) deferred: bool,
+    /// Built anew this step and not yet taken over an animated pose (see
+    /// `layer::activate_layers`): its joints may not be layered yet.
+    pub(crate) fresh: bool,
     /// Frames in a row the level of detail left this layered chain out of the solve (see
     /// `lod::ration_chains`).
     pub(crate) waited: u32,

@@ -8,6 +8,7 @@ use bevy::transform::TransformSystems;
 
 use crate::IkSystems;
 use crate::chain_state::ChainState;
+use crate::execution::IkExecution;
 use crate::lod::ration_chains;
 use crate::registry::ensure_core;
 use crate::slots::JointValues;
@@ -52,6 +53,8 @@ impl Plugin for IkLayerPlugin {
                     fade_layers,
                     watch_joints::<Layered>,
                     prepare::prepare_chains::<Layered>,
+                    activate_layers,
+                    take_animated_bases,
                     take_animated_pose,
                     groups::group_chains::<Layered>,
                     ration_chains,
@@ -76,35 +79,72 @@ pub(crate) fn fade_layers(time: Res<Time>, mut layers: Query<&mut IkLayer>) {
     }
 }
 
-/// Takes each layered joint's base from its bone as the animation left it this frame, and puts
-/// it under the chain's solve (in place of the joint's rest pose).
-///
-/// A rotation other than the one the plugin last drew was written by someone else this frame:
-/// it is the new base. A bone that nothing else wrote keeps its base (the joint's rest, when it
-/// was not layered before), so the IK's turn is never applied on top of itself.
-pub(crate) fn take_animated_pose(
-    mut effectors: Query<(&mut IkChain, &mut ChainState), With<IkLayer>>,
+/// Makes the joints of each layered chain built anew this frame layered ones: a joint's base is
+/// the rotation its bone has, when someone other than the plugin wrote it since the plugin last
+/// drew it, else (a joint not layered before) its rest. The joints of chains kept from the last
+/// frame are layered already (a chain that stops being layered rebuilds them all).
+pub(crate) fn activate_layers(
+    effectors: Query<(&IkChain, &ChainState), With<IkLayer>>,
     mut joints: Query<(&Joint, &Transform, &JointPose, &mut JointLayer)>,
 ) {
-    for (mut chain, mut state) in &mut effectors {
-        let chain = &mut *chain;
-        for (&entity, solver_joint) in chain.joints.iter().zip(&mut chain.chain.joints) {
+    for (chain, state) in &effectors {
+        if !state.fresh {
+            continue;
+        }
+        for &entity in &chain.joints {
             let Ok((joint, transform, pose, mut layer)) = joints.get_mut(entity) else {
                 continue;
             };
-            let layer = &mut *layer;
-            if transform.rotation != pose.current {
-                layer.base = transform.rotation;
-            } else if !layer.active {
-                layer.base = joint.rest;
+            if !layer.active {
+                layer.active = true;
+                layer.base = if transform.rotation != pose.current {
+                    transform.rotation
+                } else {
+                    joint.rest
+                };
             }
-            layer.active = true;
+        }
+    }
+}
+
+/// Takes each layered joint's base from its bone as the animation left it this frame: a
+/// rotation other than the one the plugin last drew was written by someone else this frame,
+/// and is the new base. A bone that nothing else wrote keeps its base, so the IK's turn is
+/// never applied on top of itself. One streaming pass over the joints.
+pub(crate) fn take_animated_bases(
+    mut joints: Query<(&Transform, &JointPose, &mut JointLayer)>,
+    execution: Option<Res<IkExecution>>,
+) {
+    IkExecution::or_default(execution).for_each_joint(
+        &mut joints,
+        |(transform, pose, mut layer): (&Transform, &JointPose, Mut<JointLayer>)| {
+            if layer.active && transform.rotation != pose.current {
+                layer.base = transform.rotation;
+            }
+        },
+    );
+}
+
+/// Puts each layered joint's base under its chain's solve, in place of the joint's rest pose,
+/// with its limits shifted to hold from the rest (see [`limits_over`]); the chains in parallel.
+pub(crate) fn take_animated_pose(
+    mut effectors: Query<(&mut IkChain, &mut ChainState), With<IkLayer>>,
+    joints: Query<(&Joint, &JointLayer)>,
+) {
+    effectors.par_iter_mut().for_each(|(mut chain, mut state)| {
+        let chain = &mut *chain;
+        for (&entity, solver_joint) in chain.joints.iter().zip(&mut chain.chain.joints) {
+            let Ok((joint, layer)) = joints.get(entity) else {
+                continue;
+            };
             solver_joint.rest = layer.base;
             solver_joint.limits = limits_over(joint, layer.base);
         }
         // The effector moved with the animation: the solve starts from this frame's pose.
-        state.bypass_change_detection().effector_local = None;
-    }
+        let state = state.bypass_change_detection();
+        state.effector_local = None;
+        state.fresh = false;
+    });
 }
 
 /// A layered hinge's limits on the IK's turn over the animated rotation `base`: its limits are

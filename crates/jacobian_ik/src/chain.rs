@@ -171,6 +171,20 @@ impl Chain {
         Ok(())
     }
 
+    /// Whether the chain is a limb that [`Solver::solve_preferring`](crate::Solver::solve_preferring)
+    /// solves in closed form under a pole or a kept bend: a ball and then a hinge, both free to
+    /// move (weight 1), or a [hinge pair](Self::is_hinge_pair). (A ball's limits may still send
+    /// a solve down the iterative path.)
+    #[must_use]
+    pub fn is_closed_form_limb(&self) -> bool {
+        match self.joints.as_slice() {
+            [ball, hinge] if ball.is_ball() => {
+                !hinge.is_ball() && ball.weight == 1.0 && hinge.weight == 1.0
+            }
+            _ => self.is_hinge_pair(),
+        }
+    }
+
     /// Whether the chain is two hinges about parallel axes, both free to move (weight 1): the
     /// second's axis, in the first's frame, along the first's own (either way round), whatever
     /// the first's angle. Such a limb moves in one plane, and

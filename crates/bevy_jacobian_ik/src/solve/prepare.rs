@@ -161,6 +161,7 @@ pub(crate) fn prepare_chains<P: Pass>(
                 )
                 .map(|effector_rotation| {
                     state.built = Some(generation);
+                    state.fresh = true;
                     cold.tip_seen = *tip;
                     cold.effector_rotation = effector_rotation;
                 })

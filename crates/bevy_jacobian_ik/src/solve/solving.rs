@@ -208,7 +208,13 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             lanes += 1;
             continue;
         }
-        let own = cold.solver.get_or_insert_with(Box::default);
+        // A limb solved in closed form needs no solver state of its own: the task's solver
+        // takes it, and the chain's own (boxed, elsewhere on the heap) is not touched.
+        let own = if prefers && chain.chain.is_closed_form_limb() {
+            &mut *solver
+        } else {
+            &mut **cold.solver.get_or_insert_with(Box::default)
+        };
         own.settings = settings.solver;
         if limit.is_some() || unwrap {
             before.clear();

@@ -314,7 +314,12 @@ impl Joint {
     /// Sets a ball's rotation (brought inside its limits); a hinge is left as it is.
     #[inline]
     pub(crate) fn set_rotation(&mut self, turn: Quat) {
-        let turn = self.admissible_rotation(turn);
+        self.set_admissible_rotation(self.admissible_rotation(turn));
+    }
+
+    /// [`set_rotation`](Self::set_rotation) of a `turn` already within the limits (a unit
+    /// quaternion): not projected again.
+    pub(crate) fn set_admissible_rotation(&mut self, turn: Quat) {
         if let JointKind::Ball { rotation, .. } = &mut self.kind {
             // The same rotation with the sign nearest the last: the projection into limits
             // returns `w ≥ 0`, and a blend (see `scaled`) reads the sign.

@@ -148,14 +148,35 @@ fn bend_side(
     rest_knee: &Frame,
     rest_effector: Vec3,
 ) -> Option<Vec3> {
-    let line = (rest_effector - pivot).try_normalize()?;
-    let out = (rest_knee.translation - pivot) - line * (rest_knee.translation - pivot).dot(line);
-    let clear = CLEAR * rest_knee.translation.distance(pivot);
     let joint = &chain.joints[knee];
-    let hinge = bend_sign(joint).and_then(|sign| {
-        let axis = rest_knee.rotation * joint.axis;
-        (-sign * axis.cross(rest_effector - rest_knee.translation)).try_normalize()
-    });
+    side_of(
+        rest_knee.translation - pivot,
+        rest_effector - rest_knee.translation,
+        rest_knee.rotation * joint.axis,
+        bend_sign(joint),
+    )
+}
+
+/// [`rest_side`] of a ball and a hinge (`chain.joints`, in that order), worked out in the
+/// ball's rest frame and turned into the chain's once.
+pub(super) fn limb_rest_side(chain: &Chain) -> Option<Vec3> {
+    let (ball, hinge) = (&chain.joints[0], &chain.joints[1]);
+    let side = side_of(
+        hinge.offset,
+        hinge.rest * chain.effector,
+        hinge.rest * hinge.axis,
+        bend_sign(hinge),
+    )?;
+    Some((chain.root.rotation * ball.rest) * side)
+}
+
+/// [`bend_side`] from the rest knee's offset from the pivot, the lower bone (knee to effector),
+/// the knee hinge's axis, all in one frame, and the way the hinge bends.
+fn side_of(knee: Vec3, lower: Vec3, axis: Vec3, sign: Option<f32>) -> Option<Vec3> {
+    let line = (knee + lower).try_normalize()?;
+    let out = knee - line * knee.dot(line);
+    let clear = CLEAR * knee.length();
+    let hinge = sign.and_then(|sign| (-sign * axis.cross(lower)).try_normalize());
     let share = (out.length() / clear).min(1.0);
     match (out.try_normalize(), hinge) {
         (Some(out), Some(hinge)) => (out * share + hinge * (1.0 - share)).try_normalize(),

@@ -134,7 +134,7 @@ impl Solver {
         self.check_once(chain, target)?;
         let side = match preference.pole {
             Some(pole) => Some(pole - base),
-            None => bend::rest_side(chain, &[], 0, 1).map(|(side, _)| side),
+            None => bend::limb_rest_side(chain),
         };
         Ok(side.and_then(|side| two_bone::solve(chain, target, side, self.settings.tolerance)))
     }

@@ -15,10 +15,7 @@ const EPSILON: f32 = 1e-6;
 /// Whether `chain` is a limb the closed form solves: a ball joint, then a hinge, both free to
 /// move (weight 1), nothing else.
 pub(super) fn fits(chain: &Chain) -> bool {
-    let [ball, hinge] = chain.joints.as_slice() else {
-        return false;
-    };
-    ball.is_ball() && !hinge.is_ball() && ball.weight == 1.0 && hinge.weight == 1.0
+    chain.is_closed_form_limb() && chain.joints[0].is_ball()
 }
 
 /// Whether a ball's limits leave `turn` as it is. A swing cone alone is a test of the turned
@@ -110,8 +107,20 @@ pub(super) fn solve(
     if !within_limits(&chain.joints[0], turn) {
         return None;
     }
-    // (Its sign kept nearest the last, as every solve keeps a ball's.)
-    chain.joints[0].set_rotation(turn);
+    // (Its sign kept nearest the last, as every solve keeps a ball's.) A turn strictly inside
+    // a lone swing cone, or without limits, is not projected again.
+    let ball = &mut chain.joints[0];
+    match ball.kind {
+        JointKind::Ball { swing: None, .. } if ball.limits.is_none() => {
+            ball.set_admissible_rotation(turn);
+        }
+        JointKind::Ball {
+            swing: Some(cone), ..
+        } if ball.limits.is_none() && (turn * ball.axis).dot(ball.axis) >= cone.cos() => {
+            ball.set_admissible_rotation(turn);
+        }
+        _ => ball.set_rotation(turn),
+    }
     chain.joints[1].angle = angle;
     Some(one_pass(chain, target, distance, initial_error, tolerance))
 }
@@ -171,6 +180,23 @@ pub(super) fn elbow_angle(
     let mut candidates: [Option<f32>; 6] = [None; 6];
     if (-1.0..=1.0).contains(&cosine) {
         let spread = cosine.acos();
+        // Most solves: an exact angle the limits allow. It has no miss, so it wins over every
+        // other candidate below (lengths within a micron tie, and only an exact angle comes
+        // that near); of two, the nearer the present angle.
+        let unclamped = |theta: f32| match hinge.limits {
+            Some(limits) => {
+                let middle = 0.5 * (limits.min + limits.max);
+                let theta = middle + crate::wrap_angle(theta - middle);
+                limits.contains(theta).then_some(theta)
+            }
+            None => Some(now + crate::wrap_angle(theta - now)),
+        };
+        let away = |theta: f32| crate::wrap_angle(theta - now).abs();
+        match (unclamped(phase + spread), unclamped(phase - spread)) {
+            (Some(a), Some(b)) => return if away(b) < away(a) { b } else { a },
+            (Some(a), None) | (None, Some(a)) => return a,
+            (None, None) => {}
+        }
         candidates[0] = Some(near_now(phase + spread));
         candidates[1] = Some(near_now(phase - spread));
     }
