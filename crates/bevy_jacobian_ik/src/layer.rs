@@ -2,6 +2,8 @@
 //! that the fixed pass does not have (the blend weight's fade, the animated pose under each
 //! joint, the blend drawn), and the hand-back when a chain stops being layered.
 
+use core::sync::atomic::{AtomicU32, Ordering};
+
 use bevy::app::AnimationSystems;
 use bevy::prelude::*;
 use bevy::transform::TransformSystems;
@@ -11,7 +13,7 @@ use crate::chain_state::ChainState;
 use crate::execution::IkExecution;
 use crate::lod::ration_chains;
 use crate::registry::ensure_core;
-use crate::slots::JointValues;
+use crate::slots::{JointSeen, JointSlots, JointValues};
 use crate::solve::pass::Layered;
 use crate::solve::{groups, prepare, solving, writeback};
 use crate::structure::{IkStructure, watch_joints};
@@ -30,6 +32,7 @@ impl Plugin for IkLayerPlugin {
     fn build(&self, app: &mut App) {
         ensure_core(app);
         app.init_resource::<solving::Deferred<Layered>>()
+            .init_resource::<AnimatedBases>()
             .init_resource::<JointValues<Layered>>()
             .init_resource::<groups::IkGroups<Layered>>()
             .add_observer(on_layer_added)
@@ -107,41 +110,88 @@ pub(crate) fn activate_layers(
     }
 }
 
+/// Each layered joint's base this frame and the limits on the IK's turn over it (see
+/// [`limits_over`]), by the joint's slot (see `slots::JointSlots`): written by
+/// [`take_animated_bases`] in its pass over the joints, read by [`take_animated_pose`] chain by
+/// chain from one dense array instead of from the joints' components. Per slot the bits of the
+/// base's `x, y, z, w` and of the limits' `min, max` (NaN for none).
+#[derive(Resource, Default)]
+pub(crate) struct AnimatedBases(Vec<[AtomicU32; 6]>);
+
+impl AnimatedBases {
+    fn store(&self, slot: u32, base: Quat, limits: Option<AngleLimits>) {
+        let Some(cells) = self.0.get(slot as usize) else {
+            return;
+        };
+        let (min, max) = limits.map_or((f32::NAN, f32::NAN), |l| (l.min, l.max));
+        let values = [base.x, base.y, base.z, base.w, min, max];
+        for (cell, value) in cells.iter().zip(values) {
+            cell.store(value.to_bits(), Ordering::Relaxed);
+        }
+    }
+
+    fn load(&self, slot: u32) -> Option<(Quat, Option<AngleLimits>)> {
+        let cells = self.0.get(slot as usize)?;
+        let [x, y, z, w, min, max] = cells
+            .each_ref()
+            .map(|c| f32::from_bits(c.load(Ordering::Relaxed)));
+        let limits = (!min.is_nan()).then(|| AngleLimits::new(min, max));
+        Some((Quat::from_xyzw(x, y, z, w), limits))
+    }
+}
+
 /// Takes each layered joint's base from its bone as the animation left it this frame: a
 /// rotation other than the one the plugin last drew was written by someone else this frame,
 /// and is the new base. A bone that nothing else wrote keeps its base, so the IK's turn is
-/// never applied on top of itself. One streaming pass over the joints.
+/// never applied on top of itself. One streaming pass over the joints, which also leaves each
+/// base and its limits in [`AnimatedBases`] for the chains.
 pub(crate) fn take_animated_bases(
-    mut joints: Query<(&Transform, &JointPose, &mut JointLayer)>,
+    mut joints: Query<(&Joint, &JointSeen, &Transform, &JointPose, &mut JointLayer)>,
+    slots: Res<JointSlots>,
+    mut bases: ResMut<AnimatedBases>,
     execution: Option<Res<IkExecution>>,
 ) {
+    let len = slots.len() as usize;
+    if bases.0.len() < len {
+        bases.0.resize_with(len, Default::default);
+    }
+    let bases = &*bases;
     IkExecution::or_default(execution).for_each_joint(
         &mut joints,
-        |(transform, pose, mut layer): (&Transform, &JointPose, Mut<JointLayer>)| {
-            if layer.active && transform.rotation != pose.current {
+        |(joint, seen, transform, pose, mut layer): (
+            &Joint,
+            &JointSeen,
+            &Transform,
+            &JointPose,
+            Mut<JointLayer>,
+        )| {
+            if !layer.active {
+                return;
+            }
+            if transform.rotation != pose.current {
                 layer.base = transform.rotation;
             }
+            bases.store(seen.slot, layer.base, limits_over(joint, layer.base));
         },
     );
 }
 
 /// Puts each layered joint's base under its chain's solve, in place of the joint's rest pose,
-/// with its limits shifted to hold from the rest (see [`limits_over`]); the chains in parallel.
+/// with its limits shifted to hold from the rest (see [`limits_over`]); the chains in parallel,
+/// each reading its joints' slots of [`AnimatedBases`].
 pub(crate) fn take_animated_pose(
     mut effectors: Query<(&mut IkChain, &mut ChainState), With<IkLayer>>,
-    joints: Query<(&Joint, &JointLayer)>,
+    bases: Res<AnimatedBases>,
 ) {
     effectors.par_iter_mut().for_each(|(mut chain, mut state)| {
-        let chain = &mut *chain;
-        for (&entity, solver_joint) in chain.joints.iter().zip(&mut chain.chain.joints) {
-            let Ok((joint, layer)) = joints.get(entity) else {
-                continue;
-            };
-            solver_joint.rest = layer.base;
-            solver_joint.limits = limits_over(joint, layer.base);
+        let state = state.bypass_change_detection();
+        for (&slot, solver_joint) in state.slots.iter().zip(&mut chain.chain.joints) {
+            if let Some((base, limits)) = bases.load(slot) {
+                solver_joint.rest = base;
+                solver_joint.limits = limits;
+            }
         }
         // The effector moved with the animation: the solve starts from this frame's pose.
-        let state = state.bypass_change_detection();
         state.effector_local = None;
         state.fresh = false;
     });
