@@ -173,11 +173,12 @@ impl Chain {
 
     /// Whether the chain is a limb that [`Solver::solve_preferring`](crate::Solver::solve_preferring)
     /// solves in closed form under a pole or a kept bend: a ball and then a hinge, both free to
-    /// move (weight 1), or a [hinge pair](Self::is_hinge_pair). (A ball's limits may still send
-    /// a solve down the iterative path.)
+    /// move (weight 1), a [hinge pair](Self::is_hinge_pair), or a lone ball (aimed). (A ball's
+    /// limits may still send a ball and a hinge down the iterative path.)
     #[must_use]
     pub fn is_closed_form_limb(&self) -> bool {
         match self.joints.as_slice() {
+            [ball] => ball.is_ball() && ball.weight == 1.0,
             [ball, hinge] if ball.is_ball() => {
                 !hinge.is_ball() && ball.weight == 1.0 && hinge.weight == 1.0
             }

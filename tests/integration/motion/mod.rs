@@ -743,3 +743,79 @@ fn a_planar_limb_over_an_animation_is_solved_in_closed_form_without_pops() {
     // Measured: 1.1e-7 m from the target's projection at worst.
     assert!(worst < 1e-5, "{worst}");
 }
+
+/// A neck's "animation": a nod and a turn, once a cycle.
+fn nodding(frame: u32) -> [Quat; 2] {
+    let phase = core::f32::consts::TAU * frame as f32 / CYCLE as f32;
+    [
+        Quat::from_rotation_y(0.3 * phase.sin()) * Quat::from_rotation_x(0.2 * phase.cos()),
+        Quat::IDENTITY,
+    ]
+}
+
+/// A gaze point 0.3 m ahead of the neck circling 10 cm, once a cycle: on the sphere the gaze
+/// point can reach, within the neck's cone.
+fn looked_at(frame: u32) -> Vec3 {
+    let phase = core::f32::consts::TAU * frame as f32 / CYCLE as f32;
+    let direction = Vec3::new(0.1 * phase.cos(), 0.1 * phase.sin() + 0.05, 0.3).normalize();
+    Vec3::new(0.0, 1.5, 0.0) + 0.3 * direction
+}
+
+/// A lone ball neck layered over a nodding animation, its gaze point reaching for a target
+/// circling in front: aimed in closed form every frame, on target, no pops, and the same drawn
+/// neck at the same phase of every cycle (the roll about the line of sight does not wander).
+#[test]
+fn a_lone_ball_neck_is_aimed_every_frame_and_its_roll_does_not_wander() {
+    let mut app = animated_app(looked_at, nodding);
+    let world = app.world_mut();
+    let root = world.spawn(Transform::from_xyz(0.0, 1.5, 0.0)).id();
+    let neck = world
+        .spawn((
+            Transform::default(),
+            ChildOf(root),
+            Joint::ball(Vec3::Y).with_swing(1.0),
+        ))
+        .id();
+    let gaze = world
+        .spawn((
+            Transform::from_xyz(0.0, 0.0, 0.3),
+            ChildOf(neck),
+            IkLayer::new(1.0),
+            IkSettings::default().with_tolerance(TOLERANCE),
+        ))
+        .id();
+    let target = world
+        .spawn((
+            Transform::from_translation(looked_at(0)),
+            IkTarget::new(gaze),
+        ))
+        .id();
+    let spare = world.spawn(Transform::default()).id();
+    world.insert_resource(Bones([neck, spare]));
+    let mut at_phase = Vec::new();
+    let mut last: Option<Quat> = None;
+    let mut worst = 0.0f32;
+    for frame in 0..(4 * CYCLE as u32) {
+        app.update();
+        let world = app.world();
+        let report = *world.get::<IkReport>(gaze).unwrap();
+        assert_eq!(report.iterations, 1, "frame {frame}: {report:?}");
+        let drawn = world.get::<GlobalTransform>(gaze).unwrap().translation();
+        let goal = world.get::<GlobalTransform>(target).unwrap().translation();
+        worst = worst.max(drawn.distance(goal));
+        let local = world.get::<Transform>(neck).unwrap().rotation;
+        if let Some(was) = last {
+            assert!(rotation_angle(was, local) < POP_TURN, "frame {frame}");
+        }
+        last = Some(local);
+        if frame % CYCLE as u32 == 7 {
+            at_phase.push(local);
+        }
+    }
+    // Measured: 6.1e-8 m from the target at worst; the neck's drawn rotation the same at every
+    // cycle's phase to 8.6e-8 rad.
+    assert!(worst < 1e-5, "{worst}");
+    for pair in at_phase.windows(2) {
+        assert!(rotation_angle(pair[0], pair[1]) < 1e-4, "{at_phase:?}");
+    }
+}

@@ -321,8 +321,9 @@ pub struct IkTarget {
     /// the limb keeps the bend the animation gives it. A fixed chain keeps the bend of the pose
     /// its joints were spawned in. A limb of exactly two hinges about parallel axes (a planar
     /// limb, a finger) is solved in closed form too, onto the target's projection into its
-    /// plane, bending to the rest pose's side. `true` by default; other chains of hinges only
-    /// are not affected (give them a pole or a rest pull).
+    /// plane, bending to the rest pose's side; a lone ball is aimed by the shortest arc from
+    /// its rest pose (its roll does not wander). `true` by default; other chains of hinges
+    /// only are not affected (give them a pole or a rest pull).
     pub keep_bend: bool,
 }
 

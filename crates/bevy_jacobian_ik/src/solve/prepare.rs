@@ -215,10 +215,11 @@ pub(crate) fn prepare_chains<P: Pass>(
                 pole,
                 pole_joint: None,
                 rest_pull: rest_pull.clamp(0.0, 1.0),
-                // Only a ball above the last joint has a swing to keep, and a pair of parallel
-                // hinges a side to bend to (in closed form): other chains stay plain (and in
-                // the lanes).
-                keep_bend: keep_bend && (has_swing(&chain.chain) || chain.chain.is_hinge_pair()),
+                // Only a ball above the last joint has a swing to keep, a pair of parallel
+                // hinges a side to bend to and a lone ball a roll (in closed form): other
+                // chains stay plain (and in the lanes).
+                keep_bend: keep_bend
+                    && (has_swing(&chain.chain) || chain.chain.is_closed_form_limb()),
             };
             Ok((count > 1).then_some(target))
         });

@@ -2,6 +2,7 @@
 //! `solve_loop`, the kernels it runs in `general` (any chain) and `yaw_pitch` (the closed-form
 //! arm), the SIMD lanes of [`Solver::solve_many`] in `batch`.
 
+mod aim;
 mod batch;
 mod bend;
 mod general;

@@ -72,6 +72,10 @@ pub struct Preference {
     ///   on the side the rest pose bends to (or the [`pole`](Self::pole)'s): a reachable target
     ///   in that plane is met to rounding. Where the first hinge's limits would cut the turn,
     ///   the iterative solve runs instead.
+    /// - A lone ball (a neck aiming a point ahead of the face): aimed in closed form, by the
+    ///   shortest arc from its rest pose onto the target's direction, so its roll about the
+    ///   line of sight never wanders; clamped to its cone where its effector lies along its
+    ///   axis, else, where the limits bind, the iterative solve runs.
     /// - Another chain of hinges is left as the solve leaves it.
     pub keep_bend: bool,
 }

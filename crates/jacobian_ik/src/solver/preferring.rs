@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 
-use super::{Preference, SolveReport, Solver, StopReason, bend, two_bone, two_hinge};
+use super::{Preference, SolveReport, Solver, StopReason, aim, bend, two_bone, two_hinge};
 use crate::{Chain, IkError};
 
 /// The rest pull [`Preference::keep_bend`] asks of a chain with two balls or more.
@@ -104,7 +104,7 @@ impl Solver {
 
     /// A limb of a ball and a hinge, or of two hinges about parallel axes, with a pole or a
     /// kept bend and nothing else asked: solved in closed form ([`two_bone`], [`two_hinge`]),
-    /// its knee toward the pole or the rest pose's side. `None`
+    /// its knee toward the pole or the rest pose's side; a lone ball aimed ([`aim`]). `None`
     /// where the closed form does not apply (another shape, a ball's limits in the way, no side
     /// to bend to): the iterative solve then runs.
     fn two_bone(
@@ -116,6 +116,11 @@ impl Solver {
         let asks = preference.pole.is_some() || preference.keep_bend;
         if !asks || preference.rest_pull != 0.0 || preference.pole_joint.is_some_and(|j| j != 1) {
             return Ok(None);
+        }
+        if chain.len() == 1 && chain.is_closed_form_limb() {
+            // A lone ball: aimed (a pole has nothing to bend).
+            self.check_once(chain, target)?;
+            return Ok(aim::solve(chain, target, self.settings.tolerance));
         }
         let base = chain.root.transform_point(chain.joints[0].offset);
         if chain.is_hinge_pair() {

@@ -15,13 +15,13 @@ const EPSILON: f32 = 1e-6;
 /// Whether `chain` is a limb the closed form solves: a ball joint, then a hinge, both free to
 /// move (weight 1), nothing else.
 pub(super) fn fits(chain: &Chain) -> bool {
-    chain.is_closed_form_limb() && chain.joints[0].is_ball()
+    chain.len() == 2 && chain.is_closed_form_limb() && chain.joints[0].is_ball()
 }
 
 /// Whether a ball's limits leave `turn` as it is. A swing cone alone is a test of the turned
 /// axis against the cone's cosine; a twist range goes through the projection, compared by
 /// components (`angle_between` is all rounding this close to 0).
-fn within_limits(ball: &Joint, turn: Quat) -> bool {
+pub(super) fn within_limits(ball: &Joint, turn: Quat) -> bool {
     match (ball.kind, ball.limits) {
         (JointKind::Ball { swing: None, .. }, None) => true,
         (

@@ -375,3 +375,104 @@ fn a_limited_first_hinge_falls_back_to_the_iterative_solve() {
     }
     assert!(fell_back > 100, "{fell_back}");
 }
+
+/// A lone ball with random frames, its effector off the pivot, a swing cone about its axis or
+/// none.
+fn random_neck(rng: &mut Rng) -> Chain {
+    let axis = rng.direction();
+    let ball = Joint::ball(Vec3::ZERO, axis).with_rest(random_rotation(rng));
+    let ball = if rng.range(0.0, 1.0) < 0.5 {
+        ball.with_swing(rng.range(0.3, 2.5))
+    } else {
+        ball
+    };
+    // The effector ahead of the face: along the axis and off it.
+    let effector = axis * rng.range(0.1, 0.3) + rng.direction() * rng.range(0.0, 0.1);
+    Chain::new(vec![ball], effector).with_root(Frame::new(rng.direction(), random_rotation(rng)))
+}
+
+#[test]
+fn a_lone_ball_is_aimed_in_one_pass_and_its_roll_does_not_wander() {
+    let mut rng = Rng::new(41);
+    let mut solver = Solver::new(SolverSettings {
+        tolerance: 1e-5,
+        ..SolverSettings::default()
+    });
+    let keep = Preference::keeping_bend();
+    let (mut worst, mut aimed, mut fallbacks) = (0.0f32, 0, 0);
+    for case in 0..2_000 {
+        let mut chain = random_neck(&mut rng);
+        // A target some admissible turn reaches.
+        let mut posed = chain.clone();
+        let turn = random_rotation(&mut rng);
+        posed.joints[0] = posed.joints[0].with_rotation(posed.joints[0].admissible_rotation(turn));
+        let target = posed.effector_position();
+        let report = solver.solve_preferring(&mut chain, target, &keep).unwrap();
+        if report.iterations != 1 {
+            // The arc would leave the cone with the effector off the axis: iterative.
+            fallbacks += 1;
+            continue;
+        }
+        aimed += 1;
+        worst = worst.max(report.error / chain.reach());
+        // Round a loop of targets and back: the same turn (it depends on the target only).
+        let first = chain.joints[0].turn();
+        for k in 0..20 {
+            let pivot = chain.base();
+            let round = Quat::from_rotation_y(0.05 * k as f32) * (target - pivot);
+            solver
+                .solve_preferring(&mut chain, pivot + round, &keep)
+                .unwrap();
+        }
+        solver.solve_preferring(&mut chain, target, &keep).unwrap();
+        let now = chain.joints[0].turn();
+        assert!(
+            (now - first).length().min((now + first).length()) < 1e-6,
+            "case {case}: the roll wandered from {first} to {now}"
+        );
+    }
+    // Measured: 1,801 aimed to 9.2e-7 of the reach at worst; 199 left to the iterative solve.
+    assert!(worst < 1e-5, "worst error {worst} of the reach");
+    assert!(
+        aimed > 1_500 && fallbacks > 0,
+        "{aimed} aimed, {fallbacks} iterative"
+    );
+}
+
+/// Anywhere (beyond the cone, nearer or farther than the effector): never farther from the
+/// target than 300 iterations of DLS get.
+#[test]
+fn a_lone_ball_aimed_anywhere_gets_as_near_as_the_iterative_solve() {
+    let mut rng = Rng::new(42);
+    let mut closed = Solver::new(SolverSettings::default());
+    let mut iterative = Solver::new(SolverSettings {
+        max_iterations: 300,
+        tolerance: 1e-7,
+        ..SolverSettings::default()
+    });
+    let (mut nearer, mut aimed) = (0, 0);
+    for case in 0..1_000 {
+        let mut chain = random_neck(&mut rng);
+        let target = chain.base() + rng.direction() * chain.reach() * rng.range(0.3, 3.0);
+        let mut other = chain.clone();
+        let report = closed
+            .solve_preferring(&mut chain, target, &Preference::keeping_bend())
+            .unwrap();
+        let best = iterative.solve(&mut other, target).unwrap();
+        if report.iterations != 1 {
+            // Left to the iterative solve (the limits bind with the effector off the axis).
+            continue;
+        }
+        aimed += 1;
+        assert!(
+            report.error <= best.error + 1e-5,
+            "case {case}: {} against the iterative {}",
+            report.error,
+            best.error
+        );
+        nearer += usize::from(report.error < best.error - 1e-4);
+    }
+    // Measured: 751 aimed, none nearer than 300 iterations of DLS by more than 0.1 mm (the
+    // iterative solve meets the same nearest point).
+    assert!(aimed > 500, "{aimed} aimed, {nearer} nearer");
+}
