@@ -136,7 +136,9 @@ impl AnimatedBases {
             .each_ref()
             .map(|c| f32::from_bits(c.load(Ordering::Relaxed)));
         let limits = (!min.is_nan()).then(|| AngleLimits::new(min, max));
-        Some((Quat::from_xyzw(x, y, z, w), limits))
+        let base = Quat::from_xyzw(x, y, z, w);
+        // (A slot never written this step's way holds zeros: no base.)
+        (base.length_squared() > 0.5).then_some((base, limits))
     }
 }
 

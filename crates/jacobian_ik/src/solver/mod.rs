@@ -5,6 +5,7 @@
 mod aim;
 mod batch;
 mod bend;
+mod closed_form;
 mod general;
 mod poses;
 mod preference;
