@@ -322,9 +322,9 @@ fn free_hinge(joint: &jacobian_ik::Joint) -> bool {
 }
 
 /// Holds a speed-limited chain back: each joint turned from where it was `before` the solve
-/// toward the solved pose by at most `max_turn` radians; returns whether that held any back. The report then describes the pose
-/// written: [`IkStatus::SpeedLimited`], with the solve's outcome in `solved`, while it is
-/// farther than `tolerance` from the target.
+/// toward the solved pose by at most `max_turn` radians; returns whether that held any back.
+/// The report then describes the pose written: [`IkStatus::SpeedLimited`], with the solve's
+/// outcome in `solved`, while it is farther than `tolerance` from the target.
 fn hold_back(
     chain: &mut IkChain,
     state: &mut ChainState,

@@ -4,10 +4,11 @@
 use crate::{Chain, Joint};
 
 impl Chain {
-    /// Whether the chain is a limb that [`Solver::solve_preferring`](crate::Solver::solve_preferring)
-    /// solves in closed form under a pole or a kept bend: a ball and then a hinge, both free to
-    /// move (weight 1), a [hinge pair](Self::is_hinge_pair), or a lone ball (aimed). (A ball's
-    /// limits may still send a ball and a hinge down the iterative path.)
+    /// Whether the chain is a limb that
+    /// [`Solver::solve_preferring`](crate::Solver::solve_preferring) solves in closed form
+    /// under a pole or a kept bend: a ball and then a hinge, both free to move (weight 1), a
+    /// [hinge pair](Self::is_hinge_pair), or a lone ball (aimed). (A ball's limits may still
+    /// send a ball and a hinge down the iterative path.)
     #[must_use]
     pub fn is_closed_form_limb(&self) -> bool {
         match self.joints.as_slice() {

@@ -13,11 +13,11 @@ use crate::{Chain, Joint, wrap_angle};
 /// Below this, a length counts as zero (relative to the limb's reach).
 const EPSILON: f32 = 1e-6;
 
-/// Solves a limb that is a [hinge pair](Chain::is_hinge_pair) toward `target`, its bend toward `side` (a direction from the
-/// first joint, `None`: the side the rest pose bends to, else the one nearest the present
-/// angle); within `tolerance` of the target it is converged. `None`, with the chain as it was,
-/// where the closed form does not apply: the first hinge's limits would cut its turn, or the
-/// limb's plane holds no direction to turn to.
+/// Solves a [hinge pair](Chain::is_hinge_pair) toward `target`, its bend toward `side` (a
+/// direction from the first joint; `None`: the side the rest pose bends to, else the one
+/// nearest the present angle); within `tolerance` of the target it is converged. `None`, with
+/// the chain as it was, where the closed form does not apply: the first hinge's limits would
+/// cut its turn, or the limb's plane holds no direction to turn to.
 pub(super) fn solve(
     chain: &mut Chain,
     target: Vec3,
