@@ -317,17 +317,12 @@ impl Joint {
         self.set_admissible_rotation(self.admissible_rotation(turn));
     }
 
-    /// [`set_rotation`](Self::set_rotation) of a `turn` already within the limits (a unit
-    /// quaternion): not projected again.
+    /// [`set_rotation`](Self::set_rotation) of a unit `turn` already within the limits.
     pub(crate) fn set_admissible_rotation(&mut self, turn: Quat) {
         if let JointKind::Ball { rotation, .. } = &mut self.kind {
             // The same rotation with the sign nearest the last: the projection into limits
             // returns `w ≥ 0`, and a blend (see `scaled`) reads the sign.
-            *rotation = if turn.dot(*rotation) < 0.0 {
-                -turn
-            } else {
-                turn
-            };
+            *rotation = turn * if turn.dot(*rotation) < 0.0 { -1.0 } else { 1.0 };
         }
     }
 

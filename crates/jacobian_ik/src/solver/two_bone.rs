@@ -75,7 +75,7 @@ pub(super) fn solve(
     }
     let phase = y.atan2(x);
     let distance = target.distance(base);
-    let angle = elbow_angle(&hinge, distance, c, swing, phase);
+    let angle = elbow_angle(&hinge, distance, c, swing, phase, None);
     let bent = u + Quat::from_axis_angle(a, angle) * w;
     // The ball's world frame: the limb's line turned onto the target's, then round it so that
     // the knee lies toward `side`.
@@ -156,14 +156,16 @@ pub(super) fn one_pass(
 }
 
 /// The elbow angle whose limb length, `√(c + swing·cos(θ − phase))`, is nearest `distance`,
-/// within the hinge's limits: of the two exact solutions the one inside the limits (nearest the
-/// present angle when both are), else the admissible angle whose length comes nearest.
+/// within the hinge's limits: of the two exact solutions the one inside the limits (of two,
+/// the one bending the `wanted` way, the sign of `sin(θ − phase)`, else the one nearest the
+/// present angle), else the admissible angle whose length comes nearest.
 pub(super) fn elbow_angle(
     hinge: &crate::Joint,
     distance: f32,
     c: f32,
     swing: f32,
     phase: f32,
+    wanted: Option<f32>,
 ) -> f32 {
     let now = hinge.angle;
     // An angle as the hinge holds it: inside its limits' turn (then clamped), or, without
@@ -193,7 +195,15 @@ pub(super) fn elbow_angle(
         };
         let away = |theta: f32| crate::wrap_angle(theta - now).abs();
         match (unclamped(phase + spread), unclamped(phase - spread)) {
-            (Some(a), Some(b)) => return if away(b) < away(a) { b } else { a },
+            // (`a` bends the positive way, `b` the negative.)
+            (Some(a), Some(b)) => {
+                return match wanted {
+                    Some(side) if side > 0.0 => a,
+                    Some(_) => b,
+                    None if away(b) < away(a) => b,
+                    None => a,
+                };
+            }
             (Some(a), None) | (None, Some(a)) => return a,
             (None, None) => {}
         }

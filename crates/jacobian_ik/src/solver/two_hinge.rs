@@ -8,7 +8,7 @@ use glam::{Quat, Vec3};
 
 use super::report::SolveReport;
 use super::two_bone::{elbow_angle, one_pass};
-use crate::{Chain, Joint, wrap_angle};
+use crate::{Chain, wrap_angle};
 
 /// Below this, a length counts as zero (relative to the limb's reach).
 const EPSILON: f32 = 1e-6;
@@ -62,7 +62,7 @@ pub(super) fn solve(
         }
         None => Some(bent(0.0)).filter(|s| s.abs() > EPSILON),
     };
-    let elbow = elbow_choice(&second, distance, c, swing, phase, wanted);
+    let elbow = elbow_angle(&second, distance, c, swing, phase, wanted);
     let limb = u + Quat::from_axis_angle(a, elbow) * w;
     let turn = k.dot(limb.cross(goal)).atan2(limb.dot(goal));
     let first_angle = first.angle + wrap_angle(turn - first.angle);
@@ -73,36 +73,4 @@ pub(super) fn solve(
     chain.joints[1].angle = elbow;
     let distance = target.distance(pivot);
     Some(one_pass(chain, target, distance, initial_error, tolerance))
-}
-
-/// The second hinge's angle: of the two that give the limb the length `distance`, the one
-/// bending to the side `wanted` (the sign of `sin(θ − phase)`) when it is allowed; else as
-/// [`elbow_angle`] picks (the allowed one nearest the present angle, or the length nearest).
-fn elbow_choice(
-    hinge: &Joint,
-    distance: f32,
-    c: f32,
-    swing: f32,
-    phase: f32,
-    wanted: Option<f32>,
-) -> f32 {
-    let cosine = (distance * distance - c) / swing;
-    if let Some(wanted) = wanted
-        && (-1.0..=1.0).contains(&cosine)
-    {
-        let theta = phase + cosine.acos().copysign(wanted);
-        let theta = hinge.angle + wrap_angle(theta - hinge.angle);
-        let theta = match hinge.limits {
-            // (Limits are compared on the turn they hold, not wrapped.)
-            Some(limits) => {
-                let middle = 0.5 * (limits.min + limits.max);
-                middle + wrap_angle(theta - middle)
-            }
-            None => theta,
-        };
-        if hinge.limits.is_none_or(|l| l.contains(theta)) {
-            return theta;
-        }
-    }
-    elbow_angle(hinge, distance, c, swing, phase)
 }
