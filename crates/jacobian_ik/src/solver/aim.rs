@@ -41,7 +41,7 @@ pub(super) fn solve(chain: &mut Chain, target: Vec3, tolerance: f32) -> Option<S
 /// The shortest rotation taking the unit vector `from` onto `to`, accurate at every angle (the
 /// usual half-way quaternion loses its precision near 0 and near π, where it is taken as
 /// exactly 0 or π, a few tenths of a milliradian off).
-fn shortest_arc(from: Vec3, to: Vec3) -> Quat {
+pub(super) fn shortest_arc(from: Vec3, to: Vec3) -> Quat {
     let across = from.cross(to);
     let sine = across.length();
     let cosine = from.dot(to);

@@ -3,6 +3,7 @@
 
 use glam::Vec3;
 
+use super::limb_kernel::LimbJob;
 use super::{Preference, SolveReport, Solver, StopReason, aim, bend, two_bone, two_hinge};
 use crate::{Chain, IkError};
 
@@ -113,8 +114,7 @@ impl Solver {
         target: Vec3,
         preference: &Preference,
     ) -> Result<Option<SolveReport>, IkError> {
-        let asks = preference.pole.is_some() || preference.keep_bend;
-        if !asks || preference.rest_pull != 0.0 || preference.pole_joint.is_some_and(|j| j != 1) {
+        if !asks_closed_form(preference) {
             return Ok(None);
         }
         if chain.len() == 1 && chain.is_closed_form_limb() {
@@ -137,10 +137,44 @@ impl Solver {
             return Ok(None);
         }
         self.check_once(chain, target)?;
-        let side = match preference.pole {
-            Some(pole) => Some(pole - base),
-            None => bend::limb_rest_side(chain),
-        };
-        Ok(side.and_then(|side| two_bone::solve(chain, target, side, self.settings.tolerance)))
+        Ok(limb_side(chain, base, preference)
+            .and_then(|side| two_bone::solve(chain, target, side, self.settings.tolerance)))
+    }
+
+    /// What the kernel of the lanes needs to solve `chain` as
+    /// [`solve_preferring`](Self::solve_preferring) would in closed form, when it would: a ball
+    /// and a hinge (`two_bone`) with a pole or a kept bend and nothing else asked, valid, with a
+    /// side to bend to and no twist range on the ball. `None` for every other chain. Errors are
+    /// `solve_preferring`'s, in its order.
+    pub(super) fn limb_job(
+        &self,
+        chain: &Chain,
+        target: Vec3,
+        preference: &Preference,
+    ) -> Result<Option<LimbJob>, IkError> {
+        preference.validate(chain.len())?;
+        if !asks_closed_form(preference) || !two_bone::fits(chain) {
+            return Ok(None);
+        }
+        self.check_once(chain, target)?;
+        let base = chain.root.transform_point(chain.joints[0].offset);
+        Ok(limb_side(chain, base, preference).and_then(|side| LimbJob::new(chain, target, side)))
+    }
+}
+
+/// Whether `preference` leaves a closed-form limb to its closed form: a pole (on the limb's
+/// knee) or a kept bend, and nothing else.
+fn asks_closed_form(preference: &Preference) -> bool {
+    (preference.pole.is_some() || preference.keep_bend)
+        && preference.rest_pull == 0.0
+        && preference.pole_joint.is_none_or(|j| j == 1)
+}
+
+/// The side a ball-and-hinge limb's knee goes to: toward the pole (from the limb's `base`), or
+/// the rest pose's.
+fn limb_side(chain: &Chain, base: Vec3, preference: &Preference) -> Option<Vec3> {
+    match preference.pole {
+        Some(pole) => Some(pole - base),
+        None => bend::limb_rest_side(chain),
     }
 }

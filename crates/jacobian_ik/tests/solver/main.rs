@@ -10,6 +10,7 @@ mod bend;
 mod convergence;
 mod finite_differences;
 mod fixed_joints;
+mod limb_lanes;
 mod limits_and_weights;
 mod no_allocation;
 mod poles;

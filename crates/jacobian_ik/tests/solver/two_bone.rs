@@ -9,14 +9,14 @@ use jacobian_ik::{Chain, Frame, Joint, Preference, Solver, SolverSettings, StopR
 
 use crate::rng::Rng;
 
-fn random_rotation(rng: &mut Rng) -> Quat {
+pub(crate) fn random_rotation(rng: &mut Rng) -> Quat {
     Quat::from_axis_angle(rng.direction(), rng.angle())
 }
 
 /// A ball and a hinge with random frames: the upper bone 0.2–0.5 long, the lower 0.15–0.5, the
 /// hinge's axis and the effector's offset random (not along the axis), limits on the elbow or
 /// none.
-fn random_limb(rng: &mut Rng) -> Chain {
+pub(crate) fn random_limb(rng: &mut Rng) -> Chain {
     let upper = rng.direction() * rng.range(0.2, 0.5);
     let axis = rng.direction();
     let lower = (rng.direction().reject_from(axis)).normalize() * rng.range(0.15, 0.5)

@@ -1,0 +1,299 @@
+//! The closed form of a ball-and-hinge limb (see `two_bone`) written once for one limb (`f32`)
+//! and for four side by side (`Vec4`, the SIMD lanes of
+//! [`Solver::solve_many_preferring`](crate::Solver::solve_many_preferring)).
+//!
+//! The kernel takes the common case: an exact elbow angle the hinge's limits allow, a knee off
+//! the line from the ball to the target, a ball turn strictly inside its swing cone (or no
+//! cone), no twist range. Every other limb is flagged, and `two_bone`'s general path solves it.
+//! A lane does, lane by lane, the same IEEE operations in the same order as one limb does
+//! alone, and its transcendentals are the same calls (libm's `atan2` and `acos` per lane, the
+//! shared half-angle polynomials for sines and cosines of half-angles within `±π/2`), so a
+//! limb solved in a lane ends to the bit as it ends alone.
+
+use glam::{Quat, Vec3};
+
+use super::lane_math::{LimbMath, Q, V3, wrap};
+use super::report::{SolveReport, StopReason};
+use crate::{Chain, JointKind};
+
+/// Below this, a length or an offset from a line counts as zero (in the chain's units, relative
+/// to its reach), as in `two_bone`.
+const EPSILON: f32 = 1e-6;
+
+/// One limb as the kernel reads it: the chain's values it needs, in the chain's space. Made by
+/// [`LimbJob::new`] for a limb `two_bone::fits` takes.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LimbJob {
+    target: Vec3,
+    /// The ball's pivot.
+    base: Vec3,
+    /// The side the knee goes to (see `two_bone::solve`).
+    side: Vec3,
+    root: Quat,
+    ball_rest: Quat,
+    ball_rotation: Quat,
+    ball_axis: Vec3,
+    /// The cosine of the ball's swing cone, `-2` for none.
+    cone_cos: f32,
+    /// The hinge's offset from the ball.
+    knee: Vec3,
+    hinge_rest: Quat,
+    hinge_axis: Vec3,
+    effector: Vec3,
+    angle: f32,
+    /// The hinge's limits, and `1` where it has them (else `0`).
+    min: f32,
+    max: f32,
+    limited: f32,
+    reach: f32,
+    inner_reach: f32,
+}
+
+impl LimbJob {
+    /// The kernel's view of a limb `two_bone::fits` takes, reaching for `target` with its knee
+    /// toward `side`; `None` for a ball with a twist range (the general path's).
+    pub(crate) fn new(chain: &Chain, target: Vec3, side: Vec3) -> Option<Self> {
+        let (ball, hinge) = (&chain.joints[0], &chain.joints[1]);
+        let JointKind::Ball { rotation, swing } = ball.kind else {
+            return None;
+        };
+        if ball.limits.is_some() {
+            return None;
+        }
+        let cone_cos = match swing {
+            Some(cone) if cone < core::f32::consts::PI => cone.cos(),
+            _ => -2.0,
+        };
+        let (min, max, limited) = hinge
+            .limits
+            .map_or((0.0, 0.0, 0.0), |l| (l.min, l.max, 1.0));
+        Some(Self {
+            target,
+            base: chain.root.transform_point(ball.offset),
+            side,
+            root: chain.root.rotation,
+            ball_rest: ball.rest,
+            ball_rotation: rotation,
+            ball_axis: ball.axis,
+            cone_cos,
+            knee: hinge.offset,
+            hinge_rest: hinge.rest,
+            hinge_axis: hinge.axis,
+            effector: chain.effector,
+            angle: hinge.angle,
+            min,
+            max,
+            limited,
+            reach: chain.reach(),
+            inner_reach: chain.inner_reach(),
+        })
+    }
+}
+
+/// What the kernel found for each lane: the ball's rotation (its sign nearest the last) and the
+/// hinge's angle, where they put the effector, and whether the lane's limb is one the kernel
+/// takes (`taken`; where not, the rest is meaningless).
+pub(crate) struct LimbPose<T: LimbMath> {
+    rotation: Q<T>,
+    angle: T,
+    effector: V3<T>,
+    error: T,
+    initial_error: T,
+    converged: T::Mask,
+    unreachable: T::Mask,
+    pub(crate) taken: T::Mask,
+}
+
+/// Solves the limbs of `lanes` (one per lane of `T`; unused lanes may repeat one) in closed
+/// form, each within `tolerance` converged.
+#[inline(always)]
+pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<T> {
+    let scalar = |field: fn(&LimbJob) -> f32| T::from_lanes(|i| field(&lanes[i]));
+    let (target, base, side) = (
+        V3::<T>::gather(lanes, |j| j.target),
+        V3::gather(lanes, |j| j.base),
+        V3::gather(lanes, |j| j.side),
+    );
+    let reach = scalar(|j| j.reach);
+    let parent = Q::<T>::gather(lanes, |j| j.root).mul(Q::gather(lanes, |j| j.ball_rest));
+    let present = Q::gather(lanes, |j| j.ball_rotation);
+    let hinge_rest = Q::gather(lanes, |j| j.hinge_rest);
+    let (u, a, w) = (
+        V3::gather(lanes, |j| j.knee),
+        hinge_rest.rotate(V3::gather(lanes, |j| j.hinge_axis)),
+        hinge_rest.rotate(V3::gather(lanes, |j| j.effector)),
+    );
+    let now = scalar(|j| j.angle);
+    // The limb from the ball to the effector, in the ball's turned frame, at an elbow angle.
+    let limb = |angle: T| u.add(Q::from_axis_angle(a, angle).rotate(w));
+    let initial = base.add(parent.mul(present).rotate(limb(now)));
+    let initial_error = initial.sub(target).length();
+
+    // |u + R(a, θ) w|² = c + x cos θ + y sin θ = c + swing·cos(θ − phase).
+    let along = a.scale(a.dot(w));
+    let across = w.sub(along);
+    let c = u.dot(u) + w.dot(w) + u.dot(along) * 2.0;
+    let (x, y) = (u.dot(across) * 2.0, u.dot(a.cross(across)) * 2.0);
+    let swing = (x * x + y * y).sqrt();
+    let phase = y.atan2(x);
+    let offset = target.sub(base);
+    let distance = offset.length();
+    let cosine = (distance * distance - c) / swing;
+    let mut taken =
+        swing.gt(reach * reach * EPSILON) & cosine.ge(T::splat(-1.0)) & cosine.le(T::splat(1.0));
+    let spread = cosine.acos();
+
+    // The two exact elbow angles as the hinge holds them (inside its limits' turn, or nearest
+    // the present angle), and which the limits allow.
+    let (min, max) = (scalar(|j| j.min), scalar(|j| j.max));
+    let limited = scalar(|j| j.limited).gt(T::splat(0.0));
+    let middle = (min + max) * 0.5;
+    let held = |theta: T| {
+        let (from_middle, middle_ok) = wrap(theta - middle);
+        let (from_now, now_ok) = wrap(theta - now);
+        let angle = T::select(limited, middle + from_middle, now + from_now);
+        let inside = !limited | (min.le(angle) & angle.le(max));
+        (angle, inside, (limited & middle_ok) | (!limited & now_ok))
+    };
+    let (first, first_inside, first_ok) = held(phase + spread);
+    let (second, second_inside, second_ok) = held(phase - spread);
+    let (first_away, first_near) = wrap(first - now);
+    let (second_away, second_near) = wrap(second - now);
+    taken =
+        taken & first_ok & second_ok & first_near & second_near & (first_inside | second_inside);
+    // Of two, the nearer the present angle.
+    let pick_second = (second_inside & !first_inside)
+        | (first_inside & second_inside & second_away.abs().lt(first_away.abs()));
+    let angle = T::select(pick_second, second, first);
+
+    // The limb's line turned onto the target's (the shortest arc), then round it so that the
+    // knee lies toward `side`.
+    let bent = limb(angle);
+    let bent_length = bent.length();
+    let tiny = reach * EPSILON;
+    taken = taken & bent_length.gt(tiny) & distance.gt(tiny);
+    let line = offset.scale(T::splat(1.0) / distance);
+    let from = bent.scale(T::splat(1.0) / bent_length);
+    let normal = from.cross(line);
+    let sine = normal.length();
+    taken = taken & sine.gt(T::splat(1e-12));
+    let aim = Q::from_axis_angle(
+        normal.scale(T::splat(1.0) / sine),
+        sine.atan2(from.dot(line)),
+    );
+    let (bend, wanted) = (aim.rotate(u).off(line), side.off(line));
+    taken = taken & bend.length().gt(tiny) & wanted.length().gt(T::splat(EPSILON));
+    let roll = line.dot(bend.cross(wanted)).atan2(bend.dot(wanted));
+    let world = Q::from_axis_angle(line, roll).mul(aim);
+    let turn = parent.conjugate().mul(world).normalize();
+    // Strictly inside the cone: a turn at its edge is the general path's (it projects).
+    let axis = V3::gather(lanes, |j| j.ball_axis);
+    taken = taken & turn.rotate(axis).dot(axis).ge(scalar(|j| j.cone_cos));
+    // The sign nearest the last (a blend reads it).
+    let flip = turn.dot(present).lt(T::splat(0.0));
+    let sign = T::select(flip, T::splat(-1.0), T::splat(1.0));
+    let rotation = Q {
+        v: turn.v.scale(sign),
+        w: turn.w * sign,
+    };
+    let effector = base.add(parent.mul(rotation).rotate(bent));
+    let error = effector.sub(target).length();
+    LimbPose {
+        rotation,
+        angle,
+        effector,
+        error,
+        initial_error,
+        converged: error.le(T::splat(tolerance)),
+        unreachable: distance.gt(reach) | distance.lt(scalar(|j| j.inner_reach)),
+        taken,
+    }
+}
+
+impl<T: LimbMath> LimbPose<T> {
+    /// Whether lane `i`'s limb is one the kernel takes.
+    pub(crate) fn took(&self, i: usize) -> bool {
+        T::holds(self.taken, i)
+    }
+
+    /// Poses `chain` as lane `i` found (a lane the kernel [took](Self::took)) and reports it:
+    /// one pass, as `two_bone::one_pass` reports.
+    pub(crate) fn pose(&self, i: usize, chain: &mut Chain) -> SolveReport {
+        if let JointKind::Ball { rotation, .. } = &mut chain.joints[0].kind {
+            *rotation = self.rotation.lane(i);
+        }
+        chain.joints[1].angle = self.angle.lane(i);
+        let stop = if T::holds(self.converged, i) {
+            StopReason::Converged
+        } else if T::holds(self.unreachable, i) {
+            StopReason::Unreachable
+        } else {
+            StopReason::Stalled
+        };
+        SolveReport {
+            iterations: 1,
+            initial_error: self.initial_error.lane(i),
+            error: self.error.lane(i),
+            stop,
+            effector: self.effector.lane(i),
+            rotation_error: f32::NAN,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Frame, Joint};
+
+    /// The kernel is the path of most limbs, not a rare one: of random ball-and-hinge limbs
+    /// (random frames, elbow limits or none) reaching for targets some pose reaches, with a
+    /// random pole, it takes nearly all, and lands them on the target; a target out of reach
+    /// it leaves to the general path.
+    #[test]
+    fn the_kernel_takes_most_reachable_limbs_and_meets_their_targets() {
+        let mut seed = 11u32;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let mut direction = || {
+            Vec3::new(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5)
+                .try_normalize()
+                .unwrap_or(Vec3::X)
+        };
+        let (mut taken, mut worst, mut far_taken) = (0, 0.0f32, 0);
+        let cases = 1_000;
+        for case in 0..cases {
+            let (upper, axis) = (direction() * 0.4, direction());
+            let lower = direction().reject_from(axis).normalize() * 0.3;
+            let turn = |d: Vec3| Quat::from_axis_angle(d, 2.0);
+            let mut hinge = Joint::revolute(upper, axis).with_rest(turn(direction()));
+            if case % 2 == 0 {
+                hinge = hinge.with_limits(-3.0, 0.0);
+            }
+            let ball = Joint::ball(Vec3::ZERO, upper.normalize()).with_rest(turn(direction()));
+            let mut chain = Chain::new(vec![ball, hinge], lower)
+                .with_root(Frame::new(direction(), turn(direction())));
+            let mut posed = chain.clone();
+            posed.joints[0] = posed.joints[0].with_rotation(turn(direction()));
+            posed.joints[1].angle = posed.joints[1].admissible_angle(-1.5);
+            let target = posed.effector_position();
+            let side = direction();
+            let job = LimbJob::new(&chain, target, side).expect("no twist range");
+            let pose = solve::<f32>(&[job], 1e-5);
+            if pose.took(0) {
+                taken += 1;
+                pose.pose(0, &mut chain);
+                worst = worst.max(chain.effector_position().distance(target) / chain.reach());
+            }
+            let far = chain.base() + direction() * 2.0 * chain.reach();
+            let job = LimbJob::new(&chain, far, side).expect("no twist range");
+            far_taken += usize::from(solve::<f32>(&[job], 1e-5).took(0));
+        }
+        // Measured: 999 of 1,000 taken, 5.9e-7 of the reach at worst.
+        assert!(taken >= 950, "{taken} of {cases} taken");
+        assert!(worst < 1e-5, "{worst} of the reach");
+        assert_eq!(far_taken, 0);
+    }
+}
