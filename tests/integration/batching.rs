@@ -252,3 +252,164 @@ fn batched_parallel_solves_write_what_one_by_one_solves_write() {
     assert!(kinds(&|r, _| r.status == IkStatus::Disabled) == 1);
     assert!(kinds(&|_, c| !c.chain().fits_lanes() && !c.joints().is_empty()) > 100);
 }
+
+/// What the limbs' "animation" does each frame: the shoulder swings, the elbow bends.
+#[derive(Component)]
+struct Swing {
+    rest: Quat,
+    axis: Vec3,
+    phase: f32,
+}
+
+fn swing(time: Res<Time>, mut bones: Query<(&Swing, &mut Transform)>) {
+    let t = time.elapsed_secs();
+    for (swing, mut transform) in &mut bones {
+        let angle = 0.4 * (2.0 * t + swing.phase).sin();
+        transform.rotation = swing.rest * Quat::from_axis_angle(swing.axis, angle);
+    }
+}
+
+/// Limbs of a ball and a hinge of every kind the limbs' lanes meet, half in the fixed pass and
+/// half layered over the swinging bones (at weight 1 or 0.6): with a pole or the kept bend,
+/// elbows with limits or free (a free elbow's angle is kept continuous over the animation),
+/// cones on some shoulders, a twist range on others, a speed limit, targets out of reach or
+/// inside the inner reach, a NaN target. Returns the effectors.
+fn limb_scene(world: &mut World) -> Vec<Entity> {
+    let mut effectors = Vec::new();
+    for i in 0..240 {
+        let origin = Vec3::new((i % 16) as f32, 0.0, (i / 16) as f32);
+        let layered = i % 2 == 1;
+        let root = world.spawn(Transform::from_translation(origin)).id();
+        let mut ball = Joint::ball(Vec3::Y);
+        match i % 9 {
+            2 => ball = ball.with_swing(0.6),
+            4 => ball = ball.with_limits(-0.3, 0.3),
+            _ => {}
+        }
+        let tilt = Quat::from_rotation_z(0.05 * (i % 7) as f32);
+        let shoulder = world
+            .spawn((Transform::from_rotation(tilt), ChildOf(root), ball))
+            .id();
+        let mut hinge = Joint::new(Vec3::X);
+        if i % 3 != 0 {
+            hinge = hinge.with_limits(0.0, 2.6);
+        }
+        let bent = Quat::from_rotation_x(0.5);
+        let elbow = world
+            .spawn((
+                Transform::from_xyz(0.0, 0.3, 0.0).with_rotation(bent),
+                ChildOf(shoulder),
+                hinge,
+            ))
+            .id();
+        let mut settings = IkSettings::default().with_tolerance(1e-4);
+        if i % 11 == 5 {
+            settings = settings.with_max_speed(2.0);
+        }
+        let hand = world
+            .spawn((
+                Transform::from_xyz(0.0, 0.25 + 0.001 * i as f32, 0.0),
+                ChildOf(elbow),
+                IkEffector::default(),
+                settings,
+            ))
+            .id();
+        if layered {
+            let weight = if i % 4 == 1 { 1.0 } else { 0.6 };
+            world.entity_mut(hand).insert(IkLayer::new(weight));
+            world.entity_mut(shoulder).insert(Swing {
+                rest: tilt,
+                axis: Vec3::Z,
+                phase: i as f32,
+            });
+            world.entity_mut(elbow).insert(Swing {
+                rest: bent,
+                axis: Vec3::X,
+                phase: 0.5 * i as f32,
+            });
+        }
+        let radius = match i % 13 {
+            3 => 1.2,
+            7 => 0.0,
+            _ => 0.08,
+        };
+        let centre = match i % 13 {
+            7 => origin + Vec3::new(0.0, 0.02, 0.0),
+            _ => origin + Vec3::new(0.0, 0.35, 0.25),
+        };
+        let mut target = IkTarget::new(hand);
+        if i % 5 == 0 {
+            let pole = world
+                .spawn(Transform::from_translation(
+                    origin + Vec3::new(0.0, 0.3, -1.0),
+                ))
+                .id();
+            target = target.with_pole(pole);
+        }
+        world.spawn((
+            target,
+            Orbit {
+                centre,
+                radius: if i == 101 { f32::NAN } else { radius },
+                phase: i as f32,
+            },
+            Transform::from_translation(centre),
+        ));
+        effectors.push(hand);
+    }
+    effectors
+}
+
+#[test]
+fn limbs_solved_four_at_a_time_write_what_one_by_one_solves_write() {
+    let build = |execution: IkExecution| {
+        let mut app = app(execution);
+        app.insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(
+            core::time::Duration::from_secs_f32(1.0 / 60.0),
+        ))
+        .add_systems(Update, swing);
+        app
+    };
+    let mut apps = [
+        build(IkExecution {
+            batching: true,
+            min_chunk: 16,
+        }),
+        build(IkExecution {
+            batching: false,
+            min_chunk: usize::MAX,
+        }),
+    ];
+    let effectors: Vec<Vec<Entity>> = apps.iter_mut().map(|a| limb_scene(a.world_mut())).collect();
+    assert_eq!(effectors[0], effectors[1], "the same scene in both");
+    let (mut one_pass, mut others) = (0, 0);
+    for frame in 0..90 {
+        for app in &mut apps {
+            move_targets(app.world_mut(), frame);
+            app.update();
+        }
+        let [a, b] = &mut apps;
+        assert!(
+            snapshot(a.world_mut()) == snapshot(b.world_mut()),
+            "frame {frame}: a Transform or an angle differs"
+        );
+        assert_eq!(
+            reports(a.world(), &effectors[0]),
+            reports(b.world(), &effectors[1]),
+            "frame {frame}: a report differs"
+        );
+        for &effector in &effectors[0] {
+            let report = a.world().get::<IkReport>(effector).unwrap();
+            if report.iterations == 1 && report.status == IkStatus::Stopped(StopReason::Converged) {
+                one_pass += 1;
+            } else {
+                others += 1;
+            }
+        }
+    }
+    // What the comparison covers: most chain-frames are closed-form solves (the lanes' work),
+    // and the others (out of reach, limits, speed limits, bad input) are there too.
+    // Measured: 12,766 one-pass convergences and 8,834 others in 21,600 chain-frames.
+    assert!(one_pass > 10_000, "{one_pass} one-pass solves");
+    assert!(others > 2_000, "{others} other chain-frames");
+}

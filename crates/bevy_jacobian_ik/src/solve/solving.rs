@@ -154,8 +154,9 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         solved,
         balls,
         before,
+        angles,
     } = work;
-    let mut lanes = 0;
+    let (mut lanes, mut limbs) = (0, 0);
     let mut deferred = 0;
     for job in jobs.iter_mut() {
         let SolveJob {
@@ -167,6 +168,7 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             report,
             settled,
             lane,
+            limb,
         } = job.borrow_mut();
         let (chain, state) = (&mut **chain, &mut **state);
         let Some(target) = state.target_local.filter(|_| !*settled) else {
@@ -208,9 +210,16 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             lanes += 1;
             continue;
         }
+        let closed_form = prefers && chain.chain.is_closed_form_limb();
+        if batching && closed_form && limit.is_none() && chain.chain.joints[0].is_ball() {
+            // A ball and a hinge: solved four at a time below.
+            *limb = true;
+            limbs += 1;
+            continue;
+        }
         // A limb solved in closed form needs no solver state of its own: the task's solver
         // takes it, and the chain's own (boxed, elsewhere on the heap) is not touched.
-        let own = if prefers && chain.chain.is_closed_form_limb() {
+        let own = if closed_form {
             &mut *solver
         } else {
             &mut **cold.solver.get_or_insert_with(Box::default)
@@ -227,11 +236,7 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         };
         finish_solve(*effector, chain, state, report, solved);
         if unwrap {
-            for (joint, was) in chain.chain.joints.iter_mut().zip(&*before) {
-                if free_hinge(joint) {
-                    joint.angle = was.angle + jacobian_ik::wrap_angle(joint.angle - was.angle);
-                }
-            }
+            unwrap_free_hinges(&mut chain.chain.joints, before.iter().map(|j| j.angle));
         }
         if let Some(max_turn) = limit
             && report.status != IkStatus::Invalid
@@ -284,7 +289,67 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             }
         }
     }
+    // The limbs of a ball and a hinge, four at a time, one settings at a time.
+    while limbs > 0 {
+        let Some(settings) = jobs
+            .iter()
+            .map(J::borrow)
+            .find(|j| j.limb)
+            .map(|j| j.settings.solver)
+        else {
+            break;
+        };
+        solver.settings = settings;
+        order.clear();
+        solved.clear();
+        angles.clear();
+        let triples = jobs
+            .iter_mut()
+            .map(J::borrow_mut)
+            .enumerate()
+            .filter(|(_, job)| job.limb && job.settings.solver == settings)
+            .map(|(index, job)| {
+                order.push(index);
+                job.limb = false;
+                let SolveJob {
+                    chain, state, cold, ..
+                } = job;
+                let joints = &chain.chain.joints;
+                angles.extend([joints[0].angle, joints[1].angle]);
+                let target = state.target_local.unwrap_or(Vec3::NAN);
+                (&mut chain.chain, target, &cold.preference)
+            });
+        solver.solve_many_preferring(triples, |k, result| solved.push((k, result)));
+        limbs -= order.len();
+        for &(k, result) in &*solved {
+            let SolveJob {
+                effector,
+                chain,
+                state,
+                report,
+                ..
+            } = jobs[order[k]].borrow_mut();
+            finish_solve(*effector, chain, state, report, result);
+            if P::LAYERED && chain.chain.joints.iter().any(free_hinge) {
+                let was = angles[2 * k..2 * k + 2].iter().copied();
+                unwrap_free_hinges(&mut chain.chain.joints, was);
+            }
+            if state.solved {
+                chain.stage_shared(state, values, balls);
+            }
+        }
+    }
     deferred
+}
+
+/// Keeps the angle of each hinge without limits within half a turn of what it `was` before the
+/// solve (which wraps it into `[-π, π]`).
+fn unwrap_free_hinges(joints: &mut [jacobian_ik::Joint], was: impl Iterator<Item = f32>) {
+    for (joint, was) in joints.iter_mut().zip(was) {
+        if free_hinge(joint) {
+            joint.angle = was + jacobian_ik::wrap_angle(joint.angle - was);
+        }
+    }
 }
 
 /// Records a chain's solve: where it left the effector, the report, a problem.

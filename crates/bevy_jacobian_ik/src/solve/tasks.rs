@@ -218,8 +218,10 @@ pub(crate) struct SolveJob<'a> {
     pub(crate) report: &'a mut IkReport,
     /// Its step ended in preparation (see [`prepare_plain`]): nothing to solve.
     pub(crate) settled: bool,
-    /// Waiting for the lanes.
+    /// Waiting for the arms' lanes.
     pub(crate) lane: bool,
+    /// Waiting for the limbs' lanes.
+    pub(crate) limb: bool,
 }
 
 impl<'a> SolveJob<'a> {
@@ -240,6 +242,7 @@ impl<'a> SolveJob<'a> {
             report,
             settled: false,
             lane: false,
+            limb: false,
         }
     }
 }
@@ -272,6 +275,8 @@ pub(crate) struct TaskWork {
     pub(crate) balls: Vec<(u32, jacobian_ik::JointKind)>,
     /// A speed-limited chain's joints before its solve.
     pub(crate) before: Vec<jacobian_ik::Joint>,
+    /// The angles of the limbs handed to the lanes before their solve, two by limb.
+    pub(crate) angles: Vec<f32>,
 }
 
 /// Chains per parallel task: a few tasks per thread (so that a slow chunk does not hold the
