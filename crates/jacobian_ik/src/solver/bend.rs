@@ -23,7 +23,7 @@ const MAX_SWING: f32 = 0.2;
 /// Below this share of the upper bone's length off the line (the rest knee nearly on it, or the
 /// limb nearly straight), the side the knee lies on is ill-defined: the turn fades out toward
 /// none there, so that it stays continuous.
-const CLEAR: f32 = 0.1;
+pub(super) const CLEAR: f32 = 0.1;
 /// A swing below this (radians) is not made: the bend is kept, and a settled chain is left
 /// untouched.
 const SETTLED: f32 = 1e-5;

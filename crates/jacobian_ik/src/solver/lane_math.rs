@@ -1,6 +1,6 @@
 //! The arithmetic of the limb kernel (`limb_kernel`), written once for one limb (`f32`) and for
-//! four side by side (`Vec4`): lane-by-lane operations, the transcendentals (libm's own calls
-//! per lane, or the shared polynomials), vectors and quaternions of lanes. Each lane does the
+//! four side by side (`Vec4`): lane-by-lane operations, the transcendentals (polynomials
+//! written once for both), vectors and quaternions of lanes. Each lane does the
 //! same IEEE operations in the same order as one `f32` does, so a lane's result is the single
 //! one to the bit.
 
@@ -31,10 +31,36 @@ pub(crate) trait LimbMath:
     fn le(self, other: Self) -> Self::Mask;
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
-    /// libm's `atan2(self, x)`.
-    fn atan2(self, x: Self) -> Self;
-    /// libm's `acos`.
-    fn acos(self) -> Self;
+    /// `atan2(self, x)` (not both 0), written once for both: the octant's ratio `t ≤ 1`, moved
+    /// below `tan(π/8)` by `atan t = π/4 + atan((t − 1)/(t + 1))`, Cephes' odd polynomial for
+    /// `atan` there, and the octant's turn. Within 3e-7 rad of the exact value (see the tests).
+    #[inline(always)]
+    fn atan2(self, x: Self) -> Self {
+        use core::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+        let zero = Self::splat(0.0);
+        let (across, along) = (self.abs(), x.abs());
+        let steep = across.gt(along);
+        let t = Self::select(steep, along, across) / Self::select(steep, across, along);
+        let far = t.gt(Self::splat(0.414_213_57));
+        let one = Self::splat(1.0);
+        let r = Self::select(far, (t - one) / (t + one), t);
+        let z = r * r;
+        let poly = (((z * 8.053_744_5e-2 - Self::splat(1.387_768_6e-1)) * z
+            + Self::splat(1.997_771_1e-1))
+            * z
+            - Self::splat(3.333_295e-1))
+            * z;
+        let octant = poly * r + r + Self::select(far, Self::splat(FRAC_PI_4), zero);
+        let turned = Self::select(steep, Self::splat(FRAC_PI_2) - octant, octant);
+        let behind = Self::select(x.lt(zero), Self::splat(PI) - turned, turned);
+        Self::select(self.lt(zero), -behind, behind)
+    }
+    /// `acos(self)` of a cosine within `[-1, 1]`: `atan2(√((1 − c)(1 + c)), c)`.
+    #[inline(always)]
+    fn acos(self) -> Self {
+        let one = Self::splat(1.0);
+        ((one - self) * (one + self)).sqrt().atan2(self)
+    }
     /// `sin` and `cos` of `self`: the shared polynomials within `±π/2` (a half-angle's range,
     /// see [`half_angle_sin_cos`](crate::half_angle_sin_cos)), libm's beyond.
     fn sin_cos(self) -> (Self, Self);
@@ -64,14 +90,6 @@ impl LimbMath for f32 {
     #[inline(always)]
     fn abs(self) -> Self {
         f32::abs(self)
-    }
-    #[inline(always)]
-    fn atan2(self, x: Self) -> Self {
-        f32::atan2(self, x)
-    }
-    #[inline(always)]
-    fn acos(self) -> Self {
-        f32::acos(self)
     }
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
@@ -107,19 +125,6 @@ impl LimbMath for Vec4 {
     #[inline(always)]
     fn abs(self) -> Self {
         Vec4::abs(self)
-    }
-    #[inline(always)]
-    fn atan2(self, x: Self) -> Self {
-        Vec4::new(
-            self.x.atan2(x.x),
-            self.y.atan2(x.y),
-            self.z.atan2(x.z),
-            self.w.atan2(x.w),
-        )
-    }
-    #[inline(always)]
-    fn acos(self) -> Self {
-        self.map(f32::acos)
     }
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
@@ -192,6 +197,15 @@ impl<T: LimbMath> V3<T> {
     pub(super) fn length(self) -> T {
         self.dot(self).sqrt()
     }
+    /// `if mask { a } else { b }`, lane by lane.
+    #[inline(always)]
+    pub(super) fn select(mask: T::Mask, a: Self, b: Self) -> Self {
+        Self {
+            x: T::select(mask, a.x, b.x),
+            y: T::select(mask, a.y, b.y),
+            z: T::select(mask, a.z, b.z),
+        }
+    }
     /// `self` without its component along the unit `line`.
     #[inline(always)]
     pub(super) fn off(self, line: Self) -> Self {
@@ -225,6 +239,21 @@ impl<T: LimbMath> Q<T> {
             v: axis.scale(sin),
             w: cos,
         }
+    }
+    /// The shortest rotation taking the unit vector `from` onto the unit `to`, without an angle:
+    /// with `h = from + to` (whose length is `2 cos(φ/2)` for an arc of `φ`), the quaternion
+    /// `(from × h, h · h / 2)` normalized. Unlike the usual `(from × to, 1 + from · to)`, whose
+    /// `1 + from · to` is all rounding near π, it keeps its precision at every angle. Also
+    /// whether the two are not opposite (within `10⁻⁶`, where the arc's axis is undefined).
+    #[inline(always)]
+    pub(super) fn arc(from: V3<T>, to: V3<T>) -> (Self, T::Mask) {
+        let half = from.add(to);
+        let square = half.dot(half);
+        let arc = Self {
+            v: from.cross(half),
+            w: square * 0.5,
+        };
+        (arc.normalize(), square.gt(T::splat(1e-12)))
     }
     /// `self · other` (Hamilton's product: `other` first, then `self`).
     #[inline(always)]
@@ -278,4 +307,81 @@ pub(super) fn wrap<T: LimbMath>(angle: T) -> (T, T::Mask) {
         T::select(angle.lt(T::splat(-PI)), angle + turn, angle),
     );
     (wrapped, angle.abs().le(T::splat(3.0 * PI)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v3(v: Vec3) -> V3<f32> {
+        V3 {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        }
+    }
+
+    /// The shared `atan2` and `acos` against `f64`'s, over every octant and near the axes.
+    #[test]
+    fn the_shared_arctangent_is_within_a_few_roundings() {
+        let mut seed = 3u32;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let (mut worst_atan, mut worst_acos) = (0.0f64, 0.0f64);
+        for case in 0..20_000 {
+            let scale = 10f32.powf(-3.0 + 6.0 * uniform());
+            let (mut y, mut x) = ((uniform() - 0.5) * scale, (uniform() - 0.5) * scale);
+            match case % 5 {
+                0 => y *= 1e-4,
+                1 => x *= 1e-4,
+                _ => {}
+            }
+            let exact = f64::from(y).atan2(f64::from(x));
+            worst_atan = worst_atan.max((f64::from(LimbMath::atan2(y, x)) - exact).abs());
+            let c = 2.0 * uniform() - 1.0;
+            let c = if case % 7 == 0 {
+                c.signum() * (1.0 - 1e-6 * uniform())
+            } else {
+                c
+            };
+            let exact = f64::from(c).acos();
+            worst_acos = worst_acos.max((f64::from(LimbMath::acos(c)) - exact).abs());
+        }
+        // Measured: 2.5e-7 and 2.6e-7 rad (π itself rounds by 8.7e-8 in `f32`).
+        assert!(worst_atan < 3e-7, "atan2 off by {worst_atan}");
+        assert!(worst_acos < 3e-7, "acos off by {worst_acos}");
+    }
+
+    /// The angle-free arc takes `from` onto `to` at every angle, near 0 and near π included
+    /// (where the half-way quaternion `(from × to, 1 + from · to)` loses its precision), and
+    /// says so only of vectors not opposite.
+    #[test]
+    fn the_arc_takes_from_onto_to_at_every_angle() {
+        let mut seed = 5u32;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let mut worst = 0.0f32;
+        for case in 0..3_000 {
+            let from = Vec3::new(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5).normalize();
+            let across = from.any_orthonormal_vector();
+            let angle = match case % 3 {
+                0 => 10f32.powf(-6.0 + 4.0 * uniform()),
+                1 => core::f32::consts::PI - 10f32.powf(-5.0 + 3.0 * uniform()),
+                _ => core::f32::consts::PI * uniform(),
+            };
+            let to = (Quat::from_axis_angle(across, angle) * from).normalize();
+            let (arc, apart) = Q::arc(v3(from), v3(to));
+            assert!(apart, "case {case}: {angle} rad apart");
+            let image = arc.rotate(v3(from)).lane(0);
+            worst = worst.max(image.distance(to));
+        }
+        // Measured: 7.3e-7 (from and to are unit to rounding).
+        assert!(worst < 2e-6, "{worst}");
+        let (_, apart) = Q::arc(v3(Vec3::X), v3(Vec3::NEG_X));
+        assert!(!apart);
+    }
 }

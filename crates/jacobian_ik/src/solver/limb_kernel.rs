@@ -6,9 +6,11 @@
 //! the line from the ball to the target, a ball turn strictly inside its swing cone (or no
 //! cone), no twist range. Every other limb is flagged, and `two_bone`'s general path solves it.
 //! A lane does, lane by lane, the same IEEE operations in the same order as one limb does
-//! alone, and its transcendentals are the same calls (libm's `atan2` and `acos` per lane, the
-//! shared half-angle polynomials for sines and cosines of half-angles within `±π/2`), so a
-//! limb solved in a lane ends to the bit as it ends alone.
+//! alone, and the same transcendentals: the arctangents one polynomial written for both
+//! (`LimbMath::atan2`), the sines and cosines of half-angles the shared half-angle polynomials
+//! (libm's, lane by lane, for the rare half-angle beyond `±π/2`), and the arcs between
+//! directions take no angle at all (`Q::arc`). So a limb solved in a lane ends to the bit as
+//! it ends alone.
 
 use glam::{Quat, Vec3};
 
@@ -27,8 +29,9 @@ pub(crate) struct LimbJob {
     target: Vec3,
     /// The ball's pivot.
     base: Vec3,
-    /// The side the knee goes to (see `two_bone::solve`).
-    side: Vec3,
+    /// The pole, and `1` where there is one (else `0`: the knee goes to the rest pose's side).
+    pole: Vec3,
+    poled: f32,
     root: Quat,
     ball_rest: Quat,
     ball_rotation: Quat,
@@ -45,14 +48,15 @@ pub(crate) struct LimbJob {
     min: f32,
     max: f32,
     limited: f32,
-    reach: f32,
-    inner_reach: f32,
+    /// The way the knee bends where its limits say (`bend::bend_sign`), else `0`.
+    bend_sign: f32,
 }
 
 impl LimbJob {
     /// The kernel's view of a limb `two_bone::fits` takes, reaching for `target` with its knee
-    /// toward `side`; `None` for a ball with a twist range (the general path's).
-    pub(crate) fn new(chain: &Chain, target: Vec3, side: Vec3) -> Option<Self> {
+    /// toward `pole`, or without one toward the rest pose's side; `None` for a ball with a
+    /// twist range (the general path's).
+    pub(crate) fn new(chain: &Chain, target: Vec3, pole: Option<Vec3>) -> Option<Self> {
         let (ball, hinge) = (&chain.joints[0], &chain.joints[1]);
         let JointKind::Ball { rotation, swing } = ball.kind else {
             return None;
@@ -70,7 +74,8 @@ impl LimbJob {
         Some(Self {
             target,
             base: chain.root.transform_point(ball.offset),
-            side,
+            pole: pole.unwrap_or(Vec3::ZERO),
+            poled: if pole.is_some() { 1.0 } else { 0.0 },
             root: chain.root.rotation,
             ball_rest: ball.rest,
             ball_rotation: rotation,
@@ -84,10 +89,39 @@ impl LimbJob {
             min,
             max,
             limited,
-            reach: chain.reach(),
-            inner_reach: chain.inner_reach(),
+            bend_sign: super::bend::bend_sign(hinge).unwrap_or(0.0),
         })
     }
+}
+
+/// The side the rest pose's knee bends to, as `bend::limb_rest_side` finds it, in the ball's
+/// rest frame: from the knee's offset `u`, the lower bone `w`, the knee's axis `a` and the way
+/// it bends (`sign`, `0` for neither); and whether there is one (lengths below `tiny` count as
+/// none).
+#[inline(always)]
+fn rest_side<T: LimbMath>(u: V3<T>, w: V3<T>, a: V3<T>, sign: T, tiny: T) -> (V3<T>, T::Mask) {
+    let one = T::splat(1.0);
+    let limb = u.add(w);
+    let limb_length = limb.length();
+    let out = u.off(limb.scale(one / limb_length));
+    let out_length = out.length();
+    let hinge = a.cross(w).scale(-sign);
+    let hinge_length = hinge.length();
+    let (has_out, has_hinge) = (out_length.gt(tiny), hinge_length.gt(tiny));
+    // The knee's offset, fading into the hinge's side as the rest pose straightens.
+    let share = (out_length / (u.length() * super::bend::CLEAR)).min(one);
+    let (out, hinge) = (out.scale(one / out_length), hinge.scale(one / hinge_length));
+    let mixed = out.scale(share).add(hinge.scale(one - share));
+    let mixed_length = mixed.length();
+    let side = V3::select(
+        has_out & has_hinge,
+        mixed.scale(one / mixed_length),
+        V3::select(has_out, out.scale(share), hinge),
+    );
+    let found = limb_length.gt(tiny)
+        & (has_out | has_hinge)
+        & (!(has_out & has_hinge) | mixed_length.gt(tiny));
+    (side, found)
 }
 
 /// What the kernel found for each lane: the ball's rotation (its sign nearest the last) and the
@@ -109,12 +143,10 @@ pub(crate) struct LimbPose<T: LimbMath> {
 #[inline(always)]
 pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<T> {
     let scalar = |field: fn(&LimbJob) -> f32| T::from_lanes(|i| field(&lanes[i]));
-    let (target, base, side) = (
+    let (target, base) = (
         V3::<T>::gather(lanes, |j| j.target),
         V3::gather(lanes, |j| j.base),
-        V3::gather(lanes, |j| j.side),
     );
-    let reach = scalar(|j| j.reach);
     let parent = Q::<T>::gather(lanes, |j| j.root).mul(Q::gather(lanes, |j| j.ball_rest));
     let present = Q::gather(lanes, |j| j.ball_rotation);
     let hinge_rest = Q::gather(lanes, |j| j.hinge_rest);
@@ -124,6 +156,18 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
         hinge_rest.rotate(V3::gather(lanes, |j| j.effector)),
     );
     let now = scalar(|j| j.angle);
+    // The reach (no fixed joints: the two bones' lengths), and the hole round the base a long
+    // bone leaves.
+    let upper: T = u.length();
+    let lower = V3::<T>::gather(lanes, |j| j.effector).length();
+    let reach = upper + lower;
+    let inner_reach = (upper.max(lower) * 2.0 - reach).max(T::splat(0.0));
+    let tiny = reach * EPSILON;
+    // The side the knee goes to: toward the pole, or the rest pose's side.
+    let poled = scalar(|j| j.poled).gt(T::splat(0.0));
+    let (rest, found) = rest_side(u, w, a, scalar(|j| j.bend_sign), tiny);
+    let pole = V3::gather(lanes, |j| j.pole).sub(base);
+    let side = V3::select(poled, pole, parent.rotate(rest));
     // The limb from the ball to the effector, in the ball's turned frame, at an elbow angle.
     let limb = |angle: T| u.add(Q::from_axis_angle(a, angle).rotate(w));
     let initial = base.add(parent.mul(present).rotate(limb(now)));
@@ -139,8 +183,10 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
     let offset = target.sub(base);
     let distance = offset.length();
     let cosine = (distance * distance - c) / swing;
-    let mut taken =
-        swing.gt(reach * reach * EPSILON) & cosine.ge(T::splat(-1.0)) & cosine.le(T::splat(1.0));
+    let mut taken = (poled | found)
+        & swing.gt(reach * reach * EPSILON)
+        & cosine.ge(T::splat(-1.0))
+        & cosine.le(T::splat(1.0));
     let spread = cosine.acos();
 
     // The two exact elbow angles as the hinge holds them (inside its limits' turn, or nearest
@@ -170,21 +216,26 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
     // knee lies toward `side`.
     let bent = limb(angle);
     let bent_length = bent.length();
-    let tiny = reach * EPSILON;
     taken = taken & bent_length.gt(tiny) & distance.gt(tiny);
     let line = offset.scale(T::splat(1.0) / distance);
     let from = bent.scale(T::splat(1.0) / bent_length);
-    let normal = from.cross(line);
-    let sine = normal.length();
-    taken = taken & sine.gt(T::splat(1e-12));
-    let aim = Q::from_axis_angle(
-        normal.scale(T::splat(1.0) / sine),
-        sine.atan2(from.dot(line)),
-    );
+    let (aim, apart) = Q::arc(from, line);
     let (bend, wanted) = (aim.rotate(u).off(line), side.off(line));
-    taken = taken & bend.length().gt(tiny) & wanted.length().gt(T::splat(EPSILON));
-    let roll = line.dot(bend.cross(wanted)).atan2(bend.dot(wanted));
-    let world = Q::from_axis_angle(line, roll).mul(aim);
+    let (bend_length, wanted_length) = (bend.length(), wanted.length());
+    taken = taken & apart & bend_length.gt(tiny) & wanted_length.gt(T::splat(EPSILON));
+    // The roll: the arc from the knee's side to the wanted one, about the line itself.
+    let one = T::splat(1.0);
+    let (roll, across) = Q::arc(
+        bend.scale(one / bend_length),
+        wanted.scale(one / wanted_length),
+    );
+    let roll = Q {
+        v: line.scale(line.dot(roll.v)),
+        w: roll.w,
+    }
+    .normalize();
+    taken = taken & across;
+    let world = roll.mul(aim);
     let turn = parent.conjugate().mul(world).normalize();
     // Strictly inside the cone: a turn at its edge is the general path's (it projects).
     let axis = V3::gather(lanes, |j| j.ball_axis);
@@ -205,7 +256,7 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
         error,
         initial_error,
         converged: error.le(T::splat(tolerance)),
-        unreachable: distance.gt(reach) | distance.lt(scalar(|j| j.inner_reach)),
+        unreachable: distance.gt(reach) | distance.lt(inner_reach),
         taken,
     }
 }
@@ -248,7 +299,7 @@ mod tests {
 
     /// The kernel is the path of most limbs, not a rare one: of random ball-and-hinge limbs
     /// (random frames, elbow limits or none) reaching for targets some pose reaches, with a
-    /// random pole, it takes nearly all, and lands them on the target; a target out of reach
+    /// random pole or the rest pose's bend, it takes nearly all, and lands them on the target; a target out of reach
     /// it leaves to the general path.
     #[test]
     fn the_kernel_takes_most_reachable_limbs_and_meets_their_targets() {
@@ -279,8 +330,9 @@ mod tests {
             posed.joints[0] = posed.joints[0].with_rotation(turn(direction()));
             posed.joints[1].angle = posed.joints[1].admissible_angle(-1.5);
             let target = posed.effector_position();
-            let side = direction();
-            let job = LimbJob::new(&chain, target, side).expect("no twist range");
+            // A pole, or (every third) the rest pose's bend.
+            let pole = Some(chain.base() + direction()).filter(|_| case % 3 != 0);
+            let job = LimbJob::new(&chain, target, pole).expect("no twist range");
             let pose = solve::<f32>(&[job], 1e-5);
             if pose.took(0) {
                 taken += 1;
@@ -288,10 +340,10 @@ mod tests {
                 worst = worst.max(chain.effector_position().distance(target) / chain.reach());
             }
             let far = chain.base() + direction() * 2.0 * chain.reach();
-            let job = LimbJob::new(&chain, far, side).expect("no twist range");
+            let job = LimbJob::new(&chain, far, pole).expect("no twist range");
             far_taken += usize::from(solve::<f32>(&[job], 1e-5).took(0));
         }
-        // Measured: 999 of 1,000 taken, 5.9e-7 of the reach at worst.
+        // Measured: 999 of 1,000 taken, 5.8e-7 of the reach at worst.
         assert!(taken >= 950, "{taken} of {cases} taken");
         assert!(worst < 1e-5, "{worst} of the reach");
         assert_eq!(far_taken, 0);

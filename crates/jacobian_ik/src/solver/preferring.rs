@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 
-use super::limb_kernel::LimbJob;
+use super::limb_kernel::{self, LimbJob};
 use super::{Preference, SolveReport, Solver, StopReason, aim, bend, two_bone, two_hinge};
 use crate::{Chain, IkError};
 
@@ -137,14 +137,22 @@ impl Solver {
             return Ok(None);
         }
         self.check_once(chain, target)?;
+        let tolerance = self.settings.tolerance;
+        if let Some(job) = LimbJob::new(chain, target, preference.pole) {
+            // The common case: the kernel of the lanes, one limb wide.
+            let pose = limb_kernel::solve::<f32>(&[job], tolerance);
+            if pose.took(0) {
+                return Ok(Some(pose.pose(0, chain)));
+            }
+        }
         Ok(limb_side(chain, base, preference)
-            .and_then(|side| two_bone::solve(chain, target, side, self.settings.tolerance)))
+            .and_then(|side| two_bone::solve(chain, target, side, tolerance)))
     }
 
     /// What the kernel of the lanes needs to solve `chain` as
     /// [`solve_preferring`](Self::solve_preferring) would in closed form, when it would: a ball
-    /// and a hinge (`two_bone`) with a pole or a kept bend and nothing else asked, valid, with a
-    /// side to bend to and no twist range on the ball. `None` for every other chain. Errors are
+    /// and a hinge (`two_bone`) with a pole or a kept bend and nothing else asked, valid, with
+    /// no twist range on the ball. `None` for every other chain. Errors are
     /// `solve_preferring`'s, in its order.
     pub(super) fn limb_job(
         &self,
@@ -157,8 +165,7 @@ impl Solver {
             return Ok(None);
         }
         self.check_once(chain, target)?;
-        let base = chain.root.transform_point(chain.joints[0].offset);
-        Ok(limb_side(chain, base, preference).and_then(|side| LimbJob::new(chain, target, side)))
+        Ok(LimbJob::new(chain, target, preference.pole))
     }
 }
 

@@ -5,7 +5,6 @@
 
 use glam::{Quat, Vec3};
 
-use super::limb_kernel;
 use super::report::{SolveReport, StopReason};
 use crate::{Chain, Joint, JointKind};
 
@@ -47,26 +46,15 @@ pub(super) fn within_limits(ball: &Joint, turn: Quat) -> bool {
 /// the target it is converged. `None`, with the chain as it was, where the closed form does not
 /// apply: the ball's limits would cut its turn, the elbow does not change the limb's length.
 ///
-/// The common case goes through the kernel that the SIMD lanes run (`limb_kernel`), one limb
-/// wide; the rest (no exact elbow angle within the limits, a straight limb, a turn at the
-/// edge of the ball's limits or past them) through [`solve_rest`].
+/// The limbs of the common case go through the kernel the SIMD lanes run (`limb_kernel`)
+/// first; this is the closed form of the others (no exact elbow angle within the limits, a
+/// straight limb, a turn at the edge of the ball's limits or past them).
 pub(super) fn solve(
     chain: &mut Chain,
     target: Vec3,
     side: Vec3,
     tolerance: f32,
 ) -> Option<SolveReport> {
-    if let Some(job) = limb_kernel::LimbJob::new(chain, target, side) {
-        let pose = limb_kernel::solve::<f32>(&[job], tolerance);
-        if pose.took(0) {
-            return Some(pose.pose(0, chain));
-        }
-    }
-    solve_rest(chain, target, side, tolerance)
-}
-
-/// [`solve`] of the limbs the kernel does not take.
-fn solve_rest(chain: &mut Chain, target: Vec3, side: Vec3, tolerance: f32) -> Option<SolveReport> {
     let (ball, hinge) = (chain.joints[0], chain.joints[1]);
     let JointKind::Ball { rotation, .. } = ball.kind else {
         return None;

@@ -219,12 +219,12 @@ fn a_tracking_limb_in_lanes_comes_back_to_its_pose_each_lap() {
         }
     }
     for (i, lap) in laps.iter().enumerate() {
-        for q in &lap[1..] {
-            assert!(
-                q.angle_between(lap[0]) < 1e-4,
-                "limb {i} drifted {}",
-                q.angle_between(lap[0])
-            );
+        for &q in &lap[1..] {
+            // By components (`angle_between` reads one rounding of the dot product as 7e-4 rad),
+            // either sign: a lap of the line round the cone may take the quaternion's path from
+            // `q` to `-q` (the same rotation), one step at a time without a flip.
+            let drift = (q - lap[0]).length().min((q + lap[0]).length());
+            assert!(drift < 1e-5, "limb {i} drifted {drift}");
         }
     }
 }
