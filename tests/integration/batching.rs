@@ -269,7 +269,8 @@ fn swing(time: Res<Time>, mut bones: Query<(&Swing, &mut Transform)>) {
     }
 }
 
-/// Limbs of a ball and a hinge of every kind the limbs' lanes meet, half in the fixed pass and
+/// Two-bone limbs of every kind the limbs' lanes meet (a ball and a hinge, and some hinge
+/// pairs), half in the fixed pass and
 /// half layered over the swinging bones (at weight 1 or 0.6): with a pole or the kept bend,
 /// elbows with limits or free (a free elbow's angle is kept continuous over the animation),
 /// cones on some shoulders, a twist range on others, a speed limit, targets out of reach or
@@ -284,6 +285,8 @@ fn limb_scene(world: &mut World) -> Vec<Entity> {
         match i % 9 {
             2 => ball = ball.with_swing(0.6),
             4 => ball = ball.with_limits(-0.3, 0.3),
+            // A hinge pair: the shoulder a hinge about the elbow's axis.
+            6 => ball = Joint::new(Vec3::X),
             _ => {}
         }
         let tilt = Quat::from_rotation_z(0.05 * (i % 7) as f32);

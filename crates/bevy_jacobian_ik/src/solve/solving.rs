@@ -211,8 +211,8 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             continue;
         }
         let closed_form = prefers && chain.chain.is_closed_form_limb();
-        if batching && closed_form && limit.is_none() && chain.chain.joints[0].is_ball() {
-            // A ball and a hinge: solved four at a time below.
+        if batching && closed_form && limit.is_none() && chain.chain.len() == 2 {
+            // Two bones (a ball and a hinge, or a hinge pair): solved four at a time below.
             *limb = true;
             limbs += 1;
             continue;
@@ -289,7 +289,7 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             }
         }
     }
-    // The limbs of a ball and a hinge, four at a time, one settings at a time.
+    // The two-bone limbs, four at a time, one settings at a time.
     while limbs > 0 {
         let Some(settings) = jobs
             .iter()

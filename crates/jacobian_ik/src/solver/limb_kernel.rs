@@ -189,28 +189,14 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
         & cosine.le(T::splat(1.0));
     let spread = cosine.acos();
 
-    // The two exact elbow angles as the hinge holds them (inside its limits' turn, or nearest
-    // the present angle), and which the limits allow.
-    let (min, max) = (scalar(|j| j.min), scalar(|j| j.max));
-    let limited = scalar(|j| j.limited).gt(T::splat(0.0));
-    let middle = (min + max) * 0.5;
-    let held = |theta: T| {
-        let (from_middle, middle_ok) = wrap(theta - middle);
-        let (from_now, now_ok) = wrap(theta - now);
-        let angle = T::select(limited, middle + from_middle, now + from_now);
-        let inside = !limited | (min.le(angle) & angle.le(max));
-        (angle, inside, (limited & middle_ok) | (!limited & now_ok))
-    };
-    let (first, first_inside, first_ok) = held(phase + spread);
-    let (second, second_inside, second_ok) = held(phase - spread);
-    let (first_away, first_near) = wrap(first - now);
-    let (second_away, second_near) = wrap(second - now);
-    taken =
-        taken & first_ok & second_ok & first_near & second_near & (first_inside | second_inside);
-    // Of two, the nearer the present angle.
-    let pick_second = (second_inside & !first_inside)
-        | (first_inside & second_inside & second_away.abs().lt(first_away.abs()));
-    let angle = T::select(pick_second, second, first);
+    let (angle, exact) = exact_elbow(
+        phase,
+        spread,
+        now,
+        [scalar(|j| j.min), scalar(|j| j.max), scalar(|j| j.limited)],
+        T::splat(0.0),
+    );
+    taken = taken & exact;
 
     // The limb's line turned onto the target's (the shortest arc), then round it so that the
     // knee lies toward `side`.
@@ -259,6 +245,44 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
         unreachable: distance.gt(reach) | distance.lt(inner_reach),
         taken,
     }
+}
+
+/// The elbow angle of `two_bone::elbow_angle` where one of the two exact ones, `phase ±
+/// spread`, is within the hinge's limits (`[min, max, limited]`, `limited` `1` where it has
+/// them): the one the limits allow, as the hinge holds it (inside its limits' turn, or nearest
+/// its present angle `now`); of two, the one bending the `wanted` way (the sign of `sin(θ −
+/// phase)`, `0` for either), else the nearer `now`. Also whether there was one (and every angle
+/// within the kernel's `±3π`).
+#[inline(always)]
+pub(super) fn exact_elbow<T: LimbMath>(
+    phase: T,
+    spread: T,
+    now: T,
+    [min, max, limited]: [T; 3],
+    wanted: T,
+) -> (T, T::Mask) {
+    let zero = T::splat(0.0);
+    let limited = limited.gt(zero);
+    let middle = (min + max) * 0.5;
+    let held = |theta: T| {
+        let (from_middle, middle_ok) = wrap(theta - middle);
+        let (from_now, now_ok) = wrap(theta - now);
+        let angle = T::select(limited, middle + from_middle, now + from_now);
+        let inside = !limited | (min.le(angle) & angle.le(max));
+        (angle, inside, (limited & middle_ok) | (!limited & now_ok))
+    };
+    // (`first` bends the positive way, `second` the negative.)
+    let (first, first_inside, first_ok) = held(phase + spread);
+    let (second, second_inside, second_ok) = held(phase - spread);
+    let (first_away, first_near) = wrap(first - now);
+    let (second_away, second_near) = wrap(second - now);
+    let both = first_inside & second_inside;
+    let either = wanted.gt(zero) | wanted.lt(zero);
+    let pick_second = (second_inside & !first_inside)
+        | (both & wanted.lt(zero))
+        | (both & !either & second_away.abs().lt(first_away.abs()));
+    let found = first_ok & second_ok & first_near & second_near & (first_inside | second_inside);
+    (T::select(pick_second, second, first), found)
 }
 
 impl<T: LimbMath> LimbPose<T> {

@@ -1,20 +1,127 @@
-//! [`Solver::solve_many_preferring`]: limbs of a ball and a hinge solved in closed form four at
-//! a time, one limb per SIMD lane (`limb_kernel` on glam's `Vec4`), everything else one by one
-//! with [`Solver::solve_preferring`].
+//! [`Solver::solve_many_preferring`]: two-bone limbs solved in closed form four at a time, one
+//! limb per SIMD lane (`limb_kernel` for a ball and a hinge, `pair_kernel` for a hinge pair, on
+//! glam's `Vec4`), everything else one by one with [`Solver::solve_preferring`].
 
 use glam::{Vec3, Vec4};
 
-use super::limb_kernel::{self, LimbJob};
+use super::limb_kernel::{self, LimbJob, LimbPose};
+use super::pair_kernel::{self, PairJob, PairPose};
 use super::{Preference, SolveReport, Solver};
 use crate::{Chain, IkError};
 
+/// A limb one of the lanes' kernels takes, as it reads it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum LaneLimb {
+    /// A ball and a hinge.
+    Ball(LimbJob),
+    /// Two hinges about parallel axes.
+    Pair(PairJob),
+}
+
+/// A kernel of the lanes: its job, and what it found for four lanes.
+trait Kernel: Copy {
+    type Pose;
+    fn solve(jobs: &[Self; 4], tolerance: f32) -> Self::Pose;
+    fn took(pose: &Self::Pose, lane: usize) -> bool;
+    fn pose(pose: &Self::Pose, lane: usize, chain: &mut Chain) -> SolveReport;
+}
+
+impl Kernel for LimbJob {
+    type Pose = LimbPose<Vec4>;
+    fn solve(jobs: &[Self; 4], tolerance: f32) -> Self::Pose {
+        limb_kernel::solve(jobs, tolerance)
+    }
+    fn took(pose: &Self::Pose, lane: usize) -> bool {
+        pose.took(lane)
+    }
+    fn pose(pose: &Self::Pose, lane: usize, chain: &mut Chain) -> SolveReport {
+        pose.pose(lane, chain)
+    }
+}
+
+impl Kernel for PairJob {
+    type Pose = PairPose<Vec4>;
+    fn solve(jobs: &[Self; 4], tolerance: f32) -> Self::Pose {
+        pair_kernel::solve(jobs, tolerance)
+    }
+    fn took(pose: &Self::Pose, lane: usize) -> bool {
+        pose.took(lane)
+    }
+    fn pose(pose: &Self::Pose, lane: usize, chain: &mut Chain) -> SolveReport {
+        pose.pose(lane, chain)
+    }
+}
+
 /// A limb waiting for its lane.
-struct Slot<'c> {
+struct Slot<'c, J> {
     index: usize,
     chain: &'c mut Chain,
     target: Vec3,
     preference: &'c Preference,
-    job: LimbJob,
+    job: J,
+}
+
+/// Four lanes of one kernel, filled one limb at a time.
+struct Lanes<'c, J> {
+    slots: [Option<Slot<'c, J>>; 4],
+    filled: usize,
+}
+
+impl<'c, J: Kernel> Lanes<'c, J> {
+    fn new() -> Self {
+        Self {
+            slots: [None, None, None, None],
+            filled: 0,
+        }
+    }
+
+    /// Puts a limb in the next lane, and solves the four once they are full.
+    fn add(
+        &mut self,
+        solver: &mut Solver,
+        slot: Slot<'c, J>,
+        done: &mut impl FnMut(usize, Result<SolveReport, IkError>),
+    ) {
+        self.slots[self.filled] = Some(slot);
+        self.filled += 1;
+        if self.filled == self.slots.len() {
+            self.run(solver, done);
+        }
+    }
+
+    /// Solves the limbs in the lanes, and empties them.
+    fn run(
+        &mut self,
+        solver: &mut Solver,
+        done: &mut impl FnMut(usize, Result<SolveReport, IkError>),
+    ) {
+        self.filled = 0;
+        let Some(first) = self.slots[0].as_ref().map(|slot| slot.job) else {
+            return;
+        };
+        // An empty lane solves the first limb again, and its result is dropped.
+        let jobs: [J; 4] =
+            core::array::from_fn(|i| self.slots[i].as_ref().map_or(first, |slot| slot.job));
+        let pose = J::solve(&jobs, solver.settings.tolerance);
+        for (lane, slot) in self.slots.iter_mut().enumerate() {
+            let Some(Slot {
+                index,
+                chain,
+                target,
+                preference,
+                ..
+            }) = slot.take()
+            else {
+                continue;
+            };
+            if J::took(&pose, lane) {
+                done(index, Ok(J::pose(&pose, lane, chain)));
+            } else {
+                // The chain still holds its start: this is the solve it would have had alone.
+                done(index, solver.solve_preferring(chain, target, preference));
+            }
+        }
+    }
 }
 
 impl Solver {
@@ -22,12 +129,14 @@ impl Solver {
     /// [`solve_preferring`](Self::solve_preferring) would one after the other, and hands each
     /// result to `done` with the triple's index (each index once, not in order).
     ///
-    /// The limbs `solve_preferring` solves in closed form as a ball and a hinge (a pole or a
-    /// kept bend and nothing else asked, no twist range on the ball) run four at a time in SIMD
-    /// lanes, and each ends as it would alone: the same pose and report to the bit (the lanes do
-    /// the same operations in the same order, and a limb the lanes' kernel does not take, such
-    /// as one whose target no elbow angle within the limits reaches, is solved alone from its
-    /// start instead). Every other triple, and every error, is `solve_preferring`'s own.
+    /// The limbs `solve_preferring` solves in closed form as two bones (a pole or a kept bend
+    /// and nothing else asked; a ball and a hinge without a twist range on the ball, or two
+    /// hinges about parallel axes) run four at a time in SIMD lanes, and each ends as it would
+    /// alone: the same pose and report to the bit (`solve_preferring` runs the same kernel one
+    /// limb wide, so the lanes do the same operations in the same order; a limb the kernel does
+    /// not take, such as one whose target no elbow angle within the limits reaches, is solved
+    /// alone from its start instead). Every other triple, and every error, is
+    /// `solve_preferring`'s own.
     ///
     /// # Example
     /// ```
@@ -54,63 +163,35 @@ impl Solver {
         I: IntoIterator<Item = (&'c mut Chain, Vec3, &'c Preference)>,
         F: FnMut(usize, Result<SolveReport, IkError>),
     {
-        let mut slots: [Option<Slot<'c>>; 4] = [None, None, None, None];
-        let mut filled = 0;
+        let mut balls = Lanes::<LimbJob>::new();
+        let mut pairs = Lanes::<PairJob>::new();
         for (index, (chain, target, preference)) in jobs.into_iter().enumerate() {
             match self.limb_job(chain, target, preference) {
                 Err(error) => done(index, Err(error)),
                 Ok(None) => done(index, self.solve_preferring(chain, target, preference)),
-                Ok(Some(job)) => {
-                    slots[filled] = Some(Slot {
+                Ok(Some(LaneLimb::Ball(job))) => {
+                    let slot = Slot {
                         index,
                         chain,
                         target,
                         preference,
                         job,
-                    });
-                    filled += 1;
-                    if filled == slots.len() {
-                        self.run_limbs(&mut slots, &mut done);
-                        filled = 0;
-                    }
+                    };
+                    balls.add(self, slot, &mut done);
+                }
+                Ok(Some(LaneLimb::Pair(job))) => {
+                    let slot = Slot {
+                        index,
+                        chain,
+                        target,
+                        preference,
+                        job,
+                    };
+                    pairs.add(self, slot, &mut done);
                 }
             }
         }
-        if filled > 0 {
-            self.run_limbs(&mut slots, &mut done);
-        }
-    }
-
-    /// Solves the limbs in `slots` (the first ones filled) in the lanes, empties the slots.
-    fn run_limbs(
-        &mut self,
-        slots: &mut [Option<Slot<'_>>; 4],
-        done: &mut impl FnMut(usize, Result<SolveReport, IkError>),
-    ) {
-        let Some(first) = slots[0].as_ref().map(|slot| slot.job) else {
-            return;
-        };
-        // An empty lane solves the first limb again, and its result is dropped.
-        let jobs: [LimbJob; 4] =
-            core::array::from_fn(|i| slots[i].as_ref().map_or(first, |slot| slot.job));
-        let pose = limb_kernel::solve::<Vec4>(&jobs, self.settings.tolerance);
-        for (lane, slot) in slots.iter_mut().enumerate() {
-            let Some(Slot {
-                index,
-                chain,
-                target,
-                preference,
-                ..
-            }) = slot.take()
-            else {
-                continue;
-            };
-            if pose.took(lane) {
-                done(index, Ok(pose.pose(lane, chain)));
-            } else {
-                // The chain still holds its start: this is the solve it would have had alone.
-                done(index, self.solve_preferring(chain, target, preference));
-            }
-        }
+        balls.run(self, &mut done);
+        pairs.run(self, &mut done);
     }
 }

@@ -10,6 +10,7 @@ mod general;
 mod lane_math;
 mod limb_kernel;
 mod limb_lanes;
+mod pair_kernel;
 mod poses;
 mod preference;
 mod preferring;

@@ -4,6 +4,8 @@
 use glam::Vec3;
 
 use super::limb_kernel::{self, LimbJob};
+use super::limb_lanes::LaneLimb;
+use super::pair_kernel::{self, PairJob};
 use super::{Preference, SolveReport, Solver, StopReason, aim, bend, two_bone, two_hinge};
 use crate::{Chain, IkError};
 
@@ -123,21 +125,24 @@ impl Solver {
             return Ok(aim::solve(chain, target, self.settings.tolerance));
         }
         let base = chain.root.transform_point(chain.joints[0].offset);
+        let tolerance = self.settings.tolerance;
         if chain.is_hinge_pair() {
             self.check_once(chain, target)?;
+            // The common case: the kernel of the lanes, one limb wide.
+            let pose = pair_kernel::solve::<f32>(
+                &[PairJob::new(chain, target, preference.pole)],
+                tolerance,
+            );
+            if pose.took(0) {
+                return Ok(Some(pose.pose(0, chain)));
+            }
             let side = preference.pole.map(|pole| pole - base);
-            return Ok(two_hinge::solve(
-                chain,
-                target,
-                side,
-                self.settings.tolerance,
-            ));
+            return Ok(two_hinge::solve(chain, target, side, tolerance));
         }
         if !two_bone::fits(chain) {
             return Ok(None);
         }
         self.check_once(chain, target)?;
-        let tolerance = self.settings.tolerance;
         if let Some(job) = LimbJob::new(chain, target, preference.pole) {
             // The common case: the kernel of the lanes, one limb wide.
             let pose = limb_kernel::solve::<f32>(&[job], tolerance);
@@ -149,23 +154,34 @@ impl Solver {
             .and_then(|side| two_bone::solve(chain, target, side, tolerance)))
     }
 
-    /// What the kernel of the lanes needs to solve `chain` as
-    /// [`solve_preferring`](Self::solve_preferring) would in closed form, when it would: a ball
-    /// and a hinge (`two_bone`) with a pole or a kept bend and nothing else asked, valid, with
-    /// no twist range on the ball. `None` for every other chain. Errors are
-    /// `solve_preferring`'s, in its order.
+    /// What a kernel of the lanes needs to solve `chain` as
+    /// [`solve_preferring`](Self::solve_preferring) would in closed form, when it would: with a
+    /// pole or a kept bend and nothing else asked, a valid ball and hinge (`two_bone`) without
+    /// a twist range on the ball, or a valid hinge pair (`two_hinge`). `None` for every other
+    /// chain. Errors are `solve_preferring`'s, in its order.
     pub(super) fn limb_job(
         &self,
         chain: &Chain,
         target: Vec3,
         preference: &Preference,
-    ) -> Result<Option<LimbJob>, IkError> {
+    ) -> Result<Option<LaneLimb>, IkError> {
         preference.validate(chain.len())?;
-        if !asks_closed_form(preference) || !two_bone::fits(chain) {
+        if !asks_closed_form(preference) || chain.len() != 2 {
+            return Ok(None);
+        }
+        if chain.is_hinge_pair() {
+            self.check_once(chain, target)?;
+            return Ok(Some(LaneLimb::Pair(PairJob::new(
+                chain,
+                target,
+                preference.pole,
+            ))));
+        }
+        if !two_bone::fits(chain) {
             return Ok(None);
         }
         self.check_once(chain, target)?;
-        Ok(LimbJob::new(chain, target, preference.pole))
+        Ok(LimbJob::new(chain, target, preference.pole).map(LaneLimb::Ball))
     }
 }
 

@@ -7,14 +7,14 @@ use jacobian_ik::glam::{Quat, Vec3};
 use jacobian_ik::{Chain, IkError, Joint, Preference, SolveReport, Solver, SolverSettings};
 
 use crate::rng::Rng;
-use crate::two_bone::{random_limb, random_rotation};
+use crate::two_bone::{random_hinge_pair, random_limb, random_rotation};
 
 /// A case's chain, target and preference.
 type Case = (Chain, Vec3, Preference);
 
-/// Limbs of every kind the lanes meet: random ball-and-hinge limbs (arbitrary frames, elbow
-/// limits or none) to reachable targets with a pole or a kept bend, most of which the lanes
-/// take; and, for the lanes to hand back or never take: targets out of reach or inside the
+/// Limbs of every kind the lanes meet: random ball-and-hinge limbs and hinge pairs (arbitrary
+/// frames, limits or none) to reachable targets with a pole or a kept bend, most of which the
+/// lanes take; and, for the lanes to hand back or never take: targets out of reach or inside the
 /// inner reach, on the base, on the limb's line; balls with a swing cone their turn may pass,
 /// with a twist range; elbows whose limits bind; poles on the line; other shapes (a lone ball,
 /// a hinge pair, three joints), other preferences, and bad input.
@@ -22,12 +22,22 @@ fn cases(count: usize, seed: u64) -> Vec<Case> {
     let mut rng = Rng::new(seed);
     (0..count)
         .map(|case| {
-            let mut chain = random_limb(&mut rng);
-            chain.joints[0] = chain.joints[0].with_rotation(random_rotation(&mut rng));
-            chain.joints[1].angle = chain.joints[1].admissible_angle(rng.angle());
+            // Every fourth a hinge pair (the other kernel), the rest a ball and a hinge.
+            let pair = case % 4 == 3;
+            let mut chain = if pair {
+                random_hinge_pair(&mut rng)
+            } else {
+                random_limb(&mut rng)
+            };
+            let mut pose = |chain: &mut Chain| {
+                chain.joints[0] = chain.joints[0].with_rotation(random_rotation(&mut rng));
+                for joint in &mut chain.joints {
+                    joint.angle = joint.admissible_angle(rng.angle());
+                }
+            };
+            pose(&mut chain);
             let mut posed = chain.clone();
-            posed.joints[0] = posed.joints[0].with_rotation(random_rotation(&mut rng));
-            posed.joints[1].angle = posed.joints[1].admissible_angle(rng.angle());
+            pose(&mut posed);
             let base = chain.base();
             let mut target = posed.effector_position();
             let mut preference = if case % 2 == 0 {

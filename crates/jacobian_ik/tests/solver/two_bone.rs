@@ -231,7 +231,7 @@ fn degenerate_limbs_and_targets_are_handled() {
 /// Two hinges about parallel axes, with random frames: the first's rest and the second's are
 /// random, the second's axis the first's as its frame sees it (either way round); bones with a
 /// part along the axis, as real files have them; limits on the second or none.
-fn random_hinge_pair(rng: &mut Rng) -> Chain {
+pub(crate) fn random_hinge_pair(rng: &mut Rng) -> Chain {
     let axis = rng.direction();
     let second_rest = random_rotation(rng);
     let sign = if rng.range(0.0, 1.0) < 0.5 { 1.0 } else { -1.0 };
