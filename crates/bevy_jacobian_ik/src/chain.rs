@@ -188,28 +188,64 @@ pub(crate) fn world_affine(
     Err(ChainProblem::Cycle(entity))
 }
 
+/// The world transforms of the last few parents [`placed_in_world`] composed in this step's
+/// preparation on one task: the chains of a skeleton, prepared one after another, compose the
+/// hierarchy above their common parent (a character's chest or hips, up to its root) once.
+/// Each is [`world_affine`]'s, to the bit. Emptied before each task's work (a step's transforms
+/// are not the next step's).
+#[derive(Default)]
+pub(crate) struct Ancestors {
+    entries: [Option<(Entity, Affine3A)>; 4],
+    next: usize,
+}
+
+impl Ancestors {
+    pub(crate) fn clear(&mut self) {
+        self.entries = [None; 4];
+    }
+
+    /// [`world_affine`] of `entity`, composed once a step.
+    fn world_affine(
+        &mut self,
+        hierarchy: &Placement,
+        entity: Entity,
+    ) -> Result<Affine3A, ChainProblem> {
+        if let Some((_, affine)) = self.entries.iter().flatten().find(|(e, _)| *e == entity) {
+            return Ok(*affine);
+        }
+        let affine = world_affine(hierarchy, entity)?;
+        self.entries[self.next] = Some((entity, affine));
+        self.next = (self.next + 1) % self.entries.len();
+        Ok(affine)
+    }
+}
+
 /// The world position of an entity (a target, a pole), from its `Transform` and parent: at the
 /// top of its hierarchy, its translation (what [`placed_in_world`]'s would be, to the bit).
 pub(crate) fn position_in_world(
     hierarchy: &Placement,
+    ancestors: &mut Ancestors,
     transform: &Transform,
     parent: Option<&ChildOf>,
 ) -> Result<Vec3, ChainProblem> {
     Ok(match parent {
         None => transform.translation,
-        Some(_) => Vec3::from(placed_in_world(hierarchy, transform, parent)?.translation),
+        Some(_) => {
+            Vec3::from(placed_in_world(hierarchy, ancestors, transform, parent)?.translation)
+        }
     })
 }
 
 /// The world transform of an entity (the one above a chain's top joint, a target), from its
-/// `Transform` and parent.
+/// `Transform` and parent (whose own is taken from `ancestors` when they have it).
 pub(crate) fn placed_in_world(
     hierarchy: &Placement,
+    ancestors: &mut Ancestors,
     transform: &Transform,
     parent: Option<&ChildOf>,
 ) -> Result<Affine3A, ChainProblem> {
     Ok(match parent.map(ChildOf::parent) {
-        Some(up) => world_affine(hierarchy, up)? * transform.compute_affine(),
+        Some(up) => ancestors.world_affine(hierarchy, up)? * transform.compute_affine(),
         None => transform.compute_affine(),
     })
 }
@@ -336,7 +372,10 @@ impl IkChain {
         state.above = above.map(|(entity, _)| entity);
         state.above_alone = above.is_some_and(|(_, (_, next, ..))| next.is_none());
         let parent_to_world = match above {
-            Some((_, (transform, next, ..))) => placed_in_world(placement, transform, next)?,
+            Some((_, (transform, next, ..))) => {
+                // (Built anew, rarely: its parent is composed in full.)
+                placed_in_world(placement, &mut Ancestors::default(), transform, next)?
+            }
             None => Affine3A::IDENTITY,
         };
         self.set_parent_to_world(state, parent_to_world);
@@ -349,6 +388,7 @@ impl IkChain {
         &mut self,
         state: &mut ChainState,
         placement: &Placement,
+        ancestors: &mut Ancestors,
     ) -> Result<(), ChainProblem> {
         let parent_to_world = match state.above.map(|above| placement.get(above)) {
             // At the top of its hierarchy as it was, and not moved since the last step: the
@@ -360,7 +400,7 @@ impl IkChain {
             }
             Some(Ok((transform, next))) => {
                 state.above_alone = next.is_none();
-                placed_in_world(placement, &transform, next)?
+                placed_in_world(placement, ancestors, &transform, next)?
             }
             // Gone since (a despawn also removes the top joint's `ChildOf`, which rebuilds the
             // chain next step).

@@ -12,11 +12,13 @@ use bevy::prelude::*;
 /// nothing for the pool). With [`batching`](Self::batching), the chains of a chunk that are
 /// free yaw-pitch arms ([`Chain::fits_lanes`](jacobian_ik::Chain::fits_lanes)) with the same
 /// settings are solved four at a time in SIMD lanes
-/// ([`Solver::solve_many`](jacobian_ik::Solver::solve_many)), and a plain chain kept from the
-/// last step (enabled, sharing no joint, reaching for one target's position, without a pole or
-/// a rest pull) is prepared from its per-step record alone: the target read and mapped into the
-/// chain's space, and, when it is still within tolerance of where the last solve left the
-/// effector, the step ended there. Neither changes a result: batched or not, in one chunk or
+/// ([`Solver::solve_many`](jacobian_ik::Solver::solve_many)), and so are its two-bone limbs
+/// solved in closed form, a ball and a hinge or a hinge pair
+/// ([`Solver::solve_many_preferring`](jacobian_ik::Solver::solve_many_preferring)), and a
+/// plain chain kept from the last step (enabled, sharing no joint, reaching for one target's
+/// position, without a pole or a rest pull) is prepared from its per-step record alone: the
+/// target read and mapped into the chain's space, and, when it is still within tolerance of
+/// where the last solve left the effector, the step ended there. Neither changes a result: batched or not, in one chunk or
 /// many, every chain ends with the angles, report and `Transform`s its own solve gives, to the
 /// bit. The passes over the joints (the look for edits, the write-back) use
 /// the pool from sixteen times `min_chunk` joints (4,096 by default), and run on the calling
@@ -25,8 +27,8 @@ use bevy::prelude::*;
 #[derive(Resource, Reflect, Debug, Clone, Copy, PartialEq)]
 #[reflect(Resource, Default, Debug, PartialEq)]
 pub struct IkExecution {
-    /// Solve the arms that fit in the solver's SIMD lanes there, and prepare the plain kept
-    /// chains from their per-step records (on by default).
+    /// Solve the arms and two-bone limbs that fit in the solver's SIMD lanes there, and prepare
+    /// the plain kept chains from their per-step records (on by default).
     pub batching: bool,
     /// The fewest chains a parallel task takes (256 by default, about 25 µs of solving on a
     /// 2020s desktop core); below twice this a pass does not use the pool. `usize::MAX` turns

@@ -11,7 +11,9 @@ use super::targets::TargetClaims;
 use super::tasks::{
     EffectorRows, Effectors, PrepareJob, SolveJob, TaskSolvers, chunk_size, run_tasks,
 };
-use crate::chain::{ChainProblem, Hierarchy, Placement, placed_in_world, position_in_world};
+use crate::chain::{
+    Ancestors, ChainProblem, Hierarchy, Placement, placed_in_world, position_in_world,
+};
 use crate::chain_state::{ChainCold, ChainState, Claim};
 use crate::execution::IkExecution;
 use crate::slots::{JointSeen, JointSlots, JointValues};
@@ -89,7 +91,7 @@ pub(crate) fn prepare_chains<P: Pass>(
     let claims = &claims.claims;
     let execution = IkExecution::or_default(execution);
     let batching = execution.batching;
-    let prepare = |job: &mut PrepareJob| {
+    let prepare = |job: &mut PrepareJob, ancestors: &mut Ancestors| {
         let PrepareJob {
             settings,
             settings_changed,
@@ -133,7 +135,7 @@ pub(crate) fn prepare_chains<P: Pass>(
             && !stale
             && config.enabled
             && chain.problem.is_none()
-            && prepare_plain(chain, state, report, config, &placement, settled)
+            && prepare_plain(chain, state, report, config, &placement, ancestors, settled)
         {
             return;
         }
@@ -147,7 +149,7 @@ pub(crate) fn prepare_chains<P: Pass>(
         report.solved = None;
         report.steps += 1;
         let built = if kept {
-            chain.refresh_parent(state, &placement)
+            chain.refresh_parent(state, &placement, ancestors)
         } else {
             state.built = None;
             chain
@@ -190,9 +192,9 @@ pub(crate) fn prepare_chains<P: Pass>(
             cold.rotation_weight = rotation_weight;
             cold.angle_tolerance = angle_tolerance;
             let target_world = if rotation_weight == 0.0 {
-                position_in_world(&placement, &transform, parent)?
+                position_in_world(&placement, ancestors, &transform, parent)?
             } else {
-                let world = placed_in_world(&placement, &transform, parent)?;
+                let world = placed_in_world(&placement, ancestors, &transform, parent)?;
                 let (_, rotation, _) = world.to_scale_rotation_translation();
                 state.set_target_rotation(cold, Some(rotation));
                 Vec3::from(world.translation)
@@ -207,7 +209,7 @@ pub(crate) fn prepare_chains<P: Pass>(
             let pole = pole
                 .and_then(|pole| placement.get(pole).ok())
                 .and_then(|(transform, parent)| {
-                    position_in_world(&placement, &transform, parent).ok()
+                    position_in_world(&placement, ancestors, &transform, parent).ok()
                 })
                 .map(|world| inverse.transform_point3(world))
                 .filter(|p| p.is_finite());
@@ -308,6 +310,7 @@ pub(crate) fn prepare_chains<P: Pass>(
         // A few chains at a time, each prepared and then solved while what preparing read is
         // still in cache (a whole chunk's state would not stay there).
         let mut rows = rows.into_jobs();
+        task.ancestors.clear();
         let mut jobs: Vec<PrepareJob> = Vec::with_capacity(SOLVED_TOGETHER);
         let mut deferred = 0;
         loop {
@@ -316,7 +319,9 @@ pub(crate) fn prepare_chains<P: Pass>(
             if jobs.is_empty() {
                 return deferred;
             }
-            jobs.iter_mut().for_each(&prepare);
+            for job in &mut jobs {
+                prepare(job, &mut task.ancestors);
+            }
             deferred += solve_chunk(&mut jobs, task, shared, batching, defer, 0.0);
         }
     });
@@ -338,6 +343,7 @@ pub(crate) fn prepare_plain(
     report: &mut IkReport,
     settings: &IkSettings,
     placement: &Placement,
+    ancestors: &mut Ancestors,
     settled: &mut bool,
 ) -> bool {
     let Some(target) = state.plain_target else {
@@ -346,10 +352,12 @@ pub(crate) fn prepare_plain(
     let Ok((transform, parent)) = placement.get(target) else {
         return false;
     };
-    let Ok(target_world) = position_in_world(placement, &transform, parent) else {
+    let Ok(target_world) = position_in_world(placement, ancestors, &transform, parent) else {
         return false;
     };
-    if chain.refresh_parent(state, placement).is_err() || !state.world_to_parent.is_finite() {
+    if chain.refresh_parent(state, placement, ancestors).is_err()
+        || !state.world_to_parent.is_finite()
+    {
         return false;
     }
     report.steps += 1;

@@ -155,6 +155,7 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         balls,
         before,
         angles,
+        ..
     } = work;
     let (mut lanes, mut limbs) = (0, 0);
     let mut deferred = 0;

@@ -277,6 +277,8 @@ pub(crate) struct TaskWork {
     pub(crate) before: Vec<jacobian_ik::Joint>,
     /// The angles of the limbs handed to the lanes before their solve, two by limb.
     pub(crate) angles: Vec<f32>,
+    /// The parents placed in the world in this step's preparation.
+    pub(crate) ancestors: crate::chain::Ancestors,
 }
 
 /// Chains per parallel task: a few tasks per thread (so that a slow chunk does not hold the

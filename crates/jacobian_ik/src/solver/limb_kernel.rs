@@ -36,8 +36,8 @@ pub(crate) struct LimbJob {
     ball_rest: Quat,
     ball_rotation: Quat,
     ball_axis: Vec3,
-    /// The cosine of the ball's swing cone, `-2` for none.
-    cone_cos: f32,
+    /// The ball's swing cone (within `[0, π)`), `-1` for none.
+    cone: f32,
     /// The hinge's offset from the ball.
     knee: Vec3,
     hinge_rest: Quat,
@@ -64,9 +64,9 @@ impl LimbJob {
         if ball.limits.is_some() {
             return None;
         }
-        let cone_cos = match swing {
-            Some(cone) if cone < core::f32::consts::PI => cone.cos(),
-            _ => -2.0,
+        let cone = match swing {
+            Some(cone) if cone < core::f32::consts::PI => cone,
+            _ => -1.0,
         };
         let (min, max, limited) = hinge
             .limits
@@ -80,7 +80,7 @@ impl LimbJob {
             ball_rest: ball.rest,
             ball_rotation: rotation,
             ball_axis: ball.axis,
-            cone_cos,
+            cone,
             knee: hinge.offset,
             hinge_rest: hinge.rest,
             hinge_axis: hinge.axis,
@@ -225,7 +225,13 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
     let turn = parent.conjugate().mul(world).normalize();
     // Strictly inside the cone: a turn at its edge is the general path's (it projects).
     let axis = V3::gather(lanes, |j| j.ball_axis);
-    taken = taken & turn.rotate(axis).dot(axis).ge(scalar(|j| j.cone_cos));
+    // (The cone's cosine from the half-angle polynomials, a rounding or two from libm's: a turn
+    // within 1e-6 of the edge is the general path's too.)
+    let cone = scalar(|j| j.cone);
+    let (sin, cos) = (cone * 0.5).sin_cos();
+    let edge = (cos - sin) * (cos + sin) + T::splat(1e-6);
+    let cone_cos = T::select(cone.lt(T::splat(0.0)), T::splat(-2.0), edge);
+    taken = taken & turn.rotate(axis).dot(axis).ge(cone_cos);
     // The sign nearest the last (a blend reads it).
     let flip = turn.dot(present).lt(T::splat(0.0));
     let sign = T::select(flip, T::splat(-1.0), T::splat(1.0));
