@@ -33,6 +33,7 @@ use bevy::ecs::schedule::SingleThreadedExecutor;
 use bevy::math::curve::UnevenSampleAutoCurve;
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
+use bevy_jacobian_ik::IkExecution;
 use bevy_jacobian_ik::prelude::*;
 use bevy_skeleton_modifiers::{SkeletonModifierSystems, SkeletonModifiersPlugin, TwoBoneIk};
 use character_model::{BONES, Clip, index, rest_locals};
@@ -82,6 +83,9 @@ fn path(i: usize, names: &[Name]) -> Vec<Name> {
 enum Solver {
     /// Ours: the four limbs and the head.
     Ours,
+    /// Ours, the four limbs and the head, one chain at a time (`IkExecution::batching` off: no
+    /// SIMD lanes).
+    OursAlone,
     /// Ours: the four limbs only.
     OursLimbs,
     /// The peer's `TwoBoneIk`: the four limbs only.
@@ -382,7 +386,7 @@ fn spawn_character(
             .insert(hinge(lower, axis, min, max));
         reach(world, bones[tip], 2, centre, k as f32);
     }
-    if solver != Solver::Ours {
+    if !matches!(solver, Solver::Ours | Solver::OursAlone) {
         return;
     }
     // The head: the neck a ball in a cone, the head nodding; the effector a point 30 cm in
@@ -474,6 +478,12 @@ fn measure_within(
     } else {
         app.add_plugins(IkPlugin::default())
             .add_systems(Last, read_motion);
+        if solver == Solver::OursAlone {
+            app.insert_resource(IkExecution {
+                batching: false,
+                ..default()
+            });
+        }
     }
     app.edit_schedule(PostUpdate, |s| {
         s.set_executor(SingleThreadedExecutor::new());
@@ -523,7 +533,7 @@ fn measure_within(
         (c + usize::from(r.converged()), n + 1)
     });
     let expected = match solver {
-        Solver::Ours => 5 * characters,
+        Solver::Ours | Solver::OursAlone => 5 * characters,
         Solver::OursLimbs => 4 * characters,
         Solver::Peer => 0,
     };
@@ -588,20 +598,23 @@ fn main() {
          {frames} frames, {threads} compute threads; medians per frame"
     );
     println!(
-        "| characters | chains | animation | IK (layered pass) | IK / animation | chains converged in the last frame |"
+        "| characters | chains | animation | IK (layered pass) | IK / animation | chains converged in the last frame | IK, no SIMD lanes | IK / animation, no lanes |"
     );
-    println!("|---:|---:|---:|---:|---:|---:|");
+    println!("|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut rows = Vec::new();
     for characters in [100, 1_000] {
         let row = measure(characters, frames, threads, Solver::Ours);
+        let alone = measure(characters, frames, threads, Solver::OursAlone);
         println!(
-            "| {} | {} | {} | {} | {:.2} | {:.1} % |",
+            "| {} | {} | {} | {} | {:.2} | {:.1} % | {} | {:.2} |",
             row.characters,
             5 * row.characters,
             pretty(row.animation),
             pretty(row.ik),
             row.ik.as_secs_f64() / row.animation.as_secs_f64(),
-            100.0 * row.converged
+            100.0 * row.converged,
+            pretty(alone.ik),
+            alone.ik.as_secs_f64() / alone.animation.as_secs_f64(),
         );
         rows.push(row);
     }
