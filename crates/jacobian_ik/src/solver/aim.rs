@@ -5,10 +5,10 @@
 //! not from the present turn, so the roll about the line of sight never wanders from solve to
 //! solve.
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 
 use super::report::SolveReport;
-use super::two_bone::{one_pass, within_limits};
+use super::two_bone::{one_pass, shortest_arc, within_limits};
 use crate::Chain;
 
 /// Aims a chain of one ball (free to move, weight 1) at `target`; within `tolerance` of it is
@@ -36,21 +36,4 @@ pub(super) fn solve(chain: &mut Chain, target: Vec3, tolerance: f32) -> Option<S
     chain.joints[0].set_admissible_rotation(turn);
     let distance = target.distance(pivot);
     Some(one_pass(chain, target, distance, initial_error, tolerance))
-}
-
-/// The shortest rotation taking the unit vector `from` onto `to`, accurate at every angle (the
-/// usual half-way quaternion loses its precision near 0 and near π, where it is taken as
-/// exactly 0 or π, a few tenths of a milliradian off).
-pub(super) fn shortest_arc(from: Vec3, to: Vec3) -> Quat {
-    let across = from.cross(to);
-    let sine = across.length();
-    let cosine = from.dot(to);
-    if sine <= 1e-12 {
-        return if cosine > 0.0 {
-            Quat::IDENTITY
-        } else {
-            Quat::from_axis_angle(from.any_orthonormal_vector(), core::f32::consts::PI)
-        };
-    }
-    Quat::from_axis_angle(across / sine, sine.atan2(cosine))
 }

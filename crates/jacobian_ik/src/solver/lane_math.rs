@@ -231,6 +231,14 @@ impl<T: LimbMath> Q<T> {
             w: T::from_lanes(|i| field(&lanes[i]).w),
         }
     }
+    /// `if mask { a } else { b }`, lane by lane.
+    #[inline(always)]
+    pub(super) fn select(mask: T::Mask, a: Self, b: Self) -> Self {
+        Self {
+            v: V3::select(mask, a.v, b.v),
+            w: T::select(mask, a.w, b.w),
+        }
+    }
     /// The rotation by `angle` about the unit `axis`.
     #[inline(always)]
     pub(super) fn from_axis_angle(axis: V3<T>, angle: T) -> Self {

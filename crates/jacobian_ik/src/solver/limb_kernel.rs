@@ -183,19 +183,9 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
     let offset = target.sub(base);
     let distance = offset.length();
     let cosine = (distance * distance - c) / swing;
-    let mut taken = (poled | found)
-        & swing.gt(reach * reach * EPSILON)
-        & cosine.ge(T::splat(-1.0))
-        & cosine.le(T::splat(1.0));
-    let spread = cosine.acos();
-
-    let (angle, exact) = exact_elbow(
-        phase,
-        spread,
-        now,
-        [scalar(|j| j.min), scalar(|j| j.max), scalar(|j| j.limited)],
-        T::splat(0.0),
-    );
+    let mut taken = (poled | found) & swing.gt(reach * reach * EPSILON);
+    let limits = [scalar(|j| j.min), scalar(|j| j.max), scalar(|j| j.limited)];
+    let (angle, exact) = elbow(phase, cosine, now, limits, T::splat(0.0));
     taken = taken & exact;
 
     // The limb's line turned onto the target's (the shortest arc), then round it so that the
@@ -206,22 +196,33 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
     let line = offset.scale(T::splat(1.0) / distance);
     let from = bent.scale(T::splat(1.0) / bent_length);
     let (aim, apart) = Q::arc(from, line);
-    let (bend, wanted) = (aim.rotate(u).off(line), side.off(line));
+    let (knee, wanted) = (aim.rotate(u).off(line), side.off(line));
+    // Straight (the knee on the line): the side the knee would go to as it bends, so that a
+    // stretched limb does not spin about its line (where the hinge's limits say which way).
+    let sign = scalar(|j| j.bend_sign);
+    let bending = aim
+        .rotate(a.cross(Q::from_axis_angle(a, angle).rotate(w)).scale(-sign))
+        .off(line);
+    let bend = V3::select(knee.length().gt(tiny), knee, bending);
     let (bend_length, wanted_length) = (bend.length(), wanted.length());
-    taken = taken & apart & bend_length.gt(tiny) & wanted_length.gt(T::splat(EPSILON));
-    // The roll: the arc from the knee's side to the wanted one, about the line itself.
+    let sided = bend_length.gt(tiny) & wanted_length.gt(T::splat(EPSILON));
+    // The roll: the arc from the knee's side to the wanted one, about the line itself; with no
+    // side to turn to, the roll nearest the ball's present one (its present turn's twist about
+    // the line).
     let one = T::splat(1.0);
-    let (roll, across) = Q::arc(
+    let (toward, across) = Q::arc(
         bend.scale(one / bend_length),
         wanted.scale(one / wanted_length),
     );
+    let present_roll = parent.mul(present).mul(aim.conjugate());
+    let roll = Q::select(sided, toward, present_roll);
     let roll = Q {
         v: line.scale(line.dot(roll.v)),
         w: roll.w,
-    }
-    .normalize();
-    taken = taken & across;
-    let world = roll.mul(aim);
+    };
+    let roll_length = roll.dot(roll);
+    taken = taken & apart & (!sided | across) & roll_length.gt(T::splat(1e-12));
+    let world = roll.normalize().mul(aim);
     let turn = parent.conjugate().mul(world).normalize();
     // Strictly inside the cone: a turn at its edge is the general path's (it projects).
     let axis = V3::gather(lanes, |j| j.ball_axis);
@@ -253,14 +254,50 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
     }
 }
 
-/// The elbow angle of `two_bone::elbow_angle` where one of the two exact ones, `phase ±
-/// spread`, is within the hinge's limits (`[min, max, limited]`, `limited` `1` where it has
-/// them): the one the limits allow, as the hinge holds it (inside its limits' turn, or nearest
-/// its present angle `now`); of two, the one bending the `wanted` way (the sign of `sin(θ −
-/// phase)`, `0` for either), else the nearer `now`. Also whether there was one (and every angle
-/// within the kernel's `±3π`).
+/// The elbow angle of `two_bone::elbow_angle` for a limb whose length is `√(c + swing·cos(θ −
+/// phase))` and a target at `cosine = (d² − c) / swing`, where the hinge's limits (`[min, max,
+/// limited]`, `limited` `1` where it has them) allow the angle that meets the target or, out
+/// of reach, comes nearest it: within reach, one of the two exact ones, `phase ± acos(cosine)`
+/// (of two, the one bending the `wanted` way, the sign of `sin(θ − phase)`, `0` for either,
+/// else the nearer the present angle `now`); beyond, the longest limb (`phase`); inside the
+/// inner reach, the shortest (`phase + π`). Each as the hinge holds it (inside its limits' turn,
+/// or nearest `now`). Also whether there was one (and every angle within the kernel's `±3π`).
 #[inline(always)]
-pub(super) fn exact_elbow<T: LimbMath>(
+pub(super) fn elbow<T: LimbMath>(
+    phase: T,
+    cosine: T,
+    now: T,
+    limits: [T; 3],
+    wanted: T,
+) -> (T, T::Mask) {
+    let one = T::splat(1.0);
+    let (exact, found) = exact_elbow(phase, cosine.acos(), now, limits, wanted);
+    let (far, near) = (cosine.gt(one), cosine.lt(-one));
+    let (longest, longest_found) = held_angle(phase, now, limits);
+    let (shortest, shortest_found) =
+        held_angle(phase + T::splat(core::f32::consts::PI), now, limits);
+    let angle = T::select(far, longest, T::select(near, shortest, exact));
+    let reachable = !far & !near;
+    let found = (reachable & found) | (far & longest_found) | (near & shortest_found);
+    (angle, found)
+}
+
+/// `theta` as the hinge holds it (see [`elbow`]), and whether its limits allow it.
+#[inline(always)]
+fn held_angle<T: LimbMath>(theta: T, now: T, [min, max, limited]: [T; 3]) -> (T, T::Mask) {
+    let limited = limited.gt(T::splat(0.0));
+    let middle = (min + max) * 0.5;
+    let (from_middle, middle_ok) = wrap(theta - middle);
+    let (from_now, now_ok) = wrap(theta - now);
+    let angle = T::select(limited, middle + from_middle, now + from_now);
+    let inside = !limited | (min.le(angle) & angle.le(max));
+    let ok = (limited & middle_ok) | (!limited & now_ok);
+    (angle, inside & ok)
+}
+
+/// [`elbow`] within reach: of `phase ± spread`, as there.
+#[inline(always)]
+fn exact_elbow<T: LimbMath>(
     phase: T,
     spread: T,
     now: T,
@@ -329,8 +366,8 @@ mod tests {
 
     /// The kernel is the path of most limbs, not a rare one: of random ball-and-hinge limbs
     /// (random frames, elbow limits or none) reaching for targets some pose reaches, with a
-    /// random pole or the rest pose's bend, it takes nearly all, and lands them on the target; a target out of reach
-    /// it leaves to the general path.
+    /// random pole or the rest pose's bend, it takes nearly all, and lands them on the target;
+    /// a target out of reach gets the stretch toward it.
     #[test]
     fn the_kernel_takes_most_reachable_limbs_and_meets_their_targets() {
         let mut seed = 11u32;
@@ -369,13 +406,23 @@ mod tests {
                 pose.pose(0, &mut chain);
                 worst = worst.max(chain.effector_position().distance(target) / chain.reach());
             }
+            // Out of reach: the stretch toward it, reported out of reach, where the elbow's
+            // limits allow the longest limb (else the general path's).
             let far = chain.base() + direction() * 2.0 * chain.reach();
             let job = LimbJob::new(&chain, far, pole).expect("no twist range");
-            far_taken += usize::from(solve::<f32>(&[job], 1e-5).took(0));
+            let pose = solve::<f32>(&[job], 1e-5);
+            if pose.took(0) {
+                far_taken += 1;
+                let report = pose.pose(0, &mut chain);
+                assert_eq!(report.stop, StopReason::Unreachable, "case {case}");
+                let line = (far - chain.base()).normalize();
+                let off = (report.effector - chain.base()).reject_from(line).length();
+                assert!(off < 1e-5, "case {case}: {off} off the line to the target");
+            }
         }
-        // Measured: 999 of 1,000 taken, 5.8e-7 of the reach at worst.
+        // Measured: 1,000 of 1,000 taken, 5.8e-7 of the reach at worst; 747 far targets.
         assert!(taken >= 950, "{taken} of {cases} taken");
         assert!(worst < 1e-5, "{worst} of the reach");
-        assert_eq!(far_taken, 0);
+        assert!(far_taken > 500, "{far_taken} far targets taken");
     }
 }

@@ -8,7 +8,7 @@
 use glam::{Quat, Vec3};
 
 use super::lane_math::{LimbMath, Q, V3, wrap};
-use super::limb_kernel::exact_elbow;
+use super::limb_kernel::elbow;
 use super::report::{SolveReport, StopReason};
 use crate::{AngleLimits, Chain};
 
@@ -138,17 +138,8 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[PairJob], tolerance: f32) -> PairPose<
         T::select(at_rest.abs().gt(T::splat(EPSILON)), at_rest, zero),
     );
     let cosine = (distance * distance - c) / swing;
-    let mut taken = swing.gt(reach * reach * EPSILON)
-        & distance.gt(tiny)
-        & cosine.ge(T::splat(-1.0))
-        & cosine.le(T::splat(1.0));
-    let (second, exact) = exact_elbow(
-        phase,
-        cosine.acos(),
-        then,
-        triple(|j| j.second_limits),
-        wanted,
-    );
+    let mut taken = swing.gt(reach * reach * EPSILON) & distance.gt(tiny);
+    let (second, exact) = elbow(phase, cosine, then, triple(|j| j.second_limits), wanted);
     taken = taken & exact;
     // The first hinge turns the limb onto the goal.
     let limb = u.add(Q::from_axis_angle(a, second).rotate(w));
@@ -222,7 +213,7 @@ mod tests {
                 .try_normalize()
                 .unwrap_or(Vec3::X)
         };
-        let (mut taken, mut worst, mut far_left) = (0, 0.0f32, 0);
+        let (mut taken, mut worst, mut far_taken) = (0, 0.0f32, 0);
         let cases = 1_000;
         for case in 0..cases {
             let axis = direction();
@@ -248,23 +239,19 @@ mod tests {
                 pose.pose(0, &mut chain);
                 worst = worst.max(chain.effector_position().distance(target) / chain.reach());
             }
-            // Out of reach: left alone where its projection into the plane is out of reach
-            // too, else solved for the projection and reported out of reach.
+            // Out of reach: solved for the stretch toward its projection into the plane (where
+            // the second hinge's limits allow the longest limb), reported out of reach.
             let far = chain.base() + direction() * 2.0 * chain.reach();
             let pose = solve::<f32>(&[PairJob::new(&chain, far, pole)], 1e-5);
             if pose.took(0) {
+                far_taken += 1;
                 let report = pose.pose(0, &mut chain.clone());
                 assert_eq!(report.stop, StopReason::Unreachable, "case {case}");
-            } else {
-                far_left += 1;
             }
         }
-        // Measured: 1,000 of 1,000 taken, 1.1e-6 of the reach at worst; 904 far targets left.
+        // Measured: 1,000 of 1,000 taken, 1.1e-6 of the reach at worst; 755 far targets.
         assert!(taken >= 950, "{taken} of {cases} taken");
         assert!(worst < 1e-5, "{worst} of the reach");
-        assert!(
-            far_left > 500,
-            "{far_left} far targets left to the general path"
-        );
+        assert!(far_taken > 500, "{far_taken} far targets taken");
     }
 }

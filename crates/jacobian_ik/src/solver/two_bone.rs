@@ -86,7 +86,7 @@ pub(super) fn solve(
     let line = (target - base)
         .try_normalize()
         .or_else(|| side.try_normalize())?;
-    let aim = super::aim::shortest_arc(bent.try_normalize()?, line);
+    let aim = shortest_arc(bent.try_normalize()?, line);
     let knee = aim * u;
     let off = |v: Vec3| v - line * v.dot(line);
     let (mut bend, wanted) = (off(knee), off(side));
@@ -239,4 +239,21 @@ pub(super) fn elbow_angle(
             }
         })
         .unwrap_or(now)
+}
+
+/// The shortest rotation taking the unit vector `from` onto `to`, accurate at every angle (the
+/// usual half-way quaternion loses its precision near 0 and near π, where it is taken as
+/// exactly 0 or π, a few tenths of a milliradian off).
+pub(super) fn shortest_arc(from: Vec3, to: Vec3) -> Quat {
+    let across = from.cross(to);
+    let sine = across.length();
+    let cosine = from.dot(to);
+    if sine <= 1e-12 {
+        return if cosine > 0.0 {
+            Quat::IDENTITY
+        } else {
+            Quat::from_axis_angle(from.any_orthonormal_vector(), core::f32::consts::PI)
+        };
+    }
+    Quat::from_axis_angle(across / sine, sine.atan2(cosine))
 }
