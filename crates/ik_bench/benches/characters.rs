@@ -18,7 +18,7 @@
 //! its `SkeletonModifierSystems` after the animation), side by side over the same walk.
 //!
 //! `cargo bench -p ik_bench --bench characters [-- FRAMES [THREADS [TABLES]]]` (`TABLES` 1: the
-//! first table only, for a profiler).
+//! first table only; 0: that table without its run with the lanes off, for a profiler).
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -411,6 +411,7 @@ fn spawn_character(
     reach(world, gaze, 2, neck + look * (rest_gaze - neck), 4.0);
 }
 
+#[derive(Clone)]
 struct Row {
     characters: usize,
     animation: Duration,
@@ -604,7 +605,12 @@ fn main() {
     let mut rows = Vec::new();
     for characters in [100, 1_000] {
         let row = measure(characters, frames, threads, Solver::Ours);
-        let alone = measure(characters, frames, threads, Solver::OursAlone);
+        // (`TABLES` 0: without it, for a profiler.)
+        let alone = if tables == 0 {
+            row.clone()
+        } else {
+            measure(characters, frames, threads, Solver::OursAlone)
+        };
         println!(
             "| {} | {} | {} | {} | {:.2} | {:.1} % | {} | {:.2} |",
             row.characters,

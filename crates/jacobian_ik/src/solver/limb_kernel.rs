@@ -199,11 +199,17 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
     let (knee, wanted) = (aim.rotate(u).off(line), side.off(line));
     // Straight (the knee on the line): the side the knee would go to as it bends, so that a
     // stretched limb does not spin about its line (where the hinge's limits say which way).
-    let sign = scalar(|j| j.bend_sign);
-    let bending = aim
-        .rotate(a.cross(Q::from_axis_angle(a, angle).rotate(w)).scale(-sign))
-        .off(line);
-    let bend = V3::select(knee.length().gt(tiny), knee, bending);
+    // (Each of these only where a lane needs it: a lane's values are the same either way.)
+    let straight = knee.length().le(tiny);
+    let bend = if T::any(straight) {
+        let sign = scalar(|j| j.bend_sign);
+        let bending = aim
+            .rotate(a.cross(Q::from_axis_angle(a, angle).rotate(w)).scale(-sign))
+            .off(line);
+        V3::select(straight, bending, knee)
+    } else {
+        knee
+    };
     let (bend_length, wanted_length) = (bend.length(), wanted.length());
     let sided = bend_length.gt(tiny) & wanted_length.gt(T::splat(EPSILON));
     // The roll: the arc from the knee's side to the wanted one, about the line itself; with no
@@ -214,8 +220,12 @@ pub(crate) fn solve<T: LimbMath>(lanes: &[LimbJob], tolerance: f32) -> LimbPose<
         bend.scale(one / bend_length),
         wanted.scale(one / wanted_length),
     );
-    let present_roll = parent.mul(present).mul(aim.conjugate());
-    let roll = Q::select(sided, toward, present_roll);
+    let roll = if T::any(!sided) {
+        let present_roll = parent.mul(present).mul(aim.conjugate());
+        Q::select(sided, toward, present_roll)
+    } else {
+        toward
+    };
     let roll = Q {
         v: line.scale(line.dot(roll.v)),
         w: roll.w,
@@ -273,6 +283,10 @@ pub(super) fn elbow<T: LimbMath>(
     let one = T::splat(1.0);
     let (exact, found) = exact_elbow(phase, cosine.acos(), now, limits, wanted);
     let (far, near) = (cosine.gt(one), cosine.lt(-one));
+    // (Worked out only where a lane needs them: a lane's values are the same either way.)
+    if !T::any(far | near) {
+        return (exact, found);
+    }
     let (longest, longest_found) = held_angle(phase, now, limits);
     let (shortest, shortest_found) =
         held_angle(phase + T::splat(core::f32::consts::PI), now, limits);
