@@ -7,7 +7,7 @@ use bevy::tasks::ComputeTaskPool;
 use jacobian_ik::{IkError, SolveReport, StopReason};
 
 use super::pass::Pass;
-use super::tasks::{SolveJob, TaskSolvers, TaskWork, chunk_size, run_tasks};
+use super::tasks::{Lane, SolveJob, TaskSolvers, TaskWork, chunk_size, run_tasks};
 use crate::chain::ChainProblem;
 use crate::chain_state::{ChainCold, ChainState};
 use crate::execution::IkExecution;
@@ -157,7 +157,7 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         angles,
         ..
     } = work;
-    let (mut lanes, mut limbs) = (0, 0);
+    let mut waiting = 0;
     let mut deferred = 0;
     for job in jobs.iter_mut() {
         let SolveJob {
@@ -169,7 +169,6 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             report,
             settled,
             lane,
-            limb,
         } = job.borrow_mut();
         let (chain, state) = (&mut **chain, &mut **state);
         let Some(target) = state.target_local.filter(|_| !*settled) else {
@@ -207,15 +206,15 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         let unwrap = P::LAYERED && chain.chain.joints.iter().any(free_hinge);
         if batching && !prefers && state.lanes && limit.is_none() && !unwrap {
             // Solved in the lanes below.
-            *lane = true;
-            lanes += 1;
+            *lane = Lane::Arm;
+            waiting += 1;
             continue;
         }
         let closed_form = prefers && chain.chain.is_closed_form_limb();
         if batching && closed_form && limit.is_none() && chain.chain.len() == 2 {
             // Two bones (a ball and a hinge, or a hinge pair): solved four at a time below.
-            *limb = true;
-            limbs += 1;
+            *lane = Lane::Limb;
+            waiting += 1;
             continue;
         }
         // A limb solved in closed form needs no solver state of its own: the task's solver
@@ -250,53 +249,13 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
             chain.stage_shared(state, values, balls);
         }
     }
-    // The lanes take one settings at a time (nearly always there is just one).
-    while lanes > 0 {
-        let Some(settings) = jobs
+    // The lanes take one kind and one settings at a time (nearly always there is just one).
+    while waiting > 0 {
+        let Some((kind, settings)) = jobs
             .iter()
             .map(J::borrow)
-            .find(|j| j.lane)
-            .map(|j| j.settings.solver)
-        else {
-            break;
-        };
-        solver.settings = settings;
-        order.clear();
-        solved.clear();
-        let pairs = jobs
-            .iter_mut()
-            .map(J::borrow_mut)
-            .enumerate()
-            .filter(|(_, job)| job.lane && job.settings.solver == settings)
-            .map(|(index, job)| {
-                order.push(index);
-                job.lane = false;
-                let target = job.state.target_local.unwrap_or(Vec3::NAN);
-                (&mut job.chain.chain, target)
-            });
-        solver.solve_many(pairs, |k, result| solved.push((k, result)));
-        lanes -= order.len();
-        for &(k, result) in &*solved {
-            let SolveJob {
-                effector,
-                chain,
-                state,
-                report,
-                ..
-            } = jobs[order[k]].borrow_mut();
-            finish_solve(*effector, chain, state, report, result);
-            if state.solved {
-                chain.stage_shared(state, values, balls);
-            }
-        }
-    }
-    // The two-bone limbs, four at a time, one settings at a time.
-    while limbs > 0 {
-        let Some(settings) = jobs
-            .iter()
-            .map(J::borrow)
-            .find(|j| j.limb)
-            .map(|j| j.settings.solver)
+            .find(|j| j.lane != Lane::None)
+            .map(|j| (j.lane, j.settings.solver))
         else {
             break;
         };
@@ -304,14 +263,25 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
         order.clear();
         solved.clear();
         angles.clear();
-        let triples = jobs
+        let batch = jobs
             .iter_mut()
             .map(J::borrow_mut)
             .enumerate()
-            .filter(|(_, job)| job.limb && job.settings.solver == settings)
+            .filter(|(_, job)| job.lane == kind && job.settings.solver == settings)
             .map(|(index, job)| {
                 order.push(index);
-                job.limb = false;
+                job.lane = Lane::None;
+                job
+            });
+        let done = |k, result| solved.push((k, result));
+        if kind == Lane::Arm {
+            let pairs = batch.map(|job| {
+                let target = job.state.target_local.unwrap_or(Vec3::NAN);
+                (&mut job.chain.chain, target)
+            });
+            solver.solve_many(pairs, done);
+        } else {
+            let triples = batch.map(|job| {
                 let SolveJob {
                     chain, state, cold, ..
                 } = job;
@@ -320,8 +290,9 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
                 let target = state.target_local.unwrap_or(Vec3::NAN);
                 (&mut chain.chain, target, &cold.preference)
             });
-        solver.solve_many_preferring(triples, |k, result| solved.push((k, result)));
-        limbs -= order.len();
+            solver.solve_many_preferring(triples, done);
+        }
+        waiting -= order.len();
         for &(k, result) in &*solved {
             let SolveJob {
                 effector,
@@ -331,7 +302,7 @@ pub(crate) fn solve_chunk<'a, J: core::borrow::BorrowMut<SolveJob<'a>>, P: Pass>
                 ..
             } = jobs[order[k]].borrow_mut();
             finish_solve(*effector, chain, state, report, result);
-            if P::LAYERED && chain.chain.joints.iter().any(free_hinge) {
+            if kind == Lane::Limb && P::LAYERED && chain.chain.joints.iter().any(free_hinge) {
                 let was = angles[2 * k..2 * k + 2].iter().copied();
                 unwrap_free_hinges(&mut chain.chain.joints, was);
             }

@@ -218,10 +218,18 @@ pub(crate) struct SolveJob<'a> {
     pub(crate) report: &'a mut IkReport,
     /// Its step ended in preparation (see [`prepare_plain`]): nothing to solve.
     pub(crate) settled: bool,
-    /// Waiting for the arms' lanes.
-    pub(crate) lane: bool,
-    /// Waiting for the limbs' lanes.
-    pub(crate) limb: bool,
+    /// The lanes it waits for, if any.
+    pub(crate) lane: Lane,
+}
+
+/// Which of the solver's SIMD lanes a chain waits for.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub(crate) enum Lane {
+    None,
+    /// A free yaw-pitch arm's ([`Solver::solve_many`]).
+    Arm,
+    /// A two-bone limb's in closed form ([`Solver::solve_many_preferring`]).
+    Limb,
 }
 
 impl<'a> SolveJob<'a> {
@@ -241,8 +249,7 @@ impl<'a> SolveJob<'a> {
             cold,
             report,
             settled: false,
-            lane: false,
-            limb: false,
+            lane: Lane::None,
         }
     }
 }

@@ -84,7 +84,11 @@ fn mixed_cases(count: usize, seed: u64) -> Vec<(Chain, Vec3)> {
         .collect()
 }
 
-fn same_report(a: &Result<SolveReport, IkError>, b: &Result<SolveReport, IkError>) -> bool {
+/// Whether two solves ended the same, to the bit (errors alike).
+pub(crate) fn same_report(
+    a: &Result<SolveReport, IkError>,
+    b: &Result<SolveReport, IkError>,
+) -> bool {
     match (a, b) {
         (Ok(a), Ok(b)) => {
             a.iterations == b.iterations

@@ -6,6 +6,7 @@
 use jacobian_ik::glam::{Quat, Vec3};
 use jacobian_ik::{Chain, IkError, Joint, Preference, SolveReport, Solver, SolverSettings};
 
+use crate::batch::same_report;
 use crate::rng::Rng;
 use crate::two_bone::{random_hinge_pair, random_limb, random_rotation};
 
@@ -77,21 +78,6 @@ fn cases(count: usize, seed: u64) -> Vec<Case> {
             (chain, target, preference)
         })
         .collect()
-}
-
-fn same_report(a: &Result<SolveReport, IkError>, b: &Result<SolveReport, IkError>) -> bool {
-    match (a, b) {
-        (Ok(a), Ok(b)) => {
-            a.iterations == b.iterations
-                && a.stop == b.stop
-                && a.error.to_bits() == b.error.to_bits()
-                && a.initial_error.to_bits() == b.initial_error.to_bits()
-                && a.effector.to_array().map(f32::to_bits)
-                    == b.effector.to_array().map(f32::to_bits)
-        }
-        (Err(a), Err(b)) => a == b,
-        _ => false,
-    }
 }
 
 /// Every joint's angle and rotation, as bits.
