@@ -740,7 +740,7 @@ fn a_planar_limb_over_an_animation_is_solved_in_closed_form_without_pops() {
         last = Some(locals);
     }
     assert!(pops.is_empty(), "{pops:?}");
-    // Measured: 1.1e-7 m from the target's projection at worst.
+    // Measured: 9.5e-8 m from the target's projection at worst.
     assert!(worst < 1e-5, "{worst}");
 }
 

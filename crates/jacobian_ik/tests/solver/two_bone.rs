@@ -86,7 +86,7 @@ fn a_reachable_target_is_met_to_rounding_with_the_knee_toward_the_pole() {
             );
         }
     }
-    // Measured: 1.7e-6 of the reach at worst.
+    // Measured: 7.3e-7 of the reach at worst.
     assert!(worst < 1e-5, "worst error {worst} of the reach");
 }
 
@@ -318,7 +318,7 @@ fn two_parallel_hinges_meet_a_target_in_their_plane_in_one_pass_bending_as_asked
             panic!("case {case}: the knee on the other side");
         }
     }
-    // Measured: 1.2e-6 of the reach at worst, 1,021 unlimited knees on the asked side.
+    // Measured: 9.5e-7 of the reach at worst, 1,021 unlimited knees on the asked side.
     assert!(worst < 1e-5, "worst error {worst} of the reach");
     assert!(sides > 800, "{sides}");
 }
